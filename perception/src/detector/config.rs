@@ -1,0 +1,112 @@
+//! The first detector's YAML: the engine's `backbone:` section plus `head`, `loss`, `train`,
+//! `data` and `inference` (see `perception/config/first_detector.yaml`).
+
+use crate::backbone;
+use crate::boxes::NmsConfig;
+use crate::heads::center_head::{CenterHeadConfig, CenterLossConfig};
+use crate::train::synthetic::SyntheticConfig;
+use crate::train::TrainConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorConfig {
+    pub backbone: backbone::Config,
+    pub head: CenterHeadConfig,
+    pub loss: CenterLossConfig,
+    pub train: TrainConfig,
+    pub data: DataConfig,
+    pub inference: InferenceConfig,
+}
+
+/// Where training and held-out frames come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+pub enum DataConfig {
+    /// Seeded synthetic scenes (`train::synthetic`), with or without augmentation.
+    Synthetic {
+        scenes: SyntheticConfig,
+        #[serde(default = "yes")]
+        augment: bool,
+    },
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Post-processing at inference (conventions.md: score > 0.5, NMS IoU 0.1, at most 500).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InferenceConfig {
+    pub score_threshold: f64,
+    pub iou_threshold: f64,
+    pub max_boxes: usize,
+}
+
+impl Default for InferenceConfig {
+    fn default() -> Self {
+        let n = NmsConfig::default();
+        InferenceConfig { score_threshold: n.score_threshold, iou_threshold: n.iou_threshold, max_boxes: n.max_boxes }
+    }
+}
+
+impl InferenceConfig {
+    pub fn nms(&self) -> NmsConfig {
+        NmsConfig { score_threshold: self.score_threshold, iou_threshold: self.iou_threshold, max_boxes: self.max_boxes }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error(transparent)]
+    Backbone(#[from] backbone::config::ConfigError),
+    #[error("model config {path}: {message}")]
+    Section { path: PathBuf, message: String },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Sections {
+    #[serde(rename = "backbone")]
+    _backbone: serde_norway::Value,
+    head: CenterHeadConfig,
+    #[serde(default)]
+    loss: CenterLossConfig,
+    train: TrainConfig,
+    data: DataConfig,
+    #[serde(default)]
+    inference: InferenceConfig,
+}
+
+impl DetectorConfig {
+    pub fn from_yaml_file(path: &Path) -> Result<Self, ConfigError> {
+        let backbone = backbone::Config::from_yaml_file(path)?;
+        let err = |message: String| ConfigError::Section { path: path.to_path_buf(), message };
+        // The backbone reader has already read the file once; reading it again cannot fail differently.
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let de = serde_norway::Deserializer::from_str(&text);
+        let s: Sections = serde_path_to_error::deserialize(de).map_err(|e| err(format!("{}: {}", e.path(), e.inner())))?;
+        let cfg = DetectorConfig { backbone, head: s.head, loss: s.loss, train: s.train, data: s.data, inference: s.inference };
+        cfg.validate().map_err(err)?;
+        Ok(cfg)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let t = &self.train;
+        if t.batch_size == 0 || t.checkpoint_every == 0 || t.steps == 0 {
+            return Err("train.batch_size, train.steps and train.checkpoint_every must be positive".into());
+        }
+        if !(t.schedule.peak_lr > 0.0) {
+            return Err("train.schedule.peak_lr must be positive".into());
+        }
+        if self.head.hidden == 0 || !(self.head.prior > 0.0 && self.head.prior < 1.0) {
+            return Err("head.hidden must be positive and head.prior in (0, 1)".into());
+        }
+        let DataConfig::Synthetic { scenes, .. } = &self.data;
+        if scenes.train_scenes == 0 || scenes.boxes[0] > scenes.boxes[1] {
+            return Err("data.synthetic.scenes: train_scenes must be positive and boxes [min, max] ordered".into());
+        }
+        Ok(())
+    }
+}

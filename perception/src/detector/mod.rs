@@ -1,0 +1,15 @@
+//! The first trainable detector (single agent, single frame), from config to scored detections.
+//!
+//! - `config`: the YAML (backbone + head, loss, train, data, inference sections).
+//! - `model`: `Detector` = voxelise -> backbone -> stride-2 BEV -> center head -> decode -> NMS.
+//! - `objective`: its training objective on synthetic scenes and the held-out detections/scoring.
+//! - `training`: config file -> trained checkpoints, log, loss plot, detections, metrics.
+
+pub mod config;
+pub mod model;
+pub mod objective;
+pub mod training;
+
+pub use config::DetectorConfig;
+pub use model::Detector;
+pub use training::{train, TrainOptions, TrainReport};

@@ -1,0 +1,77 @@
+//! The first trainable detector: single agent, single frame.
+//! Points -> voxels -> backbone (point MLP, MinkUnet, DilationConv) -> stride-2 BEV P^l ->
+//! center head -> decode -> rotated BEV NMS.
+
+use super::config::DetectorConfig;
+use crate::backbone::Backbone;
+use crate::boxes::{postprocess, NmsConfig};
+use crate::heads::box_coding::{decode, CODE_LEN};
+use crate::heads::center_head::{CenterHead, CenterLossConfig, HeadOutput};
+use crate::heads::targets::{assign, LabeledBox};
+use crate::sparse::voxelize::{voxelize, VoxelGrid};
+use crate::train::Losses;
+use candle_core::{Device, Result};
+use candle_nn::VarBuilder;
+use sim::geometry::Box3;
+
+pub struct Detector {
+    backbone: Backbone,
+    head: CenterHead,
+    grid: VoxelGrid,
+    device: Device,
+}
+
+/// Head outputs at the occupied cells of P^l, with the cells' BEV centres (metres, sensor frame).
+pub struct DetectorOutput {
+    pub head: HeadOutput,
+    pub centres: Vec<[f64; 2]>,
+}
+
+impl Detector {
+    pub fn new(cfg: &DetectorConfig, vb: VarBuilder) -> Result<Self> {
+        let backbone = Backbone::new(vb.pp("backbone"), &cfg.backbone)?;
+        let head = CenterHead::new(cfg.backbone.local_channels, &cfg.head, vb.pp("head"))?;
+        Ok(Detector { backbone, head, grid: cfg.backbone.grid, device: vb.device().clone() })
+    }
+
+    /// BEV centre of a stride-`stride` cell `(x, y)` of the grid.
+    fn cell_centre(&self, x: i32, y: i32, stride: u32) -> [f64; 2] {
+        let (g, s) = (&self.grid, stride as f64);
+        [
+            g.range[0] as f64 + (x as f64 + 0.5) * s * g.voxel_size[0] as f64,
+            g.range[1] as f64 + (y as f64 + 0.5) * s * g.voxel_size[1] as f64,
+        ]
+    }
+
+    /// One point cloud (`[x, y, z, intensity]`, sensor frame) through backbone and head.
+    pub fn forward(&self, points: &[[f32; 4]], train: bool) -> Result<DetectorOutput> {
+        let voxels = voxelize(&self.grid, &[points]);
+        if voxels.num_voxels() == 0 {
+            candle_core::bail!("no point of the cloud lies inside the voxel grid {:?}", self.grid.range);
+        }
+        let local = self.backbone.forward(&voxels, &self.device, train)?.local;
+        let stride = local.key().stride;
+        let centres = local.coords().coords().iter().map(|c| self.cell_centre(c[1], c[2], stride)).collect();
+        Ok(DetectorOutput { head: self.head.forward(local.features())?, centres })
+    }
+
+    /// Training losses of one cloud against its boxes (same frame).
+    pub fn loss(&self, points: &[[f32; 4]], boxes: &[LabeledBox], cfg: &CenterLossConfig) -> Result<Losses> {
+        let out = self.forward(points, true)?;
+        let targets = assign(&out.centres, boxes, cfg.min_radius);
+        CenterHead::loss(&out.head, &targets, cfg)
+    }
+
+    /// Detections `(box, score)` of one cloud after score filter and rotated BEV NMS, by
+    /// descending score.
+    pub fn detect(&self, points: &[[f32; 4]], nms: &NmsConfig) -> Result<Vec<(Box3, f64)>> {
+        let out = self.forward(points, false)?;
+        let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
+        let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
+        let keep: Vec<usize> = (0..scores.len()).filter(|&i| scores[i] as f64 > nms.score_threshold).collect();
+        let boxes: Vec<Box3> =
+            keep.iter().map(|&i| decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]).0).collect();
+        let kept_scores: Vec<f32> = keep.iter().map(|&i| scores[i]).collect();
+        Ok(postprocess(&boxes, &kept_scores, nms).into_iter().map(|k| (boxes[k], kept_scores[k] as f64)).collect())
+    }
+}

@@ -1,0 +1,103 @@
+//! Train the first detector from a config file into an output folder, resumably, then score it
+//! on the held-out frames: what `tacood train` runs.
+
+use super::config::{ConfigError, DataConfig, DetectorConfig};
+use super::model::Detector;
+use super::objective::{detect_held_out, score, SyntheticObjective};
+use crate::eval::{write_detections, EvalRange, Metrics};
+use crate::train::log::plot_losses;
+use crate::train::memory::peak_rss_bytes;
+use crate::train::{ParamStore, TrainError, Trainer};
+use candle_core::Device;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub config: PathBuf,
+    pub out: PathBuf,
+    /// Overrides `train.steps` (the run length the schedule spans).
+    pub steps: Option<u64>,
+    /// Continue from the latest checkpoint under `out`.
+    pub resume: bool,
+    pub progress: bool,
+}
+
+#[derive(Debug)]
+pub struct TrainReport {
+    pub resumed_from: Option<u64>,
+    pub steps_done: u64,
+    /// Total loss of the first and the last step run by this call (None when none ran).
+    pub first_loss: Option<f32>,
+    pub last_loss: Option<f32>,
+    /// Mean wall time of this call's steps.
+    pub seconds_per_step: Option<f64>,
+    pub peak_rss_bytes: Option<u64>,
+    pub num_parameters: usize,
+    pub metrics: Metrics,
+    pub log: PathBuf,
+    pub plot: PathBuf,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DetectorError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+impl From<candle_core::Error> for DetectorError {
+    fn from(e: candle_core::Error) -> Self {
+        DetectorError::Train(TrainError::Candle(e))
+    }
+}
+
+pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
+    let mut cfg = DetectorConfig::from_yaml_file(&opts.config)?;
+    if let Some(n) = opts.steps {
+        cfg.train.steps = n;
+    }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| DetectorError::Io { path, source }
+    };
+    std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
+    let copy = opts.out.join("config.yaml");
+    std::fs::copy(&opts.config, &copy).map_err(io(&copy))?;
+
+    let device = Device::Cpu;
+    let store = ParamStore::new(cfg.train.seed);
+    let detector = Detector::new(&cfg, store.var_builder(&device))?;
+    let mut trainer = Trainer::new(cfg.train.clone(), store.clone(), &opts.out, &device)?;
+    let resumed_from = if opts.resume { trainer.resume()? } else { None };
+    let DataConfig::Synthetic { scenes, augment } = &cfg.data;
+    let objective = SyntheticObjective { detector: &detector, scenes, loss: &cfg.loss, augment: *augment };
+    let rows = trainer.train_until(&objective, cfg.train.steps, opts.progress)?;
+
+    let plot = opts.out.join("loss.png");
+    plot_losses(&trainer.log_path(), &plot)?;
+    let nms = cfg.inference.nms();
+    let (gts, dets) = detect_held_out(&detector, scenes, &nms)?;
+    let dets_path = opts.out.join("detections.jsonl");
+    write_detections(&dets_path, &dets).map_err(io(&dets_path))?;
+    let g = cfg.backbone.grid.range.map(f64::from);
+    let metrics = score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });
+    let metrics_path = opts.out.join("metrics.json");
+    let json = serde_json::to_vec_pretty(&metrics.to_json()).expect("metrics serialise");
+    std::fs::write(&metrics_path, json).map_err(io(&metrics_path))?;
+
+    Ok(TrainReport {
+        resumed_from,
+        steps_done: trainer.step(),
+        first_loss: rows.first().map(|r| r.total),
+        last_loss: rows.last().map(|r| r.total),
+        seconds_per_step: (!rows.is_empty()).then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
+        peak_rss_bytes: peak_rss_bytes(),
+        num_parameters: store.num_parameters(),
+        metrics,
+        log: trainer.log_path(),
+        plot,
+    })
+}

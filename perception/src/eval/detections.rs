@@ -1,0 +1,102 @@
+//! `detections.jsonl` (conventions.md "Detection scoring" 5): one line per evaluated frame,
+//! `{"frame": k, "boxes": [[x,y,z,l,w,h,yaw], ...], "scores": [...]}`, boxes in the ego sensor
+//! frame at `t_aligned`. A frame evaluated with nothing detected is still listed, with empty lists.
+
+use super::error::{parse_line, read_lines, InputError};
+use serde::{Deserialize, Serialize};
+use sim::geometry::Box3;
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// One frame's detections, `boxes[i]` scored `scores[i]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameDetections {
+    pub frame: u64,
+    pub boxes: Vec<Box3>,
+    pub scores: Vec<f64>,
+}
+
+/// The file's text: one compact JSON object per line, in the given order.
+pub fn detections_jsonl(frames: &[FrameDetections]) -> String {
+    let mut out = String::new();
+    for f in frames {
+        out.push_str(&serde_json::to_string(f).expect("detections serialise: plain numbers and lists"));
+        out.push('\n');
+    }
+    out
+}
+
+/// Write `detections.jsonl` atomically.
+pub fn write_detections(path: &Path, frames: &[FrameDetections]) -> std::io::Result<()> {
+    sim::export::atomic_write(path, detections_jsonl(frames).as_bytes())
+}
+
+/// Read and validate a detections file: one score per box, finite numbers, sizes >= 0, scores
+/// in [0, 1], each frame at most once.
+pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> {
+    let mut seen = BTreeSet::new();
+    let mut frames = Vec::new();
+    for (line_no, line) in read_lines(path)? {
+        let f: FrameDetections = parse_line(path, line_no, &line)?;
+        let bad = |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
+        if f.boxes.len() != f.scores.len() {
+            return Err(bad(format!("{} boxes but {} scores: need one score per box", f.boxes.len(), f.scores.len())));
+        }
+        for (i, b) in f.boxes.iter().enumerate() {
+            let v: [f64; 7] = (*b).into();
+            if v.iter().any(|x| !x.is_finite()) || v[3..6].iter().any(|&s| s < 0.0) {
+                return Err(bad(format!("boxes[{i}]: expected finite [x,y,z,l,w,h,yaw] with l, w, h >= 0")));
+            }
+        }
+        if let Some(i) = f.scores.iter().position(|s| !(0.0..=1.0).contains(s)) {
+            return Err(bad(format!("scores[{i}] = {}: expected a score in [0, 1]", f.scores[i])));
+        }
+        if !seen.insert(f.frame) {
+            return Err(bad(format!("frame {} appears twice", f.frame)));
+        }
+        frames.push(f);
+    }
+    Ok(frames)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_then_read_round_trips() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("detections.jsonl");
+        let frames = vec![
+            FrameDetections {
+                frame: 0,
+                boxes: vec![Box3 { x: 1.5, y: -2.0, z: -1.0, l: 4.4, w: 1.9, h: 1.6, yaw: 0.123456789 }],
+                scores: vec![0.875],
+            },
+            FrameDetections { frame: 1, boxes: vec![], scores: vec![] },
+        ];
+        write_detections(&path, &frames).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with(r#"{"frame":0,"boxes":[[1.5,-2.0,-1.0,4.4,1.9,1.6,0.123456789]],"scores":[0.875]}"#));
+        assert_eq!(read_detections(&path).unwrap(), frames);
+    }
+
+    #[test]
+    fn rejects_inconsistent_lines_with_their_line_number() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("d.jsonl");
+        let ok = r#"{"frame":0,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[0.9]}"#;
+        for (bad, needle) in [
+            (r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[]}"#, "1 boxes but 0 scores"),
+            (r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5]],"scores":[0.9]}"#, "boxes[0]"),
+            (r#"{"frame":1,"boxes":[[0,0,0,4,-2,1.5,0]],"scores":[0.9]}"#, "boxes[0]"),
+            (r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[1.5]}"#, "scores[0]"),
+            (r#"{"frame":0,"boxes":[],"scores":[]}"#, "appears twice"),
+            (r#"{"frame":1,"boxes":[],"scores":[]"#, "EOF"),
+        ] {
+            std::fs::write(&path, format!("{ok}\n{bad}\n")).unwrap();
+            let err = read_detections(&path).unwrap_err().to_string();
+            assert!(err.contains("d.jsonl:2:") && err.contains(needle), "{err}");
+        }
+    }
+}

@@ -1,0 +1,18 @@
+//! `perception`: from frames to scored detections.
+
+/// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
+pub mod boxes;
+/// Scoring: ground truth and detections files, matching, AP, metrics.json, PR plot.
+pub mod eval;
+/// Detection heads: box coding, targets, focal / smooth-L1 losses, the center head.
+pub mod heads;
+/// Training machinery: parameters, AdamW, schedules, checkpoints, logs, synthetic scenes.
+pub mod train;
+/// The first trainable detector (single frame): backbone + center head, training, held-out AP.
+pub mod detector;
+/// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
+pub mod sparse;
+/// Layers with backward that candle-nn lacks: batch/layer norm, LeakyReLU, softmax, attention, seeded init.
+pub mod nn;
+/// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
+pub mod backbone;

@@ -1,0 +1,22 @@
+//! Layers with a backward pass. candle-nn's fused `LayerNorm`, `RmsNorm`, `softmax_last_dim` and
+//! `sdpa` have none and silently cut the graph, so the model uses these instead.
+//!
+//! - `batch_norm`: batch norm over rows (`[N, C]`) with running statistics.
+//! - `layer_norm`: layer norm over the last dim, with or without affine parameters.
+//! - `leaky_relu`, `softmax`: fused element/row ops with hand-written backward.
+//! - `attention`: multi-head attention with projections.
+
+pub mod attention;
+pub mod batch_norm;
+pub mod layer_norm;
+pub mod leaky_relu;
+pub mod softmax;
+
+pub use attention::MultiHeadAttention;
+pub use batch_norm::BatchNorm;
+pub use layer_norm::{layer_norm, LayerNorm};
+pub use leaky_relu::leaky_relu;
+pub use softmax::softmax_last_dim;
+
+#[cfg(test)]
+pub(crate) mod gradcheck;

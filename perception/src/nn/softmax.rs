@@ -1,0 +1,97 @@
+//! Softmax over the last dim as one op with backward (candle-nn's fused one has no backward).
+
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
+use rayon::prelude::*;
+
+/// `exp(x - max) / sum exp(x - max)` along the last dim.
+pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
+    x.contiguous()?.apply_op1(Softmax)
+}
+
+struct Softmax;
+struct SoftmaxGrad;
+
+fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
+    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("softmax needs contiguous input"))?;
+    Ok(&s.as_slice::<T>()?[a..b])
+}
+
+fn fwd<T: WithDType + num_traits::Float>(x: &[T], n: usize) -> Vec<T> {
+    let mut y = vec![T::zero(); x.len()];
+    y.par_chunks_mut(n).zip(x.par_chunks(n)).for_each(|(y, x)| {
+        let m = x.iter().fold(T::neg_infinity(), |a, &b| num_traits::Float::max(a, b));
+        let mut s = T::zero();
+        for (o, &v) in y.iter_mut().zip(x) {
+            *o = (v - m).exp();
+            s += *o;
+        }
+        let inv = T::one() / s;
+        y.iter_mut().for_each(|o| *o *= inv);
+    });
+    y
+}
+
+/// `dx = y * (g - sum(g * y))` per row.
+fn bwd<T: WithDType>(y: &[T], g: &[T], n: usize) -> Vec<T> {
+    let mut dx = vec![T::zero(); y.len()];
+    dx.par_chunks_mut(n).zip(y.par_chunks(n).zip(g.par_chunks(n))).for_each(|(dx, (y, g))| {
+        let dot = y.iter().zip(g).fold(T::zero(), |a, (&y, &g)| a + y * g);
+        for ((d, &y), &g) in dx.iter_mut().zip(y).zip(g) {
+            *d = y * (g - dot);
+        }
+    });
+    dx
+}
+
+impl CustomOp1 for Softmax {
+    fn name(&self) -> &'static str {
+        "softmax-last-dim"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let n = l.dims().last().copied().unwrap_or(1).max(1);
+        let out = match s {
+            CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(s, l)?, n)),
+            CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(s, l)?, n)),
+            _ => candle_core::bail!("softmax supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
+        };
+        Ok((out, l.shape().clone()))
+    }
+
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, g: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(&g.contiguous()?, &SoftmaxGrad)?))
+    }
+}
+
+impl CustomOp2 for SoftmaxGrad {
+    fn name(&self) -> &'static str {
+        "softmax-grad"
+    }
+
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+        let n = l1.dims().last().copied().unwrap_or(1).max(1);
+        let out = match (s1, s2) {
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(bwd(slice::<f32>(s1, l1)?, slice(s2, l2)?, n)),
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(bwd(slice::<f64>(s1, l1)?, slice(s2, l2)?, n)),
+            _ => candle_core::bail!("softmax backward supports f32 and f64"),
+        };
+        Ok((out, l1.shape().clone()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::check_gradient;
+    use candle_core::Device;
+
+    #[test]
+    fn matches_composed_softmax_and_has_gradient() {
+        let x = Tensor::randn(0f64, 3.0, (5, 7), &Device::Cpu).unwrap();
+        let a = softmax_last_dim(&x).unwrap();
+        let b = candle_nn::ops::softmax(&x, 1).unwrap();
+        let err: f64 = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar().unwrap();
+        assert!(err < 1e-12);
+        check_gradient(&[(3, 6)], |v| softmax_last_dim(&v[0]), 2);
+    }
+}

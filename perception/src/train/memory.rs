@@ -1,0 +1,9 @@
+//! Peak resident memory of this process (Linux `VmHWM`).
+
+/// Peak resident set size in bytes, from `/proc/self/status`; None where that is unavailable.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}

@@ -1,0 +1,75 @@
+//! Binary PCD with the fields of conventions.md: x y z intensity (F4), t (F8), ring (U2),
+//! object (I4); little-endian, 30 bytes a point.
+
+use crate::lidar::scan::Point;
+
+const FIELDS: &str = "FIELDS x y z intensity t ring object";
+const RECORD: usize = 30;
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum PcdError {
+    #[error("not a tacood PCD: {0}")]
+    Format(String),
+}
+
+pub fn encode(points: &[Point]) -> Vec<u8> {
+    let n = points.len();
+    let header = format!(
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n{FIELDS}\nSIZE 4 4 4 4 8 2 4\nTYPE F F F F F U I\nCOUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    );
+    let mut out = Vec::with_capacity(header.len() + n * RECORD);
+    out.extend_from_slice(header.as_bytes());
+    for p in points {
+        for c in p.xyz {
+            out.extend_from_slice(&c.to_le_bytes());
+        }
+        out.extend_from_slice(&p.intensity.to_le_bytes());
+        out.extend_from_slice(&p.t.to_le_bytes());
+        out.extend_from_slice(&p.ring.to_le_bytes());
+        out.extend_from_slice(&(p.object as i32).to_le_bytes());
+    }
+    out
+}
+
+/// Read a file written by `encode`.
+pub fn decode(bytes: &[u8]) -> Result<Vec<Point>, PcdError> {
+    let marker = b"DATA binary\n";
+    let end = bytes.windows(marker.len()).position(|w| w == marker).ok_or_else(|| PcdError::Format("no `DATA binary` line".into()))?;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| PcdError::Format("header is not text".into()))?;
+    if !header.lines().any(|l| l == FIELDS) {
+        return Err(PcdError::Format(format!("expected `{FIELDS}`")));
+    }
+    let n: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("POINTS "))
+        .and_then(|v| v.trim().parse().ok())
+        .ok_or_else(|| PcdError::Format("no POINTS line".into()))?;
+    let data = &bytes[end + marker.len()..];
+    if data.len() != n * RECORD {
+        return Err(PcdError::Format(format!("{n} points need {} bytes of data, found {}", n * RECORD, data.len())));
+    }
+    let f4 = |b: &[u8]| f32::from_le_bytes(b.try_into().unwrap());
+    Ok(data
+        .chunks_exact(RECORD)
+        .map(|r| Point {
+            xyz: [f4(&r[0..4]), f4(&r[4..8]), f4(&r[8..12])],
+            intensity: f4(&r[12..16]),
+            t: f64::from_le_bytes(r[16..24].try_into().unwrap()),
+            ring: u16::from_le_bytes(r[24..26].try_into().unwrap()),
+            object: i32::from_le_bytes(r[26..30].try_into().unwrap()) as u32,
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_truncation() {
+        let p = Point { xyz: [1.0, -2.5, 0.25], intensity: 0.5, t: 12.345678901234, ring: 63, object: 7 };
+        let bytes = encode(&[p, Point { object: 0, ..p }]);
+        assert_eq!(decode(&bytes).unwrap(), vec![p, Point { object: 0, ..p }]);
+        assert!(decode(&bytes[..bytes.len() - 1]).is_err());
+    }
+}

@@ -1,0 +1,16 @@
+//! Frames: frame k is the ego's revolution k. `plan` decides which revolution of each agent
+//! goes into a frame; `truth` writes its ground truth (aligned and observed boxes).
+
+pub mod plan;
+pub mod truth;
+
+pub use plan::{plan_frames, Contribution, FramePlan};
+pub use truth::{ground_truth, AgentRecord, FrameRecord, ObjectRecord, ObservedRecord, ScanStats};
+
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    #[error("the scenario has no agents: frames are the ego's revolutions")]
+    NoAgents,
+    #[error(transparent)]
+    Trajectory(#[from] crate::trajectory::TrajectoryError),
+}

@@ -1,0 +1,69 @@
+//! Which revolutions make each frame.
+
+use super::FrameError;
+use crate::lidar::rig::SensorRig;
+use crate::scenario::{Aligned, Scenario};
+use crate::trajectory::TrajectoryStore;
+
+/// One agent's revolution used in a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contribution {
+    /// Index into the rigs (= the scenario's agents).
+    pub rig: usize,
+    pub revolution: i64,
+    /// 0 for the ego, the communication latency for cooperators.
+    pub latency: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FramePlan {
+    /// The ego's revolution index.
+    pub frame: i64,
+    pub t_aligned: f64,
+    pub aligned: Aligned,
+    /// The ego first, then cooperators in scenario order.
+    pub contributions: Vec<Contribution>,
+}
+
+pub fn ego_index(sc: &Scenario) -> Result<usize, FrameError> {
+    let ego = sc.ego_agent().ok_or(FrameError::NoAgents)?;
+    Ok(sc.agents.iter().position(|a| a.id == ego.id).unwrap_or(0))
+}
+
+/// Frames from `warmup` to `duration`: every ego revolution that starts at or after the warmup,
+/// ends by the duration and during which its carrier is present. A cooperator contributes its
+/// latest revolution that ended at or before `t_aligned - latency`, if it was present for all
+/// of it and its sensor was within communication range of the ego's at `t_aligned`.
+pub fn plan_frames(sc: &Scenario, rigs: &[SensorRig], store: &TrajectoryStore) -> Result<Vec<FramePlan>, FrameError> {
+    let e = ego_index(sc)?;
+    let ego = &rigs[e];
+    let f = ego.spec.frequency;
+    let end = sc.duration.min(store.t_end);
+    let mut k = ((sc.warmup.max(store.t_start) - ego.phase) * f).ceil() as i64;
+    let mut frames = Vec::new();
+    while ego.revolution_end(k) <= end + 1e-9 {
+        if ego.present_during(store, k) {
+            let t_aligned = match sc.ground_truth.aligned {
+                Aligned::ScanEnd => ego.revolution_end(k),
+                Aligned::ScanMid => 0.5 * (ego.revolution_start(k) + ego.revolution_end(k)),
+            };
+            let ego_pos = ego.pose_at(store, t_aligned)?;
+            let mut contributions = vec![Contribution { rig: e, revolution: k, latency: 0.0 }];
+            let latency = sc.communication.latency;
+            for (i, r) in rigs.iter().enumerate().filter(|(i, _)| *i != e) {
+                let kc = r.latest_ended_by(t_aligned - latency);
+                if r.revolution_start(kc) < store.t_start - 1e-9 || !r.present_during(store, kc) {
+                    continue;
+                }
+                let p = r.pose_at(store, r.revolution_end(kc))?;
+                let d = ((p.x - ego_pos.x).powi(2) + (p.y - ego_pos.y).powi(2) + (p.z - ego_pos.z).powi(2)).sqrt();
+                if d <= sc.communication.range {
+                    contributions.push(Contribution { rig: i, revolution: kc, latency });
+                }
+            }
+            frames.push(FramePlan { frame: k, t_aligned, aligned: sc.ground_truth.aligned, contributions });
+        }
+        k += 1;
+    }
+    Ok(frames)
+}

@@ -1,0 +1,25 @@
+//! `sim`: everything before perception, in data-flow order.
+//!
+//! - `scenario`: YAML scenarios (typed, validated, `--set` overrides).
+//! - `python_env`: the project-local Python environment that holds libsumo.
+//! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
+//! - `trajectory`: the trajectory store and the one pose interpolation rule.
+//! - `geometry`: boxes, poses, angle wrapping.
+//! - `world`: static geometry (ground, buildings, poles) and object shapes (meshes, boxes).
+//! - `lidar`: rotating LiDARs cast column by column at each column's own firing time.
+//! - `frames`: which revolutions make a frame, and its ground truth.
+//! - `dataset`: the native dataset writer (PCD, frames.jsonl), resumable.
+//! - `render`: bird's-eye-view PNGs of a frame.
+//! - `export`: files written from the store (trajectories.csv) and atomic writes.
+
+pub mod dataset;
+pub mod export;
+pub mod frames;
+pub mod geometry;
+pub mod lidar;
+pub mod python_env;
+pub mod render;
+pub mod scenario;
+pub mod traffic;
+pub mod trajectory;
+pub mod world;

@@ -1,0 +1,222 @@
+//! The project-local Python environment holding libsumo, eclipse-sumo and sumolib (pinned in
+//! `python/requirements.txt`). Created on first use with visible progress, reused afterwards.
+//!
+//! Location: `$TACOOD_PYTHON_ENV` if set (an existing environment is used as it is when it
+//! already imports libsumo), else `.venv` at the workspace root. The interpreter that creates it
+//! is `$TACOOD_PYTHON`, else `python3`; it must be the CPython version the binary embeds.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+/// The pinned requirements, compiled in so an installed binary knows what it needs.
+pub const REQUIREMENTS: &str = include_str!("../../python/requirements.txt");
+
+#[derive(Debug, thiserror::Error)]
+pub enum PythonEnvError {
+    #[error("cannot run the Python interpreter `{python}` to create {venv}: {source} (set TACOOD_PYTHON to a CPython 3.11 interpreter)")]
+    NoInterpreter { python: String, venv: PathBuf, source: std::io::Error },
+    #[error("{step} failed for the Python environment {venv} (exit {code:?}); its output is in {log}")]
+    Step { step: String, venv: PathBuf, code: Option<i32>, log: PathBuf },
+    #[error("Python environment {venv}: {message}")]
+    Broken { venv: PathBuf, message: String },
+    #[error("Python environment {venv}: {source}")]
+    Io { venv: PathBuf, source: std::io::Error },
+}
+
+/// A ready environment.
+#[derive(Debug, Clone)]
+pub struct PythonEnv {
+    pub root: PathBuf,
+    pub python: PathBuf,
+    /// Its site-packages directory (what the embedded interpreter adds to `sys.path`).
+    pub site_packages: PathBuf,
+    /// `major.minor` of its interpreter.
+    pub version: String,
+}
+
+impl PythonEnv {
+    /// The SUMO installation inside the eclipse-sumo wheel (bin/, tools/, data/).
+    pub fn sumo_home(&self) -> PathBuf {
+        self.site_packages.join("sumo")
+    }
+
+    /// Vehicle and pedestrian meshes shipped by the wheel.
+    pub fn mesh_dir(&self) -> PathBuf {
+        self.sumo_home().join("data").join("3D")
+    }
+
+    pub fn sumo_tool(&self, name: &str) -> PathBuf {
+        self.sumo_home().join("tools").join(name)
+    }
+
+    pub fn sumo_bin(&self, name: &str) -> PathBuf {
+        self.sumo_home().join("bin").join(name)
+    }
+
+    /// The default environment, created if needed.
+    pub fn ensure() -> Result<PythonEnv, PythonEnvError> {
+        Self::ensure_at(&default_location())
+    }
+
+    /// The environment at `root`, created (or completed) if needed. Safe to call from several
+    /// processes at once: creation is serialised by a lock file beside it.
+    pub fn ensure_at(root: &Path) -> Result<PythonEnv, PythonEnvError> {
+        if let Some(env) = Self::ready(root) {
+            return Ok(env);
+        }
+        let io = |source| PythonEnvError::Io { venv: root.to_path_buf(), source };
+        if let Some(parent) = root.parent() {
+            std::fs::create_dir_all(parent).map_err(io)?;
+        }
+        let lock_path = root.with_extension("lock");
+        let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io)?;
+        lock.lock().map_err(io)?;
+        // Another process may have finished it while we waited.
+        if let Some(env) = Self::ready(root) {
+            return Ok(env);
+        }
+        let created = Self::create(root);
+        let _ = lock.unlock();
+        created
+    }
+
+    /// Install more pinned packages (e.g. for a benchmark) into this environment, once.
+    pub fn ensure_extra(&self, tag: &str, packages: &[&str]) -> Result<(), PythonEnvError> {
+        let marker = self.root.join(format!(".tacood-extra-{tag}"));
+        let want = packages.join("\n");
+        if std::fs::read_to_string(&marker).is_ok_and(|s| s == want) {
+            return Ok(());
+        }
+        let mut args = vec!["-m", "pip", "install", "--disable-pip-version-check"];
+        args.extend_from_slice(packages);
+        run_step(&self.root, &self.python, &args, &format!("pip install {}", packages.join(" ")))?;
+        std::fs::write(&marker, want).map_err(|source| PythonEnvError::Io { venv: self.root.clone(), source })
+    }
+
+    fn marker(root: &Path) -> PathBuf {
+        root.join(".tacood-requirements")
+    }
+
+    fn ready(root: &Path) -> Option<PythonEnv> {
+        let python = venv_python(root);
+        if !python.is_file() {
+            return None;
+        }
+        let marked = std::fs::read_to_string(Self::marker(root)).ok().is_some_and(|m| m == REQUIREMENTS);
+        // A user-provided environment without our marker is used as is if it has what we need.
+        if !marked && !imports_libsumo(&python) {
+            return None;
+        }
+        Self::describe(root, &python).ok()
+    }
+
+    fn describe(root: &Path, python: &Path) -> Result<PythonEnv, PythonEnvError> {
+        let out = Command::new(python)
+            .args(["-c", "import sys, sysconfig; print(sysconfig.get_paths()['purelib']); print('%d.%d' % sys.version_info[:2])"])
+            .output()
+            .map_err(|source| PythonEnvError::Io { venv: root.to_path_buf(), source })?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        let mut lines = text.lines();
+        match (lines.next(), lines.next()) {
+            (Some(sp), Some(v)) if out.status.success() => Ok(PythonEnv {
+                root: root.to_path_buf(),
+                python: python.to_path_buf(),
+                site_packages: PathBuf::from(sp),
+                version: v.to_string(),
+            }),
+            _ => Err(PythonEnvError::Broken {
+                venv: root.to_path_buf(),
+                message: format!("its interpreter did not report its paths: {}", String::from_utf8_lossy(&out.stderr)),
+            }),
+        }
+    }
+
+    fn create(root: &Path) -> Result<PythonEnv, PythonEnvError> {
+        let python = std::env::var("TACOOD_PYTHON").unwrap_or_else(|_| "python3".into());
+        if !venv_python(root).is_file() {
+            eprintln!("tacood: creating the Python environment {} (first use only)", root.display());
+            let status = Command::new(&python)
+                .args(["-m", "venv"])
+                .arg(root)
+                .status()
+                .map_err(|source| PythonEnvError::NoInterpreter { python: python.clone(), venv: root.to_path_buf(), source })?;
+            if !status.success() {
+                return Err(PythonEnvError::Step {
+                    step: format!("`{python} -m venv`"),
+                    venv: root.to_path_buf(),
+                    code: status.code(),
+                    log: root.to_path_buf(),
+                });
+            }
+        }
+        let vpy = venv_python(root);
+        let reqs: Vec<&str> = REQUIREMENTS.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')).collect();
+        let mut args = vec!["-m", "pip", "install", "--disable-pip-version-check"];
+        args.extend_from_slice(&reqs);
+        run_step(root, &vpy, &args, &format!("pip install {}", reqs.join(" ")))?;
+        std::fs::write(Self::marker(root), REQUIREMENTS).map_err(|source| PythonEnvError::Io { venv: root.to_path_buf(), source })?;
+        Self::describe(root, &vpy)
+    }
+}
+
+/// `$TACOOD_PYTHON_ENV`, else `<workspace>/.venv`.
+pub fn default_location() -> PathBuf {
+    match std::env::var_os("TACOOD_PYTHON_ENV") {
+        Some(p) => PathBuf::from(p),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("sim/ has a parent").join(".venv"),
+    }
+}
+
+fn venv_python(root: &Path) -> PathBuf {
+    root.join("bin").join("python")
+}
+
+fn imports_libsumo(python: &Path) -> bool {
+    Command::new(python)
+        .args(["-c", "import libsumo, sumolib"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Run one set-up step with a spinner showing its latest output line; full output to a log.
+fn run_step(root: &Path, python: &Path, args: &[&str], what: &str) -> Result<(), PythonEnvError> {
+    let log_path = root.join("tacood-setup.log");
+    let io = |source| PythonEnvError::Io { venv: root.to_path_buf(), source };
+    let mut log = std::fs::File::create(&log_path).map_err(io)?;
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.set_style(indicatif::ProgressStyle::with_template("{spinner} [{elapsed}] {wide_msg}").unwrap());
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
+    spinner.set_message(what.to_string());
+    let mut child = Command::new(python)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(io)?;
+    let stderr = child.stderr.take().unwrap();
+    let err_thread = std::thread::spawn(move || {
+        BufReader::new(stderr).lines().map_while(Result::ok).collect::<Vec<_>>().join("\n")
+    });
+    for line in BufReader::new(child.stdout.take().unwrap()).lines().map_while(Result::ok) {
+        use std::io::Write;
+        let _ = writeln!(log, "{line}");
+        spinner.set_message(format!("{what}: {}", line.trim()));
+    }
+    let status = child.wait().map_err(io)?;
+    let err_text = err_thread.join().unwrap_or_default();
+    {
+        use std::io::Write;
+        let _ = writeln!(log, "{err_text}");
+    }
+    spinner.finish_and_clear();
+    if status.success() {
+        eprintln!("tacood: {what}: done");
+        Ok(())
+    } else {
+        eprintln!("{err_text}");
+        Err(PythonEnvError::Step { step: what.to_string(), venv: root.to_path_buf(), code: status.code(), log: log_path })
+    }
+}

@@ -1,0 +1,65 @@
+//! Seeded random demand with the `randomTrips.py` the eclipse-sumo wheel ships.
+
+use super::TrafficError;
+use crate::python_env::PythonEnv;
+use crate::scenario::{Demand, Scenario};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Write `<dir>/demand.rou.xml` (and `<dir>/demand.persons.xml` when pedestrians are asked for)
+/// for the scenario's seed; return the files to load.
+pub fn generate(sc: &Scenario, d: &Demand, env: &PythonEnv, dir: &Path) -> Result<Vec<PathBuf>, TrafficError> {
+    let net = sc.resolve(&sc.traffic.net);
+    let additional: Vec<String> =
+        sc.traffic.additional.iter().map(|p| sc.resolve(p).to_string_lossy().into_owned()).collect();
+    let mut files = Vec::new();
+    let vehicles = dir.join("demand.rou.xml");
+    let mut args = common_args(sc, &net, &vehicles, &d.prefix, d.period);
+    args.push(format!("--fringe-factor={}", d.fringe_factor));
+    args.push("--validate".into());
+    if !additional.is_empty() {
+        args.push(format!("--additional-files={}", additional.join(",")));
+    }
+    if let Some(vtype) = &d.vtype {
+        args.push(format!("--trip-attributes=type=\"{vtype}\""));
+    }
+    run(env, &args, "vehicles")?;
+    files.push(vehicles);
+    if let Some(p) = d.pedestrian_period {
+        let persons = dir.join("demand.persons.xml");
+        let mut args = common_args(sc, &net, &persons, &format!("{}ped", d.prefix), p);
+        args.push("--pedestrians".into());
+        args.push("--max-distance=150".into());
+        run(env, &args, "pedestrians")?;
+        files.push(persons);
+    }
+    Ok(files)
+}
+
+fn common_args(sc: &Scenario, net: &Path, out: &Path, prefix: &str, period: f64) -> Vec<String> {
+    vec![
+        format!("--net-file={}", net.display()),
+        format!("--output-trip-file={}", out.display()),
+        format!("--seed={}", sc.seed),
+        "--begin=0".into(),
+        format!("--end={}", sc.duration),
+        format!("--period={period}"),
+        format!("--prefix={prefix}"),
+    ]
+}
+
+fn run(env: &PythonEnv, args: &[String], what: &str) -> Result<(), TrafficError> {
+    let script = env.sumo_tool("randomTrips.py");
+    let out = Command::new(&env.python)
+        .arg(&script)
+        .args(args)
+        .env("SUMO_HOME", env.sumo_home())
+        .output()
+        .map_err(|e| TrafficError::Demand(format!("cannot run {}: {e}", script.display())))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+        return Err(TrafficError::Demand(format!("randomTrips.py ({what}) failed: {last}")));
+    }
+    Ok(())
+}

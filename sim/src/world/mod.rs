@@ -1,0 +1,130 @@
+//! The world the sensors see: flat ground, static blocks (buildings, RSU poles) and the shape
+//! of every moving object (a shared mesh scaled to its box, or the box itself). Built once.
+
+pub mod buildings;
+pub mod mesh;
+pub mod net;
+
+use crate::geometry::Box3;
+use crate::scenario::{AgentKind, Scenario};
+use crate::trajectory::ObjectInfo;
+use mesh::MeshModel;
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// What a ray hit, for the intensity model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Surface {
+    Ground,
+    Building,
+    Pole,
+    Vehicle,
+    Pedestrian,
+}
+
+impl Surface {
+    /// Diffuse reflectivity in [0, 1].
+    pub fn reflectivity(&self) -> f64 {
+        match self {
+            Surface::Ground => 0.25,
+            Surface::Building => 0.45,
+            Surface::Pole => 0.6,
+            Surface::Vehicle => 0.7,
+            Surface::Pedestrian => 0.35,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticBlock {
+    pub bbox: Box3,
+    pub surface: Surface,
+}
+
+/// How a moving object is represented for ray casting.
+#[derive(Debug, Clone)]
+pub enum Shape {
+    Box,
+    /// A unit-box model scaled to the object's (l, w, h).
+    Mesh(Arc<MeshModel>),
+}
+
+#[derive(Debug, Clone)]
+pub struct World {
+    pub ground_z: f64,
+    pub statics: Vec<StaticBlock>,
+    /// Models by name (`mesh::model_for_vclass`); empty when meshes are off.
+    pub models: HashMap<&'static str, Arc<MeshModel>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error(transparent)]
+    Net(#[from] net::NetError),
+    #[error(transparent)]
+    Poly(#[from] buildings::PolyError),
+    #[error(transparent)]
+    Mesh(#[from] mesh::MeshError),
+}
+
+/// Pole cross-section (m) and the gap left between its top and the sensor.
+const POLE_SIZE: f64 = 0.3;
+const POLE_GAP: f64 = 0.25;
+
+impl World {
+    /// An empty flat world at z = `ground_z` (tests, synthetic scenes).
+    pub fn flat(ground_z: f64) -> World {
+        World { ground_z, statics: vec![], models: HashMap::new() }
+    }
+
+    /// The scenario's world: buildings from `world.buildings` or generated around the net's
+    /// junctions, a pole under every RSU, and the wheel's meshes from `mesh_dir` unless
+    /// `world.meshes` is false.
+    pub fn build(sc: &Scenario, mesh_dir: Option<&Path>) -> Result<World, WorldError> {
+        let mut w = World::flat(0.0);
+        let poles: Vec<[f64; 3]> = sc.agents.iter().filter(|a| a.kind == AgentKind::Rsu).filter_map(|a| a.position).collect();
+        let blocks = match &sc.world.buildings {
+            Some(p) => buildings::from_poly_file(&sc.resolve(p))?,
+            None => {
+                let roads = net::RoadMap::load(&sc.resolve(&sc.traffic.net))?;
+                let keep: Vec<[f64; 2]> = poles.iter().map(|p| [p[0], p[1]]).collect();
+                let mut rng = crate::lidar::rng::stream(sc.seed, crate::lidar::rng::BUILDINGS, 0, 0, 0);
+                buildings::generate(&roads, &keep, &mut rng)
+            }
+        };
+        w.statics.extend(blocks.into_iter().map(|bbox| StaticBlock { bbox, surface: Surface::Building }));
+        for a in sc.agents.iter().filter(|a| a.kind == AgentKind::Rsu) {
+            let p = a.position.unwrap_or_default();
+            let h = (a.mount.z - POLE_GAP).max(0.1);
+            let bbox = Box3 { x: p[0] + a.mount.x, y: p[1] + a.mount.y, z: p[2] + h / 2.0, l: POLE_SIZE, w: POLE_SIZE, h, yaw: 0.0 };
+            w.statics.push(StaticBlock { bbox, surface: Surface::Pole });
+        }
+        if let (Some(dir), true) = (mesh_dir, sc.world.meshes.unwrap_or(true)) {
+            for name in ["car-normal-citrus", "car-microcargo-citrus", "car-minibus-citrus", "tram", "humanResting"] {
+                let path = dir.join(format!("{name}.obj"));
+                if path.is_file() {
+                    w.models.insert(name, Arc::new(mesh::load_obj(&path)?));
+                } else {
+                    tracing::warn!("mesh {} not found; objects that would use it are boxes", path.display());
+                }
+            }
+        }
+        Ok(w)
+    }
+
+    pub fn shape_of(&self, info: &ObjectInfo) -> Shape {
+        match mesh::model_for_vclass(&info.vclass).and_then(|n| self.models.get(n)) {
+            Some(m) => Shape::Mesh(m.clone()),
+            None => Shape::Box,
+        }
+    }
+
+    pub fn surface_of(info: &ObjectInfo) -> Surface {
+        if info.class == crate::trajectory::ObjectClass::Pedestrian {
+            Surface::Pedestrian
+        } else {
+            Surface::Vehicle
+        }
+    }
+}

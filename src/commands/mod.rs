@@ -1,0 +1,41 @@
+//! One module per subcommand, plus the arguments they share.
+
+pub mod check;
+pub mod eval;
+pub mod run;
+
+use std::path::PathBuf;
+
+/// Arguments of every command that takes a scenario.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Scenario YAML file (see scenarios/).
+    pub scenario: PathBuf,
+    /// Override a scenario field, e.g. `--set traffic.step_length=0.1` or
+    /// `--set agents.0.sensor=hdl-32e`; typed and validated like the file. Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+impl ScenarioArgs {
+    pub fn load(&self) -> anyhow::Result<sim::scenario::Scenario> {
+        Ok(sim::scenario::Scenario::load(&self.scenario, &self.overrides)?)
+    }
+}
+
+/// Bad input exits with 2, anything else with 1.
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    let bad_input = e.chain().any(|c| {
+        c.downcast_ref::<sim::scenario::ScenarioError>().is_some() || c.downcast_ref::<BadInput>().is_some()
+    });
+    if bad_input {
+        2
+    } else {
+        1
+    }
+}
+
+/// Marks an error as the user's input being wrong (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);

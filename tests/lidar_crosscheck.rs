@@ -1,0 +1,45 @@
+//! The fast column caster against the plain per-ray parry caster, on a busy scene.
+
+mod lidar_support;
+
+use lidar_support::*;
+use sim::scenario::{SensorOverrides, SensorPreset, Timing};
+
+fn compare(world: &sim::world::World, timing: Timing) {
+    let store = store_of(&busy_objects(), 10.0);
+    let o = SensorOverrides { azimuth_steps: Some(450), ..Default::default() };
+    let rigs = [
+        cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02),
+        rsu(1, spec(SensorPreset::Os128, o.clone()), [6.0, -10.0, 0.0], 0.05),
+    ];
+    for rig in &rigs {
+        let fast = sim::lidar::cast(world, &store, rig, 4, timing, 3).unwrap();
+        let slow = sim::lidar::reference::cast(world, &store, rig, 4, timing, 3).unwrap();
+        let key = |p: &sim::lidar::scan::Point| (p.t.to_bits(), p.ring);
+        let mut s = std::collections::HashMap::new();
+        for p in &slow.points {
+            s.insert(key(p), *p);
+        }
+        let mut mismatched = 0;
+        for p in &fast.points {
+            match s.get(&key(p)) {
+                Some(q) if q.object == p.object && (0..3).all(|a| (q.xyz[a] - p.xyz[a]).abs() < 1e-3) => {}
+                _ => mismatched += 1,
+            }
+        }
+        mismatched += slow.points.len().abs_diff(fast.points.len());
+        assert!(fast.points.iter().any(|p| p.object != 0));
+        // Grazing hits on box edges may fall either way between the two algorithms.
+        assert!(mismatched * 10_000 <= slow.points.len(), "{}: {mismatched} of {} points differ", rig.agent, slow.points.len());
+    }
+}
+
+#[test]
+fn fast_caster_matches_reference_on_boxes() {
+    compare(&busy_world(), Timing::Exact);
+}
+
+#[test]
+fn fast_caster_matches_reference_on_meshes_and_sectors() {
+    compare(&world_with_mesh(), Timing::Sectors(8));
+}

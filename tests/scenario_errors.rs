@@ -1,0 +1,76 @@
+//! `tacood check` on broken scenarios: exit code 2 and a message naming file, line, column, field.
+
+use std::path::Path;
+use std::process::Command;
+
+fn check(yaml: &str) -> (i32, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("broken.yaml");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    std::fs::write(&file, yaml.replace("NET", root.to_str().unwrap())).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tacood")).arg("check").arg(&file).current_dir(dir.path()).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).replace(&file.display().to_string(), "FILE"))
+}
+
+const GOOD: &str = "name: t\nseed: 1\nduration: 10\ntraffic:\n  engine: sumo\n  net: NET/t-junction/t-junction.net.xml\n";
+
+#[test]
+fn good_file_passes() {
+    let (code, err) = check(GOOD);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn unknown_key_names_line_column_and_expected_fields() {
+    let (code, err) = check(&format!("{GOOD}  step_lenght: 0.1\n"));
+    assert_eq!(code, 2);
+    assert!(err.contains("FILE:7:3"), "{err}");
+    assert!(err.contains("unknown field `step_lenght`") && err.contains("step_length"), "{err}");
+}
+
+#[test]
+fn broken_yaml_names_line_and_column() {
+    let (code, err) = check("name: t\nduration: [10\ntraffic: {}\n");
+    assert_eq!(code, 2);
+    assert!(err.contains("FILE:"), "{err}");
+}
+
+#[test]
+fn wrong_type_names_field_and_expected_form() {
+    let (code, err) = check(&GOOD.replace("duration: 10", "duration: soon"));
+    assert_eq!(code, 2);
+    assert!(err.contains("FILE:3:11") && err.contains("duration") && err.contains("f64"), "{err}");
+}
+
+#[test]
+fn unknown_sensor_preset_lists_the_presets() {
+    let y = format!("{GOOD}agents:\n  - {{id: a, kind: rsu, position: [0, 0, 0], sensor: hdl-65e, mount: [0, 0, 5, 0, 0, 0]}}\n");
+    let (code, err) = check(&y);
+    assert_eq!(code, 2);
+    assert!(err.contains("FILE:8:") && err.contains("hdl-65e") && err.contains("hdl-64e"), "{err}");
+}
+
+#[test]
+fn missing_network_names_the_field_and_path() {
+    let (code, err) = check(&GOOD.replace("NET/t-junction/t-junction.net.xml", "nowhere/x.net.xml"));
+    assert_eq!(code, 2);
+    assert!(err.contains("traffic.net") && err.contains("nowhere/x.net.xml") && err.contains("not found"), "{err}");
+}
+
+#[test]
+fn bad_override_names_the_key() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
+    let out = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["check", dir.to_str().unwrap(), "--set", "traffic.step_length=fast"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(err.contains("traffic.step_length") && err.contains("f64"), "{err}");
+    let ok = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["check", dir.to_str().unwrap(), "--set", "agents.1.sensor=vlp-16", "--print"])
+        .output()
+        .unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("vlp-16"));
+}
