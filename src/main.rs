@@ -23,8 +23,11 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Run(commands::run::Args),
+    Bench(commands::bench::Args),
     Check(commands::check::Args),
     Eval(commands::eval::Args),
+    Generate(commands::generate::Args),
+    Train(commands::train::Args),
 }
 
 fn main() -> ExitCode {
@@ -36,8 +39,11 @@ fn main() -> ExitCode {
         .init();
     let result = match cli.command {
         Command::Run(a) => commands::run::main(a),
+        Command::Bench(a) => commands::bench::main(a),
         Command::Check(a) => commands::check::main(a),
         Command::Eval(a) => commands::eval::main(a),
+        Command::Generate(a) => commands::generate::main(a),
+        Command::Train(a) => commands::train::main(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

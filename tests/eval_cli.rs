@@ -32,7 +32,8 @@ fn detections_equal_to_ground_truth_score_100() {
     let out = dir.path().join("scores");
     let run = eval(dir.path(), &dets, &out);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(m["AP@0.5"], 100.0);
     assert_eq!(m["AP@0.7"], 100.0);
     assert_eq!(m["AP@0.5/fast"], 100.0);

@@ -2,6 +2,10 @@
 
 /// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
 pub mod boxes;
+/// The closed loop of `tacood run`: traffic -> frames -> model -> detections -> scores.
+pub mod closed_loop;
+/// Reference detectors without learning (oracle-aligned, -observed, -extrapolated).
+pub mod oracle;
 /// Scoring: ground truth and detections files, matching, AP, metrics.json, PR plot.
 pub mod eval;
 /// Detection heads: box coding, targets, focal / smooth-L1 losses, the center head.

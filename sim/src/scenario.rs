@@ -283,7 +283,6 @@ pub enum ModelKind {
     OracleAligned,
     OracleObserved,
     OracleExtrapolated,
-    Streamlts,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -39,11 +39,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let gt = eval::load_ground_truth(&a.data).map_err(bad)?;
     let dets = eval::read_detections(&a.detections).map_err(bad)?;
     let frames = eval::pair_frames(&gt, &dets).map_err(|k| {
-        BadInput(format!(
-            "{}: frame {k} has no ground truth in {}",
-            a.detections.display(),
-            a.data.display()
-        ))
+        BadInput(format!("{}: frame {k} has no ground truth in {}", a.detections.display(), a.data.display()))
     })?;
     let mut cfg = EvalConfig { range: a.range, ..EvalConfig::default() };
     cfg.nms.score_threshold = a.score_threshold;

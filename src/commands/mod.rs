@@ -1,8 +1,11 @@
 //! One module per subcommand, plus the arguments they share.
 
+pub mod bench;
 pub mod check;
 pub mod eval;
+pub mod generate;
 pub mod run;
+pub mod train;
 
 use std::path::PathBuf;
 

@@ -1,13 +1,17 @@
-//! `tacood run`: simulate a scenario's traffic and write its trajectories and a summary.
+//! `tacood run`: the closed loop on one scenario.
 
 use super::ScenarioArgs;
 use anyhow::Context;
 use std::path::PathBuf;
 
-/// Simulate a scenario with SUMO (libsumo, in process) and write into the output folder:
-/// `trajectories.csv` (t,id,class,x,y,z,yaw,l,w,h,speed; box centres), `summary.json`,
-/// `events.jsonl` (departures, arrivals, teleports, collisions), the resolved `scenario.yaml`
-/// and SUMO's logs.
+/// Run the closed loop on a scenario: SUMO traffic (libsumo, in process), LiDAR frames for its
+/// agents, the `perception.model` detector, scoring against time-aligned ground truth.
+///
+/// Writes into the output folder: `trajectories.csv` (t,id,class,x,y,z,yaw,l,w,h,speed; box
+/// centres), `summary.json`, `events.jsonl` (departures, arrivals, teleports, collisions),
+/// SUMO's logs under `sumo/`, the frames under `run/<name>/` (dataset layout), and, when the
+/// scenario has agents, `detections.jsonl`, `metrics.json` and `pr_curve.png`. A re-run of the
+/// identical scenario into the same folder reuses its frames and re-scores.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
@@ -15,7 +19,7 @@ pub struct Args {
     /// Output folder (default: the scenario's `output.dir`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// No progress bar.
+    /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
 }
@@ -24,24 +28,28 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
     let out = a.out.clone().unwrap_or_else(|| sc.output.dir.clone());
     std::fs::create_dir_all(&out).with_context(|| format!("creating output folder {}", out.display()))?;
-    let (store, summary) = sim::traffic::simulate(&sc, Some(&out), !a.quiet)
-        .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
-    let write = |name: &str, bytes: &[u8]| {
-        sim::export::atomic_write(&out.join(name), bytes).with_context(|| format!("writing {}", out.join(name).display()))
-    };
-    write("scenario.yaml", sc.resolved_yaml().as_bytes())?;
-    write("trajectories.csv", sim::export::trajectories_csv(&store).as_bytes())?;
-    let mut events = String::new();
-    for e in &store.events {
-        events.push_str(&serde_json::to_string(e)?);
-        events.push('\n');
+    let started = std::time::Instant::now();
+    let report = perception::closed_loop::run(&sc, &out, !a.quiet)
+        .with_context(|| format!("running {}", a.scenario.scenario.display()))?;
+    if let Some(t) = &report.traffic {
+        println!(
+            "traffic: {} s simulated in {:.2} s, {} objects (max {} at once), {} teleports, {} collisions",
+            sc.duration, t.wall_seconds, t.objects, t.max_concurrent, t.teleports, t.collisions
+        );
+    } else {
+        println!("frames: reused from {} (identical scenario)", report.dataset.display());
     }
-    write("events.jsonl", events.as_bytes())?;
-    write("summary.json", serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    println!(
-        "{}: {} s simulated in {:.2} s wall, {} objects (max {} at once), {} teleports, {} collisions -> {}",
-        sc.name, sc.duration, summary.wall_seconds, summary.objects, summary.max_concurrent, summary.teleports,
-        summary.collisions, out.display()
-    );
+    if let Some(g) = &report.generated {
+        println!("lidar: {} frames, {} revolutions, {} points in {:.2} s of casting", g.frames, g.revolutions_cast, g.points, g.cast_seconds);
+    }
+    if let Some(m) = &report.metrics {
+        let f = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{v:.2}"));
+        println!(
+            "{:?} at latency {} s: AP@0.3 {} AP@0.5 {} AP@0.7 {} ({} frames, {} objects)",
+            sc.perception.model, sc.communication.latency, f(m.ap(0.3)), f(m.ap(0.5)), f(m.ap(0.7)), m.num_frames, m.num_gt
+        );
+    }
+    sim::export::atomic_write(&out.join("scenario.yaml"), sc.resolved_yaml().as_bytes())?;
+    println!("{} done in {:.1} s -> {}", sc.name, started.elapsed().as_secs_f64(), out.display());
     Ok(())
 }

@@ -21,7 +21,7 @@ pub struct DetectorConfig {
 
 /// Where training and held-out frames come from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "snake_case")]
+#[serde(deny_unknown_fields, rename_all = "snake_case", tag = "source")]
 pub enum DataConfig {
     /// Seeded synthetic scenes (`train::synthetic`), with or without augmentation.
     Synthetic {
@@ -86,7 +86,10 @@ impl DetectorConfig {
         // The backbone reader has already read the file once; reading it again cannot fail differently.
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let de = serde_norway::Deserializer::from_str(&text);
-        let s: Sections = serde_path_to_error::deserialize(de).map_err(|e| err(format!("{}: {}", e.path(), e.inner())))?;
+        let s: Sections = serde_path_to_error::deserialize(de).map_err(|e| {
+            let (path, inner) = (e.path().to_string(), e.inner().to_string());
+            err(if inner.starts_with(&path) { inner } else { format!("{path}: {inner}") })
+        })?;
         let cfg = DetectorConfig { backbone, head: s.head, loss: s.loss, train: s.train, data: s.data, inference: s.inference };
         cfg.validate().map_err(err)?;
         Ok(cfg)

@@ -75,3 +75,50 @@ impl Detector {
         Ok(postprocess(&boxes, &kept_scores, nms).into_iter().map(|k| (boxes[k], kept_scores[k] as f64)).collect())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::synthetic::scene;
+    use crate::train::ParamStore;
+    use std::path::Path;
+
+    #[test]
+    fn every_parameter_on_the_detection_path_gets_a_gradient() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        let store = ParamStore::new(0);
+        let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data;
+        let s = scene(scenes, 0);
+        let losses = det.loss(&s.points, &s.boxes, &cfg.loss).unwrap();
+        let grads = losses.total().unwrap().backward().unwrap();
+        let mut checked = 0;
+        for (name, v) in store.vars() {
+            // Running statistics are not trained; P~g feeds TempFusion, which this detector lacks.
+            if name.ends_with("running_mean") || name.ends_with("running_var") || name.contains("to_global") {
+                continue;
+            }
+            let g = grads.get(&v).unwrap_or_else(|| panic!("{name} has no gradient"));
+            let n = g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
+            assert!(n > 0.0, "{name} has a zero gradient");
+            checked += 1;
+        }
+        assert!(checked > 20, "{checked} parameters checked");
+    }
+
+    #[test]
+    fn detections_are_decoded_near_their_cells_and_sorted() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        let det = Detector::new(&cfg, ParamStore::new(0).var_builder(&Device::Cpu)).unwrap();
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data;
+        // An untrained head scores everything near the prior (0.01); with no threshold all cells
+        // come through NMS, by descending score, each within a few metres of the grid.
+        let nms = NmsConfig { score_threshold: 0.0, iou_threshold: 0.1, max_boxes: 50 };
+        let d = det.detect(&scene(scenes, 1).points, &nms).unwrap();
+        assert!(!d.is_empty() && d.len() <= 50);
+        assert!(d.windows(2).all(|w| w[0].1 >= w[1].1));
+        assert!(d.iter().all(|(b, s)| *s < 0.2 && b.x.abs() < 20.0 && b.y.abs() < 20.0 && b.l > 0.0));
+    }
+}

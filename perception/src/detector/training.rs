@@ -9,6 +9,7 @@ use crate::train::log::plot_losses;
 use crate::train::memory::peak_rss_bytes;
 use crate::train::{ParamStore, TrainError, Trainer};
 use candle_core::Device;
+use sim::export::atomic_write;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone)]
@@ -46,6 +47,8 @@ pub enum DetectorError {
     Train(#[from] TrainError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    #[error("{0} already holds checkpoints of a run: pass --resume to continue it, or choose another output folder")]
+    OutputInUse(PathBuf),
 }
 
 impl From<candle_core::Error> for DetectorError {
@@ -65,12 +68,16 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     };
     std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
     let copy = opts.out.join("config.yaml");
-    std::fs::copy(&opts.config, &copy).map_err(io(&copy))?;
+    let text = std::fs::read(&opts.config).map_err(io(&opts.config))?;
+    atomic_write(&copy, &text).map_err(io(&copy))?;
 
     let device = Device::Cpu;
     let store = ParamStore::new(cfg.train.seed);
     let detector = Detector::new(&cfg, store.var_builder(&device))?;
     let mut trainer = Trainer::new(cfg.train.clone(), store.clone(), &opts.out, &device)?;
+    if !opts.resume && crate::train::checkpoint::latest(&trainer.checkpoint_dir())?.is_some() {
+        return Err(DetectorError::OutputInUse(opts.out.clone()));
+    }
     let resumed_from = if opts.resume { trainer.resume()? } else { None };
     let DataConfig::Synthetic { scenes, augment } = &cfg.data;
     let objective = SyntheticObjective { detector: &detector, scenes, loss: &cfg.loss, augment: *augment };
@@ -86,7 +93,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let metrics = score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });
     let metrics_path = opts.out.join("metrics.json");
     let json = serde_json::to_vec_pretty(&metrics.to_json()).expect("metrics serialise");
-    std::fs::write(&metrics_path, json).map_err(io(&metrics_path))?;
+    atomic_write(&metrics_path, &json).map_err(io(&metrics_path))?;
 
     Ok(TrainReport {
         resumed_from,
@@ -100,4 +107,38 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
         log: trainer.log_path(),
         plot,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml")
+    }
+
+    fn again_opts(out: &Path) -> TrainOptions {
+        TrainOptions { config: tiny(), out: out.into(), steps: None, resume: true, progress: false }
+    }
+
+    #[test]
+    fn tiny_run_lowers_the_loss_and_writes_its_outputs() {
+        let out = tempfile::tempdir().unwrap();
+        let opts = TrainOptions { config: tiny(), out: out.path().into(), steps: None, resume: false, progress: false };
+        let r = train(&opts).unwrap();
+        assert_eq!(r.steps_done, 12);
+        let (_, rows) = crate::train::log::TrainLog::read(&r.log).unwrap();
+        let mean = |s: &[Vec<f64>]| s.iter().map(|r| r[1]).sum::<f64>() / s.len() as f64;
+        // 4 scenes, no augmentation: the last epoch's mean loss is below the first's.
+        assert!(mean(&rows[8..12]) < mean(&rows[0..4]), "{rows:?}");
+        for f in ["loss.png", "metrics.json", "detections.jsonl", "config.yaml", "checkpoints/step-000012/state.json"] {
+            assert!(out.path().join(f).exists(), "{f} missing");
+        }
+        // Resuming a finished run trains nothing more and keeps the log.
+        let again = train(&TrainOptions { resume: true, ..opts.clone() }).unwrap();
+        assert_eq!((again.resumed_from, again.steps_done, again.first_loss), (Some(12), 12, None));
+        assert_eq!(crate::train::log::TrainLog::read(&r.log).unwrap().1.len(), 12);
+        // Starting afresh over a run's checkpoints is refused.
+        assert!(matches!(train(&TrainOptions { resume: false, ..again_opts(out.path()) }), Err(DetectorError::OutputInUse(_))));
+    }
 }

@@ -44,8 +44,11 @@ impl FromStr for EvalRange {
         if v.len() != 6 {
             return Err(format!("expected 6 numbers x0,y0,z0,x1,y1,z1, got {}", v.len()));
         }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err("bounds must be finite numbers".into());
+        }
         let r = EvalRange { min: [v[0], v[1], v[2]], max: [v[3], v[4], v[5]] };
-        if (0..3).any(|i| !(r.min[i] < r.max[i])) {
+        if (0..3).any(|i| r.min[i] >= r.max[i]) {
             return Err("each lower bound (x0, y0, z0) must be below its upper bound (x1, y1, z1)".into());
         }
         Ok(r)
@@ -76,6 +79,7 @@ mod tests {
         assert!("1,2,3".parse::<EvalRange>().unwrap_err().contains("6 numbers"));
         assert!("a,0,0,1,1,1".parse::<EvalRange>().unwrap_err().contains("`a`"));
         assert!("0,0,0,1,-1,1".parse::<EvalRange>().unwrap_err().contains("lower bound"));
+        assert!("0,0,0,1,NaN,1".parse::<EvalRange>().unwrap_err().contains("finite"));
         assert_eq!("-140.8,-38.4,-3,140.8,38.4,1".parse::<EvalRange>().unwrap(), EvalRange::OPV2VT);
     }
 }

@@ -47,9 +47,7 @@ pub struct FramePair<'a> {
 /// an error, returned as its number.
 pub fn pair_frames<'a>(gt: &'a [GtFrame], dets: &'a [FrameDetections]) -> Result<Vec<FramePair<'a>>, u64> {
     let by_frame: std::collections::HashMap<u64, &GtFrame> = gt.iter().map(|f| (f.frame, f)).collect();
-    dets.iter()
-        .map(|d| by_frame.get(&d.frame).map(|&g| FramePair { gt: g, detections: d }).ok_or(d.frame))
-        .collect()
+    dets.iter().map(|d| by_frame.get(&d.frame).map(|&g| FramePair { gt: g, detections: d }).ok_or(d.frame)).collect()
 }
 
 /// Results at one IoU threshold.
@@ -143,9 +141,10 @@ pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
         .iter()
         .flat_map(|f| {
             let matches = match_greedy(&f.ious, f.gts.len(), CENTER_ERROR_IOU);
-            matches.into_iter().zip(&f.preds).filter_map(|(m, (p, _))| {
-                m.map(|g| (p.x - f.gts[g].bbox.x).hypot(p.y - f.gts[g].bbox.y))
-            })
+            matches
+                .into_iter()
+                .zip(&f.preds)
+                .filter_map(|(m, (p, _))| m.map(|g| (p.x - f.gts[g].bbox.x).hypot(p.y - f.gts[g].bbox.y)))
         })
         .collect();
     Metrics {
@@ -253,7 +252,11 @@ mod tests {
     }
 
     fn dets(frame: u64, boxes: &[(Box3, f64)]) -> FrameDetections {
-        FrameDetections { frame, boxes: boxes.iter().map(|b| b.0).collect(), scores: boxes.iter().map(|b| b.1).collect() }
+        FrameDetections {
+            frame,
+            boxes: boxes.iter().map(|b| b.0).collect(),
+            scores: boxes.iter().map(|b| b.1).collect(),
+        }
     }
 
     fn run(gts: &[GtFrame], ds: &[FrameDetections]) -> Metrics {
@@ -263,10 +266,8 @@ mod tests {
     #[test]
     fn detections_equal_to_ground_truth_score_100_at_every_threshold() {
         let gts = [gt(0, &[(car(10.0, 0.0), 0.0), (car(20.0, 5.0), 12.0)]), gt(1, &[(car(-30.0, 3.0), 5.0)])];
-        let ds: Vec<_> = gts
-            .iter()
-            .map(|g| dets(g.frame, &g.objects.iter().map(|o| (o.bbox, 0.9)).collect::<Vec<_>>()))
-            .collect();
+        let ds: Vec<_> =
+            gts.iter().map(|g| dets(g.frame, &g.objects.iter().map(|o| (o.bbox, 0.9)).collect::<Vec<_>>())).collect();
         let m = run(&gts, &ds);
         for t in &m.thresholds {
             assert_eq!(t.ap, Some(100.0), "AP@{}", t.iou);
@@ -314,9 +315,9 @@ mod tests {
             0,
             &[
                 (car(0.0, 0.0), 0.9),
-                (car(0.2, 0.0), 0.8),                          // suppressed by NMS, not a FP
-                (car(30.0, 0.0), 0.4),                         // below the score threshold
-                (Box3 { z: 2.0, ..car(-20.0, 0.0) }, 0.95),    // above the z range
+                (car(0.2, 0.0), 0.8),                       // suppressed by NMS, not a FP
+                (car(30.0, 0.0), 0.4),                      // below the score threshold
+                (Box3 { z: 2.0, ..car(-20.0, 0.0) }, 0.95), // above the z range
             ],
         )];
         let m = run(&gts, &ds);

@@ -5,7 +5,9 @@
 //! - `tensor`: `SparseTensor` = features + cached coordinate set.
 //! - `conv_op`: the fused gather-GEMM-scatter op with its backward; `conv`: the `SparseConv` layer.
 //! - `voxelize`: points -> voxels and the point-MLP input features; `scatter_mean`: per-voxel mean.
+//! - `bench`: fixed maps of a ray-cast street scene and timings for `tacood bench perception`.
 
+pub mod bench;
 pub mod cache;
 pub mod conv;
 pub mod conv_op;

@@ -39,6 +39,7 @@ pub fn save(dir: &Path, store: &ParamStore, opt: &AdamW, state: &TrainState) -> 
     candle_core::safetensors::save(&opt.state(), tmp.join(OPTIMIZER))?;
     let json = serde_json::to_vec_pretty(state).expect("state serialises");
     std::fs::write(tmp.join(STATE), json).map_err(TrainError::io(tmp.join(STATE)))?;
+    // The folder rename below is the atomic step; the files inside are written once, in the temp folder.
     if final_dir.exists() {
         std::fs::remove_dir_all(&final_dir).map_err(TrainError::io(&final_dir))?;
     }

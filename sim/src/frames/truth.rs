@@ -40,6 +40,8 @@ pub struct ObservedRecord {
     pub box_sensor: Box3,
     /// Mean firing time of the points on the object; nearest-azimuth time when none.
     pub time: f64,
+    /// World velocity [vx, vy] at `time`.
+    pub velocity: [f64; 2],
     pub num_points: usize,
 }
 
@@ -64,6 +66,8 @@ pub struct FrameRecord {
     pub t_aligned: f64,
     pub aligned: Aligned,
     pub ego: String,
+    /// The ego sensor's world pose at `t_aligned` (the frame of every `*_ego` field).
+    pub ego_pose_aligned: Pose,
     pub agents: Vec<AgentRecord>,
     pub objects: Vec<ObjectRecord>,
 }
@@ -156,7 +160,14 @@ pub fn ground_truth(rigs: &[SensorRig], store: &TrajectoryStore, plan: &FramePla
             if num_points == 0 && dist > r.spec.max_range {
                 continue;
             }
-            observed.push(ObservedRecord { agent: r.agent.clone(), bbox: b, box_sensor: b.in_frame(&sensor), time, num_points });
+            observed.push(ObservedRecord {
+                agent: r.agent.clone(),
+                bbox: b,
+                box_sensor: b.in_frame(&sensor),
+                time,
+                velocity: o.velocity,
+                num_points,
+            });
         }
         objects.push(ObjectRecord {
             id: info.id,
@@ -170,5 +181,13 @@ pub fn ground_truth(rigs: &[SensorRig], store: &TrajectoryStore, plan: &FramePla
             observed,
         });
     }
-    Ok(FrameRecord { frame: plan.frame, t_aligned: plan.t_aligned, aligned: plan.aligned, ego: ego.agent.clone(), agents, objects })
+    Ok(FrameRecord {
+        frame: plan.frame,
+        t_aligned: plan.t_aligned,
+        aligned: plan.aligned,
+        ego: ego.agent.clone(),
+        ego_pose_aligned: ego_pose,
+        agents,
+        objects,
+    })
 }

@@ -1,0 +1,106 @@
+//! The closed loop of `tacood run`: traffic -> frames (points + ground truth) -> the scenario's
+//! model -> detections -> scores, all written into one output folder.
+
+use crate::eval::{self, EvalConfig, EvalRange, FrameDetections, Metrics};
+use sim::dataset::{self, Options};
+use sim::frames::FrameRecord;
+use sim::scenario::Scenario;
+use sim::traffic::RunSummary;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error(transparent)]
+    Traffic(#[from] sim::traffic::TrafficError),
+    #[error(transparent)]
+    World(#[from] sim::world::WorldError),
+    #[error(transparent)]
+    Dataset(#[from] dataset::DatasetError),
+    #[error(transparent)]
+    Input(#[from] eval::InputError),
+    #[error("{path}: {message}")]
+    Frames { path: PathBuf, message: String },
+    #[error("writing {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Plot(String),
+}
+
+/// What one loop produced.
+#[derive(Debug)]
+pub struct LoopReport {
+    /// The scenario folder of the generated frames.
+    pub dataset: PathBuf,
+    /// None when the frames of an identical earlier run were reused.
+    pub traffic: Option<RunSummary>,
+    pub generated: Option<dataset::Summary>,
+    pub frames: usize,
+    pub metrics: Option<Metrics>,
+}
+
+/// Simulate, generate frames into `<out>/run/<name>/`, detect with `perception.model`, and write
+/// `detections.jsonl`, `metrics.json` and `pr_curve.png` into `out`. Frames of an earlier run of
+/// the identical resolved scenario are reused (they are deterministic), so a re-run re-scores.
+pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, LoopError> {
+    // The frames depend on everything but the perception section: another model or range
+    // re-scores the same frames.
+    let sim_sc = Scenario { perception: Default::default(), ..sc.clone() };
+    let dir = dataset::scenario_dir(sc, out, "run")?;
+    let reuse = dir.join("frames.jsonl").is_file()
+        && std::fs::read_to_string(dir.join("scenario.yaml")).is_ok_and(|y| y == sim_sc.resolved_yaml());
+    let (mut traffic, mut generated) = (None, None);
+    if !reuse {
+        let (store, summary) = sim::traffic::simulate(sc, Some(&out.join("sumo")), progress)?;
+        write(out, "trajectories.csv", sim::export::trajectories_csv(&store).as_bytes())?;
+        write(out, "summary.json", serde_json::to_string_pretty(&summary).expect("summary serialises").as_bytes())?;
+        let events: String = store.events.iter().map(|e| serde_json::to_string(e).expect("event serialises") + "\n").collect();
+        write(out, "events.jsonl", events.as_bytes())?;
+        traffic = Some(summary);
+        if sc.agents.is_empty() {
+            return Ok(LoopReport { dataset: dir, traffic, generated, frames: 0, metrics: None });
+        }
+        let env = sim::python_env::PythonEnv::ensure().map_err(sim::traffic::TrafficError::from)?;
+        let world = sim::world::World::build(sc, Some(&env.mesh_dir()))?;
+        let opts = Options { split: "run".into(), progress, render: false };
+        generated = Some(dataset::write(&sim_sc, &store, &world, out, &opts)?);
+    }
+    let records = read_frames(&dir.join("frames.jsonl"))?;
+    let detections: Vec<FrameDetections> =
+        records.iter().map(|f| crate::oracle::detect(sc.perception.model, f)).collect();
+    let dets_path = out.join("detections.jsonl");
+    eval::write_detections(&dets_path, &detections).map_err(|source| LoopError::Io { path: dets_path, source })?;
+    let gt = eval::load_ground_truth(&dir)?;
+    let pairs = eval::pair_frames(&gt, &detections).map_err(|k| LoopError::Frames {
+        path: dir.join("frames.jsonl"),
+        message: format!("frame {k} has no ground truth"),
+    })?;
+    let r = sc.perception.eval_range;
+    let mut cfg = EvalConfig { range: EvalRange { min: [r[0], r[1], r[2]], max: [r[3], r[4], r[5]] }, ..EvalConfig::default() };
+    cfg.nms.score_threshold = sc.perception.score_threshold;
+    let metrics = eval::evaluate(&pairs, &cfg);
+    let mut json = serde_json::to_value(metrics.to_json()).expect("metrics serialise");
+    json["model"] = serde_json::json!(sc.perception.model);
+    json["latency"] = serde_json::json!(sc.communication.latency);
+    json["scenario"] = serde_json::json!(sc.name);
+    write(out, "metrics.json", (serde_json::to_string_pretty(&json).expect("json") + "\n").as_bytes())?;
+    let png = eval::plot::pr_plot_png(&metrics).map_err(|e| LoopError::Plot(e.to_string()))?;
+    write(out, "pr_curve.png", &png)?;
+    Ok(LoopReport { dataset: dir, traffic, generated, frames: records.len(), metrics: Some(metrics) })
+}
+
+fn write(out: &Path, name: &str, bytes: &[u8]) -> Result<(), LoopError> {
+    let path = out.join(name);
+    sim::export::atomic_write(&path, bytes).map_err(|source| LoopError::Io { path, source })
+}
+
+/// Every frame record of a frames.jsonl.
+pub fn read_frames(path: &Path) -> Result<Vec<FrameRecord>, LoopError> {
+    let text = std::fs::read_to_string(path).map_err(|e| LoopError::Frames { path: path.into(), message: e.to_string() })?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|e| LoopError::Frames { path: path.into(), message: format!("line {}: {e}", i + 1) })
+        })
+        .collect()
+}

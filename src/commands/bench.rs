@@ -1,0 +1,187 @@
+//! `tacood bench <target>`: speed measurements, written to `results/` with command, machine, date.
+
+use anyhow::{bail, Context};
+use perception::sparse::bench as pb;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Time a part of the pipeline and compare it with a reference implementation.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// What to benchmark.
+    #[arg(value_enum)]
+    pub target: Target,
+    /// Timed repetitions per layer (the median is reported), after one warm-up run.
+    #[arg(long, default_value_t = 7)]
+    pub reps: usize,
+    /// Threads on both sides (rayon/candle and PyTorch).
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Python venv holding PyTorch; created and filled on first use (pip, about 5 GB).
+    #[arg(long, default_value = ".venv-bench")]
+    pub venv: PathBuf,
+    /// Markdown table written here (atomically).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Target {
+    /// Sparse convs (fwd+bwd) and attention against PyTorch CPU on the same kernel maps.
+    Perception,
+}
+
+pub fn main(a: Args) -> anyhow::Result<()> {
+    if a.reps == 0 || a.threads == 0 {
+        return Err(super::BadInput("--reps and --threads must be at least 1".into()).into());
+    }
+    match a.target {
+        Target::Perception => perception(&a),
+    }
+}
+
+/// The PyTorch side, compiled in so the bench runs from any directory.
+const TORCH_SCRIPT: &str = include_str!("../../perception/bench/sparse_bench.py");
+const TORCH_VERSION: &str = "2.13.0";
+
+fn perception(a: &Args) -> anyhow::Result<()> {
+    // Same thread count for our kernels (rayon), candle's matmul (reads RAYON_NUM_THREADS) and torch.
+    std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
+    rayon::ThreadPoolBuilder::new().num_threads(a.threads).build_global().context("setting up the rayon thread pool")?;
+    let python = ensure_torch(&a.venv)?;
+
+    eprintln!("building kernel maps of the street scene ...");
+    let cases = pb::conv_cases(1)?;
+    let dir = tempfile::tempdir().context("creating a temporary folder for the maps")?;
+    pb::export_cases(&cases, dir.path()).context("exporting the kernel maps")?;
+    let script = dir.path().join("sparse_bench.py");
+    std::fs::write(&script, TORCH_SCRIPT).context("writing the PyTorch script")?;
+
+    let mut ours = Vec::new();
+    for c in &cases {
+        eprintln!("ours: {}", c.name);
+        ours.push(pb::time_conv(c, a.reps)?);
+    }
+    eprintln!("ours: attention");
+    let our_att = pb::time_attention(a.reps)?;
+
+    eprintln!("PyTorch: same layers ...");
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg(dir.path())
+        .arg(a.reps.to_string())
+        .arg(a.threads.to_string())
+        .env("OMP_NUM_THREADS", a.threads.to_string())
+        .env("MKL_NUM_THREADS", a.threads.to_string())
+        .output()
+        .with_context(|| format!("running {}", python.display()))?;
+    if !out.status.success() {
+        bail!("the PyTorch bench failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let torch: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the PyTorch bench's JSON output")?;
+    let timing = |v: &serde_json::Value| -> anyhow::Result<pb::Timing> {
+        let f = |k: &str| v[k].as_f64().with_context(|| format!("PyTorch output lacks {k}"));
+        Ok(pb::Timing { forward_ms: f("forward_ms")?, total_ms: f("total_ms")? })
+    };
+    let theirs: Vec<pb::Timing> = torch["convs"]
+        .as_array()
+        .context("PyTorch output lacks convs")?
+        .iter()
+        .map(timing)
+        .collect::<anyhow::Result<_>>()?;
+    let their_att = timing(&torch["attention"])?;
+    if theirs.len() != cases.len() {
+        bail!("PyTorch timed {} conv layers, we timed {}", theirs.len(), cases.len());
+    }
+
+    let mut table = String::from(
+        "| layer | pairs | ours fwd (ms) | ours fwd+bwd (ms) | PyTorch fwd (ms) | PyTorch fwd+bwd (ms) | ours / PyTorch (fwd+bwd) |\n|---|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let row = |name: &str, pairs: String, o: &pb::Timing, t: &pb::Timing| {
+        format!(
+            "| {name} | {pairs} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |\n",
+            o.forward_ms,
+            o.total_ms,
+            t.forward_ms,
+            t.total_ms,
+            o.total_ms / t.total_ms
+        )
+    };
+    for ((c, o), t) in cases.iter().zip(&ours).zip(&theirs) {
+        table += &row(&c.name, c.map.num_pairs().to_string(), o, t);
+    }
+    let (h, lq, lk, d) = pb::ATTENTION;
+    table += &row(&format!("attention {h} heads {lq}x{lk} d={d} + projections (PyTorch: SDPA)"), "-".into(), &our_att, &their_att);
+    let ours_sum: f64 = ours.iter().map(|t| t.total_ms).sum();
+    let theirs_sum: f64 = theirs.iter().map(|t| t.total_ms).sum();
+    let ratio = ours_sum / theirs_sum;
+    let att_ratio = our_att.total_ms / their_att.total_ms;
+
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let report = format!(
+        "# Perception layer benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {} (ours: rayon + gemm; PyTorch {} with {} threads)\n- scene: ray-cast 64-beam street scene, 0.4 m voxels, f32, median of {} runs after a warm-up\n\n{table}\nSparse convs summed: ours {ours_sum:.1} ms, PyTorch {theirs_sum:.1} ms (fwd+bwd).\n\nsparse_conv_vs_pytorch={ratio:.3}\nattention_vs_sdpa={att_ratio:.3}\n",
+        machine(),
+        date(),
+        a.threads,
+        torch["torch"].as_str().unwrap_or("?"),
+        torch["threads"],
+        a.reps,
+    );
+    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    sim::export::atomic_write(&path, report.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    print!("{table}");
+    println!("attention_vs_sdpa={att_ratio:.3}");
+    println!("results: {}", path.display());
+    println!("sparse_conv_vs_pytorch={ratio:.3}");
+    Ok(())
+}
+
+/// The venv's python with PyTorch importable; creates the venv and installs torch on first use.
+fn ensure_torch(venv: &Path) -> anyhow::Result<PathBuf> {
+    let python = venv.join("bin").join("python");
+    let has_torch = |p: &Path| Command::new(p).args(["-c", "import torch, numpy"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if python.exists() && has_torch(&python) {
+        return Ok(python);
+    }
+    eprintln!("installing PyTorch {TORCH_VERSION} (CPU use of the PyPI build, about 5 GB) into {} ...", venv.display());
+    if !python.exists() {
+        let st = Command::new("python3").args(["-m", "venv"]).arg(venv).status().context("running python3 -m venv")?;
+        if !st.success() {
+            bail!("python3 -m venv {} failed", venv.display());
+        }
+    }
+    // PyPI serves only the CUDA build; it imports only with its CUDA libraries present, and runs on the CPU.
+    let st = Command::new(&python)
+        .args(["-m", "pip", "install", "--progress-bar", "on", &format!("torch=={TORCH_VERSION}"), "numpy"])
+        .status()
+        .context("running pip")?;
+    if !st.success() || !has_torch(&python) {
+        bail!("installing PyTorch into {} failed (see pip's output above)", venv.display());
+    }
+    Ok(python)
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .unwrap_or_else(|| "unknown CPU".into());
+    let mem_gib = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|s| s.lines().next().and_then(|l| l.split_whitespace().nth(1)).and_then(|k| k.parse::<f64>().ok()))
+        .map(|kib| kib / 1024.0 / 1024.0)
+        .unwrap_or(0.0);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0);
+    format!("{cpu}, {cores} cores, {mem_gib:.0} GiB, no GPU")
+}
+
+fn date() -> String {
+    Command::new("date")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}

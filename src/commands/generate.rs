@@ -1,0 +1,77 @@
+//! `tacood generate`: simulate a scenario and write its LiDAR dataset.
+
+use super::{BadInput, ScenarioArgs};
+use anyhow::Context;
+use sim::dataset::{self, DatasetError};
+use std::path::PathBuf;
+
+/// Simulate a scenario (SUMO traffic, then every agent's rotating LiDAR cast column by column
+/// at each column's own firing time) and write the dataset of conventions.md:
+/// `<out>/<split>/<scenario>/{scenario.yaml, trajectories.csv, frames.jsonl, <agent>/<frame>.pcd}`.
+/// An existing complete dataset is refused; an interrupted one (no frames.jsonl yet) of the
+/// same resolved scenario is resumed.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output root (default: the scenario's `output.dir`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Dataset split folder.
+    #[arg(long, default_value = "train")]
+    pub split: String,
+    /// Also write bird's-eye-view PNGs of every frame (one per agent and one fused) under `render/`.
+    #[arg(long)]
+    pub render: bool,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn user_error(e: DatasetError) -> anyhow::Error {
+    match e {
+        DatasetError::AlreadyComplete(_) | DatasetError::Mismatch { .. } | DatasetError::BadName(_) | DatasetError::Rig(_) => {
+            BadInput(e.to_string()).into()
+        }
+        other => other.into(),
+    }
+}
+
+pub fn main(a: Args) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let sc = a.scenario.load()?;
+    let out = a.out.clone().unwrap_or_else(|| sc.output.dir.clone());
+    // Refuse before the traffic runs, not after.
+    let dir = dataset::scenario_dir(&sc, &out, &a.split).map_err(user_error)?;
+    if dir.join("frames.jsonl").exists() {
+        return Err(user_error(DatasetError::AlreadyComplete(dir)));
+    }
+    let (store, _) = sim::traffic::simulate(&sc, None, !a.quiet).with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
+    let env = sim::python_env::PythonEnv::ensure().context("locating the SUMO meshes")?;
+    let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).with_context(|| format!("building the world of {}", sc.name))?;
+    let opts = dataset::Options { split: a.split.clone(), progress: !a.quiet, render: a.render };
+    let s = dataset::write(&sc, &store, &world, &out, &opts).map_err(user_error)?;
+    let wall = started.elapsed().as_secs_f64();
+    println!(
+        "{}: {} frames, {} points, {} revolutions cast ({} resumed), {:.1} M rays/s, {} buildings; {:.1} s simulated in {:.1} s wall (real-time factor {:.3}), peak memory {} -> {}",
+        sc.name,
+        s.frames,
+        s.points,
+        s.revolutions_cast,
+        s.revolutions_resumed,
+        if s.cast_seconds > 0.0 { s.rays as f64 / s.cast_seconds / 1e6 } else { 0.0 },
+        world.statics.len(),
+        sc.duration,
+        wall,
+        sc.duration / wall,
+        peak_memory().unwrap_or_else(|| "unknown".into()),
+        s.dir.display()
+    );
+    Ok(())
+}
+
+/// The process's peak resident set size (Linux: VmHWM).
+fn peak_memory() -> Option<String> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status.lines().find_map(|l| l.strip_prefix("VmHWM:")).map(|v| v.trim().to_string())
+}

@@ -1,0 +1,55 @@
+//! `tacood train`: train the first detector from a model config, resumably.
+
+use super::BadInput;
+use perception::detector::training::DetectorError;
+use perception::detector::{train, TrainOptions};
+use std::path::PathBuf;
+
+/// Train the first detector (single agent, single frame: voxels -> MinkUnet -> stride-2 BEV ->
+/// center head) as the config's `train:` and `data:` sections say, then score it on the
+/// held-out frames. Writes into --out: checkpoints/step-NNNNNN/ (parameters, optimizer state,
+/// position), train_log.csv (step, loss parts, lr, grad norm, seconds), loss.png,
+/// detections.jsonl and metrics.json of the held-out frames, and a copy of the config.
+/// A resumed run continues exactly where the last checkpoint left it.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Model config YAML, e.g. perception/config/first_detector.yaml.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Length of the run in updates (the schedule spans it) [default: the config's train.steps].
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Continue from the latest checkpoint in --out (starts afresh when there is none).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+pub fn main(a: Args) -> anyhow::Result<()> {
+    if a.steps == Some(0) {
+        return Err(BadInput("--steps 0: expected at least one update".into()).into());
+    }
+    let opts = TrainOptions { config: a.config, out: a.out, steps: a.steps, resume: a.resume, progress: true };
+    let r = train(&opts).map_err(|e| match e {
+        DetectorError::Config(_) | DetectorError::OutputInUse(_) => anyhow::Error::new(BadInput(e.to_string())),
+        other => anyhow::Error::new(other).context(format!("training into {}", opts.out.display())),
+    })?;
+    if let Some(s) = r.resumed_from {
+        println!("resumed from step {s}");
+    }
+    println!("steps: {}  parameters: {}", r.steps_done, r.num_parameters);
+    if let (Some(f), Some(l), Some(t)) = (r.first_loss, r.last_loss, r.seconds_per_step) {
+        println!("loss: {f:.4} -> {l:.4}  ({t:.3} s/step)");
+    }
+    if let Some(b) = r.peak_rss_bytes {
+        println!("peak memory (VmHWM): {:.1} MiB", b as f64 / (1024.0 * 1024.0));
+    }
+    for t in &r.metrics.thresholds {
+        let ap = t.ap.map_or("n/a".to_string(), |a| format!("{a:.2}"));
+        println!("held-out AP@{:.1}: {ap}", t.iou);
+    }
+    println!("log: {}  plot: {}", r.log.display(), r.plot.display());
+    Ok(())
+}
