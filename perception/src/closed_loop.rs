@@ -3,7 +3,6 @@
 
 use crate::eval::{self, EvalConfig, EvalRange, FrameDetections, Metrics};
 use sim::dataset::{self, Options};
-use sim::frames::FrameRecord;
 use sim::scenario::Scenario;
 use sim::traffic::RunSummary;
 use std::path::{Path, PathBuf};
@@ -18,6 +17,8 @@ pub enum LoopError {
     Dataset(#[from] dataset::DatasetError),
     #[error(transparent)]
     Input(#[from] eval::InputError),
+    #[error(transparent)]
+    Export(#[from] sim::export::ExportError),
     #[error("{path}: {message}")]
     Frames { path: PathBuf, message: String },
     #[error("writing {path}: {source}")]
@@ -64,7 +65,7 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
         let opts = Options { split: "run".into(), progress, render: false };
         generated = Some(dataset::write(&sim_sc, &store, &world, out, &opts)?);
     }
-    let records = read_frames(&dir.join("frames.jsonl"))?;
+    let records = sim::export::read_frames(&dir)?;
     let detections: Vec<FrameDetections> =
         records.iter().map(|f| crate::oracle::detect(sc.perception.model, f)).collect();
     let dets_path = out.join("detections.jsonl");
@@ -91,16 +92,4 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
 fn write(out: &Path, name: &str, bytes: &[u8]) -> Result<(), LoopError> {
     let path = out.join(name);
     sim::export::atomic_write(&path, bytes).map_err(|source| LoopError::Io { path, source })
-}
-
-/// Every frame record of a frames.jsonl.
-pub fn read_frames(path: &Path) -> Result<Vec<FrameRecord>, LoopError> {
-    let text = std::fs::read_to_string(path).map_err(|e| LoopError::Frames { path: path.into(), message: e.to_string() })?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| LoopError::Frames { path: path.into(), message: format!("line {}: {e}", i + 1) })
-        })
-        .collect()
 }

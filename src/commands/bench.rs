@@ -29,6 +29,9 @@ pub struct Args {
 pub enum Target {
     /// Sparse convs (fwd+bwd) and attention against PyTorch CPU on the same kernel maps.
     Perception,
+    /// LiDAR ray casting (7 HDL-64E, default intersection, meshes, moving traffic) against
+    /// Open3D's RaycastingScene on the same rays and triangles.
+    Lidar,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
@@ -37,6 +40,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     match a.target {
         Target::Perception => perception(&a),
+        Target::Lidar => lidar(&a),
     }
 }
 
@@ -162,6 +166,51 @@ fn ensure_torch(venv: &Path) -> anyhow::Result<PathBuf> {
         bail!("installing PyTorch into {} failed (see pip's output above)", venv.display());
     }
     Ok(python)
+}
+
+/// The default scenario, simulated up to the bench instant.
+const LIDAR_SCENARIO: &str = "scenarios/intersection.yaml";
+const LIDAR_INSTANT: f64 = 15.0;
+
+fn lidar(a: &Args) -> anyhow::Result<()> {
+    let sc = sim::scenario::Scenario::load(Path::new(LIDAR_SCENARIO), &[format!("duration={}", LIDAR_INSTANT + 1.0)])?;
+    eprintln!("simulating {LIDAR_SCENARIO} to t = {LIDAR_INSTANT} s ...");
+    let (store, _) = sim::traffic::simulate(&sc, None, true).context("simulating the bench traffic")?;
+    let env = sim::python_env::PythonEnv::ensure().context("preparing the Python environment")?;
+    eprintln!("installing {} into {} (first use only) ...", sim::lidar::bench::OPEN3D_PACKAGES.join(" "), env.root.display());
+    env.ensure_extra("open3d", &sim::lidar::bench::OPEN3D_PACKAGES).context("installing Open3D")?;
+    let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).context("building the bench world")?;
+    let mut scene = sim::lidar::bench::BenchScene::new(&sc, store, world, LIDAR_INSTANT)?;
+    eprintln!("casting {} sensors x {} rays ...", scene.rigs.len(), scene.rays() / scene.rigs.len() as u64);
+    let r = scene.compare_open3d(&env.python, a.threads, a.reps).context("(Open3D needs libusb-1.0: apt-get install libusb-1.0-0)")?;
+    let m = |v: f64| v / 1e6;
+    let table = format!(
+        "| caster | timing | 1 thread (M rays/s) | {t} threads (M rays/s) |\n|---|---|---:|---:|\n\
+         | ours | exact (each column at its own time, moving traffic) | {:.1} | {:.1} |\n\
+         | ours | frozen instant | {:.1} | {:.1} |\n\
+         | Open3D {} RaycastingScene | frozen instant, same rays and triangles | {:.1} | {:.1} |\n",
+        m(r.exact_single), m(r.exact_all), m(r.frozen_single), m(r.frozen_all), r.open3d_version, m(r.open3d_single), m(r.open3d_all),
+        t = a.threads,
+    );
+    let ratio = r.frozen_all / r.open3d_all;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let report = format!(
+        "# LiDAR ray casting benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- scene: {LIDAR_SCENARIO} at t = {LIDAR_INSTANT} s, \
+         {} HDL-64E (64 x 2048 rays each, {} rays a revolution set), SUMO meshes, {} triangles in the frozen instant; \
+         median of {} runs after a warm-up; Open3D's BVH build ({:.2} s, all sensors) not counted\n\
+         - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n\n{table}\nspeedup_vs_open3d={ratio:.2}\n",
+        machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, 100.0 * r.agreement,
+    );
+    let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_lidar.md"));
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    sim::export::atomic_write(&path, report.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    print!("{table}");
+    println!("agreement_with_open3d={:.6}", r.agreement);
+    println!("results: {}", path.display());
+    println!("speedup_vs_open3d={ratio:.2}");
+    Ok(())
 }
 
 fn machine() -> String {

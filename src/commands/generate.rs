@@ -23,9 +23,20 @@ pub struct Args {
     /// Also write bird's-eye-view PNGs of every frame (one per agent and one fused) under `render/`.
     #[arg(long)]
     pub render: bool,
+    /// Also write compatibility exports of the dataset: `opv2v` (OpenCOOD's layout, CARLA
+    /// frame, under `<out>/opv2v/<split>/<scenario>/`) and/or `cosense3d` (meta JSON under
+    /// `<out>/cosense3d/<split>/<scenario>.json`). Repeatable.
+    #[arg(long = "format", value_enum)]
+    pub formats: Vec<Format>,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
+pub enum Format {
+    Opv2v,
+    Cosense3d,
 }
 
 fn user_error(e: DatasetError) -> anyhow::Error {
@@ -51,6 +62,14 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).with_context(|| format!("building the world of {}", sc.name))?;
     let opts = dataset::Options { split: a.split.clone(), progress: !a.quiet, render: a.render };
     let s = dataset::write(&sc, &store, &world, &out, &opts).map_err(user_error)?;
+    for f in &a.formats {
+        let written = match f {
+            Format::Opv2v => sim::export::opv2v::export(&s.dir, &out.join("opv2v").join(&a.split)),
+            Format::Cosense3d => sim::export::cosense3d::export(&s.dir, &out.join("cosense3d").join(&a.split)),
+        }
+        .with_context(|| format!("exporting {} as {f:?}", s.dir.display()))?;
+        println!("{f:?} export: {}", written.display());
+    }
     let wall = started.elapsed().as_secs_f64();
     println!(
         "{}: {} frames, {} points, {} revolutions cast ({} resumed), {:.1} M rays/s, {} buildings; {:.1} s simulated in {:.1} s wall (real-time factor {:.3}), peak memory {} -> {}",

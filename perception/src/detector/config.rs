@@ -29,6 +29,23 @@ pub enum DataConfig {
         #[serde(default = "yes")]
         augment: bool,
     },
+    /// Frames of generated datasets (`tacood generate`): scenario folders holding frames.jsonl,
+    /// relative to the working directory. Trained on the ego's observed boxes, scored on the
+    /// aligned ones.
+    Generated {
+        train: Vec<PathBuf>,
+        val: Vec<PathBuf>,
+        #[serde(default = "yes")]
+        augment: bool,
+    },
+}
+
+impl DataConfig {
+    pub fn augment(&self) -> bool {
+        match self {
+            DataConfig::Synthetic { augment, .. } | DataConfig::Generated { augment, .. } => *augment,
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -106,10 +123,14 @@ impl DetectorConfig {
         if self.head.hidden == 0 || !(self.head.prior > 0.0 && self.head.prior < 1.0) {
             return Err("head.hidden must be positive and head.prior in (0, 1)".into());
         }
-        let DataConfig::Synthetic { scenes, .. } = &self.data;
-        if scenes.train_scenes == 0 || scenes.boxes[0] > scenes.boxes[1] {
-            return Err("data.synthetic.scenes: train_scenes must be positive and boxes [min, max] ordered".into());
+        match &self.data {
+            DataConfig::Synthetic { scenes, .. } if scenes.train_scenes == 0 || scenes.boxes[0] > scenes.boxes[1] => {
+                Err("data.scenes: train_scenes must be positive and boxes [min, max] ordered".into())
+            }
+            DataConfig::Generated { train, .. } if train.is_empty() => {
+                Err("data.train: list at least one scenario folder".into())
+            }
+            _ => Ok(()),
         }
-        Ok(())
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! - `config`: the YAML (backbone + head, loss, train, data, inference sections).
 //! - `model`: `Detector` = voxelise -> backbone -> stride-2 BEV -> center head -> decode -> NMS.
-//! - `objective`: its training objective on synthetic scenes and the held-out detections/scoring.
+//! - `objective`: its frames (synthetic or generated), training objective, held-out scoring.
 //! - `training`: config file -> trained checkpoints, log, loss plot, detections, metrics.
 
 pub mod config;

@@ -89,7 +89,7 @@ mod tests {
         let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
         let store = ParamStore::new(0);
         let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
-        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data;
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else { panic!("synthetic config") };
         let s = scene(scenes, 0);
         let losses = det.loss(&s.points, &s.boxes, &cfg.loss).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();
@@ -112,7 +112,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
         let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
         let det = Detector::new(&cfg, ParamStore::new(0).var_builder(&Device::Cpu)).unwrap();
-        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data;
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else { panic!("synthetic config") };
         // An untrained head scores everything near the prior (0.01); with no threshold all cells
         // come through NMS, by descending score, each within a few metres of the grid.
         let nms = NmsConfig { score_threshold: 0.0, iou_threshold: 0.1, max_boxes: 50 };

@@ -1,52 +1,117 @@
-//! The detector's training objective on synthetic scenes, and its held-out evaluation.
+//! Where the detector's frames come from (synthetic scenes or generated datasets), its
+//! training objective over them, and its held-out detections and scoring.
 
+use super::config::DataConfig;
 use super::model::Detector;
+use crate::boxes::NmsConfig;
 use crate::eval::{evaluate, EvalConfig, EvalRange, FrameDetections, FramePair, GtFrame, GtObject, Metrics};
 use crate::heads::center_head::CenterLossConfig;
+use crate::heads::targets::LabeledBox;
 use crate::train::augment::Augmentation;
+use crate::train::dataset::{DatasetError, FrameDataset};
 use crate::train::synthetic::{scene, SyntheticConfig};
 use crate::train::{Losses, Objective};
-use crate::boxes::NmsConfig;
 use rand_chacha::ChaCha8Rng;
 
-/// Training scenes `0..train_scenes` of a synthetic set, augmented per step.
-pub struct SyntheticObjective<'a> {
+/// Training and held-out frames.
+pub enum Frames {
+    /// Scenes `0..train_scenes` train, the next `val_scenes` are held out.
+    Synthetic(SyntheticConfig),
+    Generated { train: FrameDataset, val: FrameDataset },
+}
+
+/// Points and training boxes of one frame.
+pub type TrainFrame = (Vec<[f32; 4]>, Vec<LabeledBox>);
+
+impl Frames {
+    pub fn open(cfg: &DataConfig) -> Result<Self, DatasetError> {
+        Ok(match cfg {
+            DataConfig::Synthetic { scenes, .. } => Frames::Synthetic(scenes.clone()),
+            DataConfig::Generated { train, val, .. } => {
+                Frames::Generated { train: FrameDataset::open(train)?, val: FrameDataset::open(val)? }
+            }
+        })
+    }
+
+    pub fn num_train(&self) -> usize {
+        match self {
+            Frames::Synthetic(s) => s.train_scenes,
+            Frames::Generated { train, .. } => train.len(),
+        }
+    }
+
+    pub fn num_val(&self) -> usize {
+        match self {
+            Frames::Synthetic(s) => s.val_scenes,
+            Frames::Generated { val, .. } => val.len(),
+        }
+    }
+
+    pub fn train_frame(&self, i: usize) -> Result<TrainFrame, DatasetError> {
+        match self {
+            Frames::Synthetic(s) => {
+                let sc = scene(s, i);
+                Ok((sc.points, sc.boxes))
+            }
+            Frames::Generated { train, .. } => {
+                let f = train.load(i)?;
+                Ok((f.points, f.observed))
+            }
+        }
+    }
+
+    /// Points and scored ground truth of held-out frame `i`.
+    pub fn val_frame(&self, i: usize) -> Result<(Vec<[f32; 4]>, Vec<GtObject>), DatasetError> {
+        match self {
+            Frames::Synthetic(s) => {
+                let sc = scene(s, s.train_scenes + i);
+                Ok((sc.points, sc.boxes.iter().map(|b| GtObject { bbox: b.bbox, speed: 0.0 }).collect()))
+            }
+            Frames::Generated { val, .. } => {
+                let f = val.load(i)?;
+                Ok((f.points, f.aligned))
+            }
+        }
+    }
+}
+
+/// The training frames, augmented per step when `augment`.
+pub struct DetectorObjective<'a> {
     pub detector: &'a Detector,
-    pub scenes: &'a SyntheticConfig,
+    pub frames: &'a Frames,
     pub loss: &'a CenterLossConfig,
     pub augment: bool,
 }
 
-impl Objective for SyntheticObjective<'_> {
+impl Objective for DetectorObjective<'_> {
     fn num_samples(&self) -> usize {
-        self.scenes.train_scenes
+        self.frames.num_train()
     }
 
     fn loss(&self, index: usize, rng: &mut ChaCha8Rng) -> candle_core::Result<Losses> {
-        let mut s = scene(self.scenes, index);
+        let (mut points, mut boxes) = self.frames.train_frame(index).map_err(candle_core::Error::wrap)?;
         if self.augment {
             let a = Augmentation::sample(rng);
-            a.apply_points(&mut s.points);
-            s.boxes = s.boxes.iter().map(|b| a.apply_box(b)).collect();
+            a.apply_points(&mut points);
+            boxes = boxes.iter().map(|b| a.apply_box(b)).collect();
         }
-        self.detector.loss(&s.points, &s.boxes, self.loss)
+        self.detector.loss(&points, &boxes, self.loss)
     }
 }
 
-/// Detections and ground truth of the held-out scenes (`train_scenes..train_scenes + val_scenes`),
-/// frames numbered by scene index.
+/// Detections and ground truth of every held-out frame, numbered 0.. in held-out order.
 pub fn detect_held_out(
     detector: &Detector,
-    scenes: &SyntheticConfig,
+    frames: &Frames,
     nms: &NmsConfig,
 ) -> candle_core::Result<(Vec<GtFrame>, Vec<FrameDetections>)> {
     let mut gts = Vec::new();
     let mut dets = Vec::new();
-    for i in scenes.train_scenes..scenes.train_scenes + scenes.val_scenes {
-        let s = scene(scenes, i);
-        let found = detector.detect(&s.points, nms)?;
+    for i in 0..frames.num_val() {
+        let (points, objects) = frames.val_frame(i).map_err(candle_core::Error::wrap)?;
+        let found = detector.detect(&points, nms)?;
         let frame = i as u64;
-        gts.push(GtFrame { frame, objects: s.boxes.iter().map(|b| GtObject { bbox: b.bbox, speed: 0.0 }).collect() });
+        gts.push(GtFrame { frame, objects });
         dets.push(FrameDetections {
             frame,
             boxes: found.iter().map(|d| d.0).collect(),

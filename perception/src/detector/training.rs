@@ -1,9 +1,10 @@
 //! Train the first detector from a config file into an output folder, resumably, then score it
 //! on the held-out frames: what `tacood train` runs.
 
-use super::config::{ConfigError, DataConfig, DetectorConfig};
+use super::config::{ConfigError, DetectorConfig};
 use super::model::Detector;
-use super::objective::{detect_held_out, score, SyntheticObjective};
+use super::objective::{detect_held_out, score, DetectorObjective, Frames};
+use crate::train::dataset::DatasetError;
 use crate::eval::{write_detections, EvalRange, Metrics};
 use crate::train::log::plot_losses;
 use crate::train::memory::peak_rss_bytes;
@@ -45,6 +46,8 @@ pub enum DetectorError {
     Config(#[from] ConfigError),
     #[error(transparent)]
     Train(#[from] TrainError),
+    #[error(transparent)]
+    Data(#[from] DatasetError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0} already holds checkpoints of a run: pass --resume to continue it, or choose another output folder")]
@@ -79,14 +82,14 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
         return Err(DetectorError::OutputInUse(opts.out.clone()));
     }
     let resumed_from = if opts.resume { trainer.resume()? } else { None };
-    let DataConfig::Synthetic { scenes, augment } = &cfg.data;
-    let objective = SyntheticObjective { detector: &detector, scenes, loss: &cfg.loss, augment: *augment };
+    let frames = Frames::open(&cfg.data)?;
+    let objective = DetectorObjective { detector: &detector, frames: &frames, loss: &cfg.loss, augment: cfg.data.augment() };
     let rows = trainer.train_until(&objective, cfg.train.steps, opts.progress)?;
 
     let plot = opts.out.join("loss.png");
     plot_losses(&trainer.log_path(), &plot)?;
     let nms = cfg.inference.nms();
-    let (gts, dets) = detect_held_out(&detector, scenes, &nms)?;
+    let (gts, dets) = detect_held_out(&detector, &frames, &nms)?;
     let dets_path = opts.out.join("detections.jsonl");
     write_detections(&dets_path, &dets).map_err(io(&dets_path))?;
     let g = cfg.backbone.grid.range.map(f64::from);

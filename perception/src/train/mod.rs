@@ -9,6 +9,7 @@
 //! - `log`: the CSV training log and its loss plot.
 //! - `trainer`: the loop tying these together around an `Objective`.
 //! - `synthetic`: seeded synthetic LiDAR-like scenes of boxes on a ground plane.
+//! - `dataset`: frames of a generated dataset (`tacood generate`) as training samples.
 //! - `augment`: rotation / flip / scale augmentation of points and boxes.
 //! - `memory`: peak resident memory.
 
@@ -16,6 +17,7 @@ pub mod adamw;
 pub mod augment;
 pub mod checkpoint;
 pub mod data_order;
+pub mod dataset;
 pub mod error;
 pub mod log;
 pub mod losses;

@@ -1,4 +1,5 @@
-//! Seeded synthetic scenes: LiDAR-like point clouds of oriented boxes on a ground plane, seen
+//! Seeded synthetic scenes: LiDAR-like point clouds of car-shaped boxes (hood lower than the roof)
+//! on a ground plane, seen
 //! from a sensor at the origin (sensor frame: x forward, y left, z up). A stand-in for
 //! simulator frames that needs no SUMO and trains in seconds.
 
@@ -83,38 +84,72 @@ pub fn scene(cfg: &SyntheticConfig, index: usize) -> Scene {
     Scene { points, boxes: boxes.into_iter().map(|bbox| LabeledBox { bbox, velocity: [0.0; 2] }).collect() }
 }
 
-/// Points on the faces of `b` that face the sensor at the origin.
+/// Fraction of the length taken by the hood, and the hood's height as a fraction of `h`: the
+/// car profile is asymmetric so that, as with real cars, the heading is visible in the points.
+const HOOD_LENGTH: f64 = 0.3;
+const HOOD_HEIGHT: f64 = 0.55;
+
+/// A flat rectangle of a car's surface in box coordinates (x along the heading, front at +l/2):
+/// the normal axis and its sign, the offset along it, and the ranges of the other two axes.
+struct Panel {
+    axis: usize,
+    sign: f64,
+    offset: f64,
+    u: (f64, f64),
+    v: (f64, f64),
+}
+
+/// The outer surface of a car in box `b`: hood, windshield, roof, front, rear and two-step sides.
+fn panels(b: &Box3) -> Vec<Panel> {
+    let (hl, hw, hh) = (b.l / 2.0, b.w / 2.0, b.h / 2.0);
+    let zh = -hh + HOOD_HEIGHT * b.h;
+    let xb = hl - HOOD_LENGTH * b.l;
+    let p = |axis, sign, offset, u, v| Panel { axis, sign, offset, u, v };
+    let mut out = vec![
+        p(0, 1.0, hl, (-hw, hw), (-hh, zh)),
+        p(0, 1.0, xb, (-hw, hw), (zh, hh)),
+        p(0, -1.0, -hl, (-hw, hw), (-hh, hh)),
+        p(2, 1.0, zh, (xb, hl), (-hw, hw)),
+        p(2, 1.0, hh, (-hl, xb), (-hw, hw)),
+    ];
+    for sign in [1.0, -1.0] {
+        out.push(p(1, sign, sign * hw, (xb, hl), (-hh, zh)));
+        out.push(p(1, sign, sign * hw, (-hl, xb), (-hh, hh)));
+    }
+    out
+}
+
+/// Points on the car surface in `b` where it faces the sensor at the origin.
 fn box_points(b: &Box3, density: f64, rng: &mut ChaCha8Rng, out: &mut Vec<[f32; 4]>) {
     let (s, c) = b.yaw.sin_cos();
-    let (hl, hw, hh) = (b.l / 2.0, b.w / 2.0, b.h / 2.0);
     let range2 = (b.x * b.x + b.y * b.y).max(1.0);
     let intensity = rng.random_range(0.3..0.9);
-    // Faces in box coordinates: (normal axis, sign); u/v span the other two axes.
-    let faces = [(0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0), (2, 1.0)];
-    let half = [hl, hw, hh];
-    for (axis, sign) in faces {
-        let mut centre = [0.0; 3];
-        centre[axis] = sign * half[axis];
-        let world = |p: [f64; 3]| [b.x + c * p[0] - s * p[1], b.y + s * p[0] + c * p[1], b.z + p[2]];
-        let mut normal = [0.0; 3];
-        normal[axis] = sign;
-        let n_w = [c * normal[0] - s * normal[1], s * normal[0] + c * normal[1], normal[2]];
-        let fc = world(centre);
-        // Visible when the sensor is on the outer side of the face plane.
-        if n_w[0] * fc[0] + n_w[1] * fc[1] + n_w[2] * fc[2] >= 0.0 {
-            continue;
-        }
-        let (ua, va) = match axis {
+    let world = |p: [f64; 3]| [b.x + c * p[0] - s * p[1], b.y + s * p[0] + c * p[1], b.z + p[2]];
+    for panel in panels(b) {
+        // The two in-plane axes, in increasing order (u first).
+        let (ua, va) = match panel.axis {
             0 => (1, 2),
             1 => (0, 2),
             _ => (0, 1),
         };
-        let area = 4.0 * half[ua] * half[va];
+        let mut centre = [0.0; 3];
+        centre[panel.axis] = panel.offset;
+        centre[ua] = 0.5 * (panel.u.0 + panel.u.1);
+        centre[va] = 0.5 * (panel.v.0 + panel.v.1);
+        let mut normal = [0.0; 3];
+        normal[panel.axis] = panel.sign;
+        let n_w = [c * normal[0] - s * normal[1], s * normal[0] + c * normal[1], normal[2]];
+        let fc = world(centre);
+        // Visible when the sensor is on the outer side of the panel's plane.
+        if n_w[0] * fc[0] + n_w[1] * fc[1] + n_w[2] * fc[2] >= 0.0 {
+            continue;
+        }
+        let area = (panel.u.1 - panel.u.0) * (panel.v.1 - panel.v.0);
         let n = (area * density * 100.0 / range2).round() as usize;
         for _ in 0..n {
             let mut p = centre;
-            p[ua] = rng.random_range(-half[ua]..half[ua]);
-            p[va] = rng.random_range(-half[va]..half[va]);
+            p[ua] = rng.random_range(panel.u.0..panel.u.1);
+            p[va] = rng.random_range(panel.v.0..panel.v.1);
             let q = world(p);
             out.push([q[0] as f32, q[1] as f32, q[2] as f32, intensity as f32]);
         }
@@ -163,6 +198,18 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, scene(&cfg(), 4));
         assert!(a.boxes.len() >= 3);
+        // The hood is lower than the roof: the front fifth of every box holds no point near the top.
+        for g in &a.boxes {
+            let b = g.bbox;
+            let (s, c) = b.yaw.sin_cos();
+            let front_top = a.points.iter().filter(|p| {
+                let (dx, dy) = (p[0] as f64 - b.x, p[1] as f64 - b.y);
+                b.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3)
+                    && c * dx + s * dy > 0.3 * b.l
+                    && p[2] as f64 > b.z + 0.3 * b.h
+            });
+            assert_eq!(front_top.count(), 0, "{b:?}");
+        }
         for p in &a.points {
             let on_ground = (p[2] as f64 + 1.8).abs() < 0.031;
             let on_box = a.boxes.iter().any(|g| g.bbox.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3));

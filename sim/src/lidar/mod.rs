@@ -6,7 +6,9 @@
 //! - `scene`: what one revolution can hit; `measure`: hit -> point (noise, dropout, intensity).
 //! - `scan`: points and per-object observations; `undistort`: points -> world.
 //! - `rng`: the seeded per-sensor, per-revolution, per-column random streams.
+//! - `bench`: the fixed scene of `tacood bench lidar` and its export for Open3D.
 
+pub mod bench;
 pub mod caster;
 pub mod measure;
 pub mod preset;

@@ -1,6 +1,16 @@
-//! Files written from the trajectory store, and the atomic write every writer uses.
+//! Files written from the simulation: the atomic write every writer uses, `trajectories.csv`,
+//! and the compatibility exports of a native dataset (`opv2v`, `cosense3d`, through the one
+//! CARLA frame conversion in `carla`).
 
+pub mod carla;
+pub mod cosense3d;
+pub mod opv2v;
+#[cfg(test)]
+mod tests;
+
+use crate::frames::FrameRecord;
 use crate::trajectory::TrajectoryStore;
+use std::path::PathBuf;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
@@ -35,6 +45,34 @@ fn tempfile_in(dir: &Path, target: &Path) -> std::io::Result<(std::path::PathBuf
     Err(std::io::Error::other("could not create a temporary file"))
 }
 
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {message}")]
+    Format { path: PathBuf, message: String },
+}
+
+impl ExportError {
+    pub fn io(path: &Path, source: std::io::Error) -> ExportError {
+        ExportError::Io { path: path.to_path_buf(), source }
+    }
+}
+
+/// Every frame record of a native scenario folder (or of a frames.jsonl file itself).
+pub fn read_frames(data: &Path) -> Result<Vec<FrameRecord>, ExportError> {
+    let path = if data.is_dir() { data.join("frames.jsonl") } else { data.to_path_buf() };
+    let text = std::fs::read_to_string(&path).map_err(|e| ExportError::io(&path, e))?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .map_err(|e| ExportError::Format { path: path.clone(), message: format!("line {}: {e}", i + 1) })
+        })
+        .collect()
+}
+
 /// `trajectories.csv` as conventions.md defines it: `t,id,class,x,y,z,yaw,l,w,h,speed`,
 /// one row per object per step, (x, y, z) the box centre; rows ordered by time, then id.
 pub fn trajectories_csv(store: &TrajectoryStore) -> String {
@@ -65,7 +103,7 @@ pub fn write_trajectories_csv(store: &TrajectoryStore, path: &Path) -> std::io::
 }
 
 #[cfg(test)]
-mod tests {
+mod atomic_tests {
     use super::*;
 
     #[test]
