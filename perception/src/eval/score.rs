@@ -109,6 +109,8 @@ impl Outcome {
     }
 }
 
+/// Score the frames: per frame `postprocess` (score filter, NMS, cap), then the range filter on
+/// predictions and ground truth, then matching and AP at each of `cfg.iou_thresholds`.
 pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
     let prepared: Vec<Frame> = frames.iter().map(|f| prepare(f, cfg)).collect();
     let num_gt = prepared.iter().map(|f| f.gts.len()).sum();

@@ -16,7 +16,7 @@ pub struct MultiHeadAttention {
 impl MultiHeadAttention {
     /// Projections `q`, `k`, `v`, `out`, each `d_model -> d_model` with bias.
     pub fn new(vb: VarBuilder, d_model: usize, heads: usize) -> Result<Self> {
-        if d_model % heads != 0 {
+        if heads == 0 || !d_model.is_multiple_of(heads) {
             candle_core::bail!("d_model {d_model} is not divisible by {heads} heads");
         }
         Ok(Self {

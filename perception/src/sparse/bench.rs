@@ -1,5 +1,5 @@
-//! Fixtures and timings for `tacood bench perception`: a ray-cast street scene voxelised at
-//! 0.4 m gives fixed kernel maps; each layer is timed forward and forward+backward, and the maps
+//! Fixtures and timings for `tacood bench perception`: ray-cast scans of a street scene voxelised
+//! at 0.4 m give fixed kernel maps; each layer is timed forward and forward+backward, and the maps
 //! are exported (`.npy`) so a PyTorch script runs the same gather-matmul-scatter on them.
 
 use super::cache::MapCache;
@@ -19,29 +19,47 @@ use std::time::Instant;
 /// The grid of the bench scene (z range [-3, 1] m like the model's).
 pub const GRID: VoxelGrid = VoxelGrid { range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0], voxel_size: [0.4, 0.4, 0.4] };
 
-/// A rotating 64-beam LiDAR 1.8 m above the ground at a four-way intersection: corner buildings
-/// and parked/driving cars (seeded), ray cast to the nearest hit. Points `[x, y, z, intensity]`.
-pub fn street_scene(seed: u64) -> Vec<[f32; 4]> {
+/// Where the bench's sensors stand in the street scene (x, y); one scan each, batched like the
+/// agents of a cooperative frame.
+pub const SENSORS: [[f32; 2]; 6] = [[0.0, 0.0], [22.0, 1.5], [-26.0, -2.0], [1.5, 30.0], [-2.0, -19.0], [-45.0, 2.0]];
+
+/// Scans of a four-way intersection (corner buildings, seeded cars, poles and bushes) by rotating
+/// 64-beam LiDARs 1.8 m above the ground at `SENSORS`; points `[x, y, z, intensity]` in each
+/// sensor's frame.
+pub fn street_scans(seed: u64) -> Vec<Vec<[f32; 4]>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    // Axis-aligned boxes [xmin, ymin, zmin, xmax, ymax, zmax] in the sensor frame (ground z -1.8).
+    // Axis-aligned boxes [xmin, ymin, zmin, xmax, ymax, zmax] in the world (ground z 0).
     let mut boxes: Vec<[f32; 6]> = Vec::new();
-    for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
-        let (a, b) = (12.0f32, 70.0f32);
-        boxes.push([(sx * a).min(sx * b), (sy * a).min(sy * b), -1.8, (sx * a).max(sx * b), (sy * a).max(sy * b), 12.0]);
+    for (sx, sy) in [(1.0f32, 1.0f32), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
+        let (a, b) = (12.0f32, 90.0f32);
+        boxes.push([(sx * a).min(sx * b), (sy * a).min(sy * b), 0.0, (sx * a).max(sx * b), (sy * a).max(sy * b), 14.0]);
     }
-    for _ in 0..40 {
-        let along = rng.random_range(-48.0f32..48.0);
+    for _ in 0..60 {
+        let along = rng.random_range(-90.0f32..90.0);
         let lane = rng.random_range(-10.0f32..10.0);
-        let (l, w) = (rng.random_range(3.8f32..5.2), rng.random_range(1.7f32..2.0));
-        let h = rng.random_range(1.4f32..1.9);
+        let (l, w, h) = (rng.random_range(3.8f32..5.2), rng.random_range(1.7f32..2.0), rng.random_range(1.4f32..1.9));
         let (cx, cy, lx, ly) = if rng.random_bool(0.5) { (along, lane, l, w) } else { (lane, along, w, l) };
-        if cx.abs() < 3.0 && cy.abs() < 3.0 {
-            continue;
-        }
-        boxes.push([cx - lx / 2.0, cy - ly / 2.0, -1.8, cx + lx / 2.0, cy + ly / 2.0, -1.8 + h]);
+        boxes.push([cx - lx / 2.0, cy - ly / 2.0, 0.0, cx + lx / 2.0, cy + ly / 2.0, h]);
     }
-    let beams = 64;
-    let columns = 2048;
+    for _ in 0..80 {
+        let along = rng.random_range(-90.0f32..90.0);
+        let side = if rng.random_bool(0.5) { 11.0 } else { -11.0 };
+        let (cx, cy) = if rng.random_bool(0.5) { (along, side) } else { (side, along) };
+        let (s, h) = (rng.random_range(0.2f32..1.2), rng.random_range(0.8f32..5.0));
+        boxes.push([cx - s / 2.0, cy - s / 2.0, 0.0, cx + s / 2.0, cy + s / 2.0, h]);
+    }
+    SENSORS
+        .iter()
+        .map(|&[x, y]| {
+            // Boxes in this sensor's frame (sensor 1.8 m above the ground, axes as the world's).
+            let local: Vec<[f32; 6]> = boxes.iter().map(|b| [b[0] - x, b[1] - y, b[2] - 1.8, b[3] - x, b[4] - y, b[5] - 1.8]).collect();
+            scan(&local, &mut rng)
+        })
+        .collect()
+}
+
+fn scan(boxes: &[[f32; 6]], rng: &mut ChaCha8Rng) -> Vec<[f32; 4]> {
+    let (beams, columns) = (64, 2048);
     let mut points = Vec::with_capacity(beams * columns);
     for b in 0..beams {
         let elev = (-24.8f32 + (26.8 * b as f32) / (beams - 1) as f32).to_radians();
@@ -49,12 +67,12 @@ pub fn street_scene(seed: u64) -> Vec<[f32; 4]> {
             let az = std::f32::consts::TAU * c as f32 / columns as f32;
             let d = [elev.cos() * az.cos(), elev.cos() * az.sin(), elev.sin()];
             let mut t = if d[2] < 0.0 { -1.8 / d[2] } else { f32::INFINITY };
-            for bx in &boxes {
+            for bx in boxes {
                 if let Some(tb) = ray_box(d, bx) {
                     t = t.min(tb);
                 }
             }
-            if t.is_finite() && t < 100.0 {
+            if t.is_finite() && t < 120.0 {
                 points.push([t * d[0], t * d[1], t * d[2], rng.random_range(0.0..1.0)]);
             }
         }
@@ -88,8 +106,9 @@ pub struct ConvCase {
 /// The layers of the bench on the scene's maps: submanifold 3-D at strides 1 (32->32) and 2
 /// (64->64), and a dilating 2-D 3x3 conv on the stride-2 BEV cells (64->64).
 pub fn conv_cases(seed: u64) -> std::result::Result<Vec<ConvCase>, super::SparseError> {
-    let pts = street_scene(seed);
-    let vox = voxelize(&GRID, &[&pts]);
+    let scans = street_scans(seed);
+    let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
+    let vox = voxelize(&GRID, &refs);
     let cache: &Arc<MapCache> = &vox.cache;
     let subm = MapKind::Submanifold { kernel: 3 };
     let s1 = cache.resolve(CoordKey::voxel(1), subm)?;

@@ -83,8 +83,8 @@ pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
     let assignment = Assignment::new(point_voxel, set.len());
     let mut sums = vec![[0f64; 3]; set.len()];
     for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
-        for a in 0..3 {
-            sums[v as usize][a] += f64::from(p[a]);
+        for (s, &c) in sums[v as usize].iter_mut().zip(&p[..3]) {
+            *s += f64::from(c);
         }
     }
     let mut point_features = Vec::with_capacity(kept.len() * POINT_FEATURES);

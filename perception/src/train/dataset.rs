@@ -100,3 +100,72 @@ impl FrameDataset {
         (dir, rec.frame)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim::lidar::scan::Point;
+
+    /// One frame: the ego (cav1 on object 2, yawed +90 degrees) saw car 4 with 2 points; car 5
+    /// was seen by nobody; a PCD of three points.
+    fn write_scenario(dir: &Path) {
+        let line = serde_json::json!({
+            "frame": 7, "t_aligned": 1.0, "aligned": "scan_end", "ego": "cav1",
+            "ego_pose_aligned": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
+            "agents": [{
+                "id": "cav1", "kind": "cav", "carrier": 2, "sensor": "hdl-64e", "mount": [0.0, 0.0, 1.8, 0.0, 0.0, 0.0],
+                "revolution": 7, "scan_start": 0.9, "scan_end": 1.0, "latency": 0.0,
+                "sensor_pose_start": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
+                "sensor_pose_end": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
+                "num_points": 3, "pcd": "cav1/000007.pcd"
+            }],
+            "objects": [
+                {"id": 2, "name": "cav1", "class": "car", "is_ego": true,
+                 "box_aligned": [0.0, 0.0, 0.75, 4.6, 1.85, 1.5, 1.57], "box_aligned_ego": [0.0, 0.0, -1.05, 4.6, 1.85, 1.5, 0.0],
+                 "velocity": [0.0, 5.0], "velocity_ego": [5.0, 0.0], "observed": []},
+                {"id": 4, "name": "cav2", "class": "car", "is_ego": false,
+                 "box_aligned": [0.0, 10.0, 0.75, 4.5, 1.8, 1.5, 1.57], "box_aligned_ego": [10.0, 0.0, -1.05, 4.5, 1.8, 1.5, 0.0],
+                 "velocity": [0.0, 3.0], "velocity_ego": [3.0, 0.0],
+                 "observed": [{"agent": "cav1", "box": [0.0, 9.9, 0.75, 4.5, 1.8, 1.5, 1.57],
+                               "box_sensor": [9.9, 0.0, -1.05, 4.5, 1.8, 1.5, 0.0], "time": 0.95,
+                               "velocity": [0.0, 3.0], "num_points": 2}]},
+                {"id": 5, "name": "bg0", "class": "car", "is_ego": false,
+                 "box_aligned": [50.0, 0.0, 0.75, 4.5, 1.8, 1.5, 0.0], "box_aligned_ego": [0.0, -50.0, -1.05, 4.5, 1.8, 1.5, -1.57],
+                 "velocity": [4.0, 0.0], "velocity_ego": [0.0, -4.0],
+                 "observed": [{"agent": "cav1", "box": [50.0, 0.0, 0.75, 4.5, 1.8, 1.5, 0.0],
+                               "box_sensor": [0.0, -50.0, -1.05, 4.5, 1.8, 1.5, -1.57], "time": 0.95,
+                               "velocity": [4.0, 0.0], "num_points": 0}]}
+            ]
+        });
+        std::fs::write(dir.join("frames.jsonl"), format!("{line}\n")).unwrap();
+        std::fs::create_dir_all(dir.join("cav1")).unwrap();
+        let p = |x: f32, object| Point { xyz: [x, 0.0, -1.0], intensity: 0.5, t: 0.95, ring: 3, object };
+        let pcd = sim::dataset::pcd::encode(&[p(7.7, 4), p(7.8, 4), p(3.0, 0)]);
+        std::fs::write(dir.join("cav1/000007.pcd"), pcd).unwrap();
+    }
+
+    #[test]
+    fn reads_ego_points_observed_and_aligned_boxes() {
+        let dir = tempfile::tempdir().unwrap();
+        write_scenario(dir.path());
+        let ds = FrameDataset::open(&[dir.path().to_path_buf()]).unwrap();
+        assert_eq!((ds.len(), ds.source(0).1), (1, 7));
+        let f = ds.load(0).unwrap();
+        assert_eq!(f.points.len(), 3);
+        assert_eq!(f.points[0], [7.7, 0.0, -1.0, 0.5]);
+        // Only car 4 has ego points; its world velocity (0, 3) is (3, 0) in the +90-degree sensor frame.
+        assert_eq!(f.observed.len(), 1);
+        assert_eq!(f.observed[0].bbox.x, 9.9);
+        assert!((f.observed[0].velocity[0] - 3.0).abs() < 1e-9 && f.observed[0].velocity[1].abs() < 1e-9);
+        // Scoring sees every non-ego object at the aligned time, seen or not.
+        assert_eq!(f.aligned.len(), 2);
+        assert_eq!((f.aligned[0].bbox.x, f.aligned[1].speed), (10.0, 4.0));
+    }
+
+    #[test]
+    fn a_folder_without_frames_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()]).err().unwrap();
+        assert!(e.to_string().contains("frames.jsonl"), "{e}");
+    }
+}

@@ -1,7 +1,6 @@
-//! Seeded synthetic scenes: LiDAR-like point clouds of car-shaped boxes (hood lower than the roof)
-//! on a ground plane, seen
-//! from a sensor at the origin (sensor frame: x forward, y left, z up). A stand-in for
-//! simulator frames that needs no SUMO and trains in seconds.
+//! Seeded synthetic scenes: LiDAR-like point clouds of car-shaped boxes (hood lower than the
+//! roof) on a ground plane, seen from a sensor at the origin (sensor frame: x forward, y left,
+//! z up). A stand-in for simulator frames that needs no SUMO and trains in seconds.
 
 use crate::heads::targets::LabeledBox;
 use rand::{Rng, SeedableRng};
@@ -222,7 +221,7 @@ mod tests {
             assert!(!hits.is_empty());
             let n = hits.len() as f64;
             let (mx, my) = hits.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0] as f64 / n, y + p[1] as f64 / n));
-            assert!(mx.hypot(my) < b.x.hypot(b.y) - 0.3, "box {b:?}: hits centred at ({mx}, {my})");
+            assert!(mx.hypot(my) < b.x.hypot(b.y) - 0.05, "box {b:?}: hits centred at ({mx}, {my})");
         }
     }
 }

@@ -17,13 +17,25 @@ use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 use rayon::prelude::*;
 
+const COLUMNS_PER_TASK: u32 = 32;
+
 pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64) -> Result<Scan, CastError> {
     let spec = &rig.spec;
     let trig: Vec<(f64, f64)> = spec.elevations.iter().map(|e| (e.cos(), e.sin())).collect();
-    let columns: Vec<Vec<Point>> = (0..spec.azimuth_steps)
+    // Chunks of columns share one output buffer and one hit buffer (allocation showed up in profiles).
+    let chunks: Vec<u32> = (0..spec.azimuth_steps).step_by(COLUMNS_PER_TASK as usize).collect();
+    let columns: Vec<Vec<Point>> = chunks
         .into_par_iter()
-        .map(|j| cast_column(scene, rig, k, j, timing, seed, &trig))
-        .collect::<Result<_, _>>()?;
+        .map(|j0| {
+            let j1 = (j0 + COLUMNS_PER_TASK).min(spec.azimuth_steps);
+            let mut out = Vec::with_capacity((j1 - j0) as usize * trig.len());
+            let mut best = vec![None; trig.len()];
+            for j in j0..j1 {
+                cast_column(scene, rig, k, j, timing, seed, &trig, &mut best, &mut out)?;
+            }
+            Ok(out)
+        })
+        .collect::<Result<_, CastError>>()?;
     Ok(Scan {
         agent: rig.agent.clone(),
         revolution: k,
@@ -41,7 +53,9 @@ fn cast_column(
     timing: Timing,
     seed: u64,
     trig: &[(f64, f64)],
-) -> Result<Vec<Point>, CastError> {
+    best: &mut [Option<Hit>],
+    out: &mut Vec<Point>,
+) -> Result<(), CastError> {
     let spec = &rig.spec;
     let t_fire = rig.column_time(k, j);
     let t_pose = pose_time(timing, rig, k, j);
@@ -55,7 +69,7 @@ fn cast_column(
     let nn = uu.cross(&vv);
     let (u, v, n) = ([uu.x, uu.y, uu.z], [vv.x, vv.y, vv.z], [nn.x, nn.y, nn.z]);
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let mut best: Vec<Option<Hit>> = vec![None; trig.len()];
+    best.fill(None);
     let limit = |h: &Option<Hit>| h.map_or(spec.max_range, |h| h.range);
 
     let gz = scene.world.ground_z;
@@ -100,7 +114,8 @@ fn cast_column(
     }
 
     let mut rng = rng::stream(seed, rng::MEASUREMENT, rig.index as u64, k, j as u64);
-    Ok(best.iter().enumerate().filter_map(|(i, h)| measure(spec, i, az, t_fire, *h, &mut rng)).collect())
+    out.extend(best.iter().zip(trig).enumerate().filter_map(|(i, (h, (ce, se)))| measure(spec, i, [ce * ca, ce * sa, *se], t_fire, *h, &mut rng)));
+    Ok(())
 }
 
 /// Beams `lo..hi` (elevations ascending) whose direction can reach the box's bounding sphere:

@@ -62,7 +62,7 @@ pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, tim
                     }
                 }
             }
-            points.extend(measure(spec, ring, az, rig.column_time(k, j), best, &mut rng));
+            points.extend(measure(spec, ring, spec.beam_direction(ring, az), rig.column_time(k, j), best, &mut rng));
         }
     }
     Ok(Scan { agent: rig.agent.clone(), revolution: k, scan_start: rig.revolution_start(k), scan_end: rig.revolution_end(k), points })

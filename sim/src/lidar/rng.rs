@@ -23,9 +23,7 @@ pub fn stream(seed: u64, purpose: u64, sensor: u64, revolution: i64, column: u64
     ChaCha8Rng::seed_from_u64(h)
 }
 
-/// A standard normal draw (Box-Muller), so the stream's consumption is fixed: two uniforms.
-pub fn normal(rng: &mut impl rand::Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+/// A standard normal from two uniforms in [0, 1) (Box-Muller).
+pub fn normal_from(u1: f64, u2: f64) -> f64 {
+    (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }

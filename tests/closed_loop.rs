@@ -1,0 +1,54 @@
+//! `tacood run` end to end on a small real scenario: SUMO, LiDAR frames, reference detectors,
+//! scoring; and `tacood eval` re-scoring what `run` wrote.
+
+use std::path::Path;
+use std::process::Command;
+
+fn tacood(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_tacood")).args(args).output().unwrap();
+    assert!(out.status.success(), "tacood {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn metrics(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
+    let sc = sc.to_str().unwrap();
+    let o = out.to_str().unwrap();
+    let common = ["run", sc, "--out", o, "--quiet", "--set", "warmup=20", "--set", "duration=25", "--set", "communication.latency=0.1"];
+    let mut ap7 = std::collections::BTreeMap::new();
+    for model in ["oracle-aligned", "oracle-observed", "oracle-extrapolated"] {
+        let setting = format!("perception.model={model}");
+        let stdout = tacood(&[&common[..], &["--set", &setting]].concat());
+        let m = metrics(&out);
+        assert_eq!(m["model"], model);
+        assert!(m["num_gt"].as_u64().unwrap() > 20, "too few objects to mean anything: {m}");
+        ap7.insert(model, m["AP@0.7"].as_f64().unwrap());
+        if model != "oracle-aligned" {
+            assert!(stdout.contains("reused"), "the frames of an identical scenario were not reused: {stdout}");
+        }
+    }
+    assert_eq!(ap7["oracle-aligned"], 100.0);
+    // Ignoring sub-frame time costs AP at 0.7; a perfect constant-velocity model recovers it.
+    assert!(ap7["oracle-observed"] < 90.0, "{ap7:?}");
+    assert!(ap7["oracle-extrapolated"] > ap7["oracle-observed"] + 10.0, "{ap7:?}");
+
+    // Re-scoring the last detections with `tacood eval` gives the same numbers.
+    let data = out.join("run/intersection");
+    let again = dir.path().join("again");
+    tacood(&[
+        "eval", "--data", data.to_str().unwrap(), "--detections", out.join("detections.jsonl").to_str().unwrap(),
+        "--range=-51.2,-51.2,-3,51.2,51.2,1", "--out", again.to_str().unwrap(),
+    ]);
+    let (a, b) = (metrics(&out), metrics(&again));
+    for k in ["AP@0.3", "AP@0.5", "AP@0.7", "num_gt", "num_pred"] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    assert!(out.join("pr_curve.png").is_file() && out.join("trajectories.csv").is_file());
+}
