@@ -90,13 +90,10 @@ pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
     let mut point_features = Vec::with_capacity(kept.len() * POINT_FEATURES);
     for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
         let n = f64::from(assignment.counts[v as usize]);
-        for a in 0..3 {
-            point_features.push((p[a] - grid.range[a]) / (grid.range[a + 3] - grid.range[a]));
-        }
+        let mean = sums[v as usize].map(|s| s / n);
+        point_features.extend((0..3).map(|a| (p[a] - grid.range[a]) / (grid.range[a + 3] - grid.range[a])));
         point_features.push(p[3]);
-        for a in 0..3 {
-            point_features.push((f64::from(p[a]) - sums[v as usize][a] / n) as f32);
-        }
+        point_features.extend((0..3).map(|a| (f64::from(p[a]) - mean[a]) as f32));
     }
     Voxelized { cache: MapCache::new(CoordKey::voxel(1), set), assignment: Arc::new(assignment), point_features }
 }
