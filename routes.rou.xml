@@ -1,24 +1,24 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-13 12:02:03.088227 by Eclipse SUMO randomTrips.py v1.28.0
+<!-- generated on 2026-12-13 12:03:34.338259 by Eclipse SUMO randomTrips.py v1.28.0
 <configuration>
-    <net-file value="/work/main/scenarios/intersection/intersection.net.xml"/>
-    <output-trip-file value="/tmp/.tmpueMbz2/run/sumo/demand.persons.xml"/>
+    <net-file value="scenarios/intersection/intersection.net.xml"/>
+    <output-trip-file value="/tmp/tacood-intersection-25626/demand.persons.xml"/>
     <persons value="True"/>
     <prefix value="bgped"/>
     <seed value="7"/>
     <max-distance value="150.0"/>
-    <end value="25.0"/>
+    <end value="20.0"/>
     <period value="6.0"/>
 </configuration>
 -->
 
-<!-- generated on 2026-12-13T12:02:03.067271+00:00 by Eclipse SUMO duarouter 1.28.0
+<!-- generated on 2026-12-13T12:03:34.322651+00:00 by Eclipse SUMO duarouter 1.28.0
 <duarouterConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/duarouterConfiguration.xsd">
 
     <input>
-        <net-file value="/work/main/scenarios/intersection/intersection.net.xml"/>
-        <route-files value="/tmp/.tmpueMbz2/run/sumo/demand.persons.xml"/>
+        <net-file value="scenarios/intersection/intersection.net.xml"/>
+        <route-files value="/tmp/tacood-intersection-25626/demand.persons.xml"/>
     </input>
 
     <output>
@@ -47,8 +47,5 @@
     </person>
     <person id="bgped3" depart="18.00">
         <walk edges="C2E C2N"/>
-    </person>
-    <person id="bgped4" depart="24.00">
-        <walk edges="C2N C2E"/>
     </person>
 </routes>

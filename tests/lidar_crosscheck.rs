@@ -31,7 +31,7 @@ fn compare(world: &sim::world::World, timing: Timing) {
         eprintln!("{}: {mismatched} of {} points differ", rig.agent, slow.points.len());
         assert!(fast.points.iter().any(|p| p.object != 0));
         // Grazing hits on box edges may fall either way between the two algorithms.
-        assert!(mismatched * 10_000 <= slow.points.len(), "{}: {mismatched} of {} points differ", rig.agent, slow.points.len());
+        assert!(mismatched * 100_000 <= slow.points.len(), "{}: {mismatched} of {} points differ", rig.agent, slow.points.len());
     }
 }
 

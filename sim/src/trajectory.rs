@@ -307,4 +307,34 @@ mod tests {
         let q = interpolate(&s(0.0, 0.0, PI - 0.1), &s(1.0, 0.0, -PI + 0.1), 0.25);
         assert!((q.yaw - (PI - 0.05)).abs() < 1e-12, "{}", q.yaw);
     }
+
+    fn info(id: ObjectId) -> ObjectInfo {
+        ObjectInfo {
+            id,
+            name: "v".into(),
+            class: ObjectClass::Car,
+            vclass: "passenger".into(),
+            type_id: "car".into(),
+            length: 4.0,
+            width: 1.8,
+            height: 1.5,
+        }
+    }
+
+    #[test]
+    fn a_teleport_gap_is_absent_not_interpolated() {
+        let mut st = TrajectoryStore::new(0.1);
+        for (t, x) in [(0.0, 0.0), (0.1, 1.0), (0.2, 2.0), (5.0, 300.0), (5.1, 301.0)] {
+            st.record(t, info, "v", s(t, x, 0.0));
+        }
+        assert_eq!(st.track(1).unwrap().spans(0.1), vec![(0.0, 0.2), (5.0, 5.1)]);
+        assert!((st.state_at(1, 0.15).unwrap().bbox.x - 1.5).abs() < 1e-12);
+        assert!((st.state_at(1, 0.15).unwrap().velocity[0] - 10.0).abs() < 1e-9);
+        let err = st.state_at(1, 2.0).unwrap_err();
+        assert!(matches!(err, TrajectoryError::NotPresent { .. }) && err.to_string().contains("[5.000, 5.100]"), "{err}");
+        // The gap's ends are present, with the velocity of their own span.
+        assert!((st.state_at(1, 5.0).unwrap().velocity[0] - 10.0).abs() < 1e-9);
+        assert_eq!(st.objects_at(2.0).len(), 0);
+        assert!(matches!(st.state_at(2, 0.0), Err(TrajectoryError::UnknownObject(2))));
+    }
 }

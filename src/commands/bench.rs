@@ -20,6 +20,9 @@ pub struct Args {
     /// Python venv holding PyTorch; created and filled on first use (pip, about 5 GB).
     #[arg(long, default_value = ".venv-bench")]
     pub venv: PathBuf,
+    /// Model config whose backbone is timed as a whole (ours only).
+    #[arg(long, default_value = "perception/config/cpu.yaml")]
+    pub config: PathBuf,
     /// Markdown table written here (atomically).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -52,7 +55,10 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     // Same thread count for our kernels (rayon), candle's matmul (reads RAYON_NUM_THREADS) and torch.
     std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
     rayon::ThreadPoolBuilder::new().num_threads(a.threads).build_global().context("setting up the rayon thread pool")?;
+    let cfg = perception::backbone::Config::from_yaml_file(&a.config).map_err(|e| super::BadInput(e.to_string()))?;
     let python = ensure_torch(&a.venv)?;
+    // Other work on the machine skews both sides (PyTorch's OpenMP threads the most): recorded.
+    let load = std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_default();
 
     eprintln!("building kernel maps of the street scene ...");
     let cases = pb::conv_cases(1)?;
@@ -68,6 +74,8 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     }
     eprintln!("ours: attention");
     let our_att = pb::time_attention(a.reps)?;
+    eprintln!("ours: whole backbone of {}", a.config.display());
+    let (backbone, voxels) = pb::time_backbone(&cfg, a.reps)?;
 
     eprintln!("PyTorch: same layers ...");
     let out = Command::new(&python)
@@ -116,6 +124,12 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     }
     let (h, lq, lk, d) = pb::ATTENTION;
     table += &row(&format!("attention {h} heads {lq}x{lk} d={d} + projections (PyTorch: SDPA)"), "-".into(), &our_att, &their_att);
+    table += &format!(
+        "| backbone of {} ({voxels} voxels, voxelisation + maps + point MLP + MinkUnet + DilationConv, train mode) | - | {:.1} | {:.1} | - | - | - |\n",
+        a.config.display(),
+        backbone.forward_ms,
+        backbone.total_ms
+    );
     let ours_sum: f64 = ours.iter().map(|t| t.total_ms).sum();
     let theirs_sum: f64 = theirs.iter().map(|t| t.total_ms).sum();
     let ratio = ours_sum / theirs_sum;
@@ -123,12 +137,13 @@ fn perception(a: &Args) -> anyhow::Result<()> {
 
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let report = format!(
-        "# Perception layer benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {} (ours: rayon + gemm; PyTorch {} with {} threads)\n- scene: ray-cast 64-beam street scene, 0.4 m voxels, f32, median of {} runs after a warm-up\n\n{table}\nSparse convs summed: ours {ours_sum:.1} ms, PyTorch {theirs_sum:.1} ms (fwd+bwd).\n\nsparse_conv_vs_pytorch={ratio:.3}\nattention_vs_sdpa={att_ratio:.3}\n",
+        "# Perception layer benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {} (ours: rayon + gemm; PyTorch {} with {} threads)\n- scene: {} ray-cast 64-beam scans of a street scene batched, 0.4 m voxels, f32, median of {} runs after a warm-up\n- load average before the run: {load}\n\n{table}\nSparse convs summed: ours {ours_sum:.1} ms, PyTorch {theirs_sum:.1} ms (fwd+bwd).\n\nsparse_conv_vs_pytorch={ratio:.3}\nattention_vs_sdpa={att_ratio:.3}\n",
         machine(),
         date(),
         a.threads,
         torch["torch"].as_str().unwrap_or("?"),
         torch["threads"],
+        pb::SENSORS.len(),
         a.reps,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));

@@ -145,3 +145,59 @@ mod tests {
         assert!(matches!(train(&TrainOptions { resume: false, ..again_opts(out.path()) }), Err(DetectorError::OutputInUse(_))));
     }
 }
+
+#[cfg(test)]
+mod resume_tests {
+    use super::*;
+    use crate::detector::objective::{DetectorObjective, Frames};
+
+    /// Parameters and batch-norm statistics after training the tiny detector to step 10,
+    /// optionally stopping at `stop` and resuming from that checkpoint in a fresh trainer.
+    fn train_tiny(out: &Path, stop: Option<u64>) -> Vec<(String, Vec<f32>)> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let mut cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        cfg.train.steps = 10;
+        cfg.train.checkpoint_every = 3;
+        cfg.data = super::super::config::DataConfig::Synthetic {
+            scenes: match &cfg.data {
+                super::super::config::DataConfig::Synthetic { scenes, .. } => scenes.clone(),
+                _ => unreachable!("the tiny config is synthetic"),
+            },
+            augment: true,
+        };
+        let frames = Frames::open(&cfg.data).unwrap();
+        let run = |resume: bool, until: u64| {
+            let store = ParamStore::new(cfg.train.seed);
+            let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
+            let mut t = Trainer::new(cfg.train.clone(), store.clone(), out, &Device::Cpu).unwrap();
+            if resume {
+                assert_eq!(t.resume().unwrap(), Some(6));
+            }
+            let obj = DetectorObjective { detector: &det, frames: &frames, loss: &cfg.loss, augment: true };
+            t.train_until(&obj, until, false).unwrap();
+            store
+        };
+        let store = match stop {
+            None => run(false, 10),
+            Some(k) => {
+                run(false, k);
+                // Interrupted after step k: only the periodic checkpoints (3, 6) survive.
+                std::fs::remove_dir_all(out.join(format!("checkpoints/step-{k:06}"))).unwrap();
+                run(true, 10)
+            }
+        };
+        store.vars().into_iter().map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())).collect()
+    }
+
+    #[test]
+    fn interrupted_and_resumed_training_matches_an_uninterrupted_run() {
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let full = train_tiny(a.path(), None);
+        let resumed = train_tiny(b.path(), Some(8));
+        assert_eq!(full.len(), resumed.len());
+        for ((name, x), (_, y)) in full.iter().zip(&resumed) {
+            let d = x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
+            assert!(d <= 1e-6, "{name} differs by {d}");
+        }
+    }
+}

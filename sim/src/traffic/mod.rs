@@ -79,6 +79,8 @@ pub struct RunSummary {
 /// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
 /// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None).
 pub fn simulate(sc: &Scenario, work_dir: Option<&Path>, progress: bool) -> Result<(TrajectoryStore, RunSummary), TrafficError> {
+    // A first-use set-up of the Python environment is not part of the run's wall time.
+    crate::python_env::PythonEnv::ensure()?;
     let started = std::time::Instant::now();
     let tmp;
     let dir = match work_dir {
