@@ -1,24 +1,24 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-13 12:03:34.338259 by Eclipse SUMO randomTrips.py v1.28.0
+<!-- generated on 2026-12-13 12:08:04.242135 by Eclipse SUMO randomTrips.py v1.28.0
 <configuration>
-    <net-file value="scenarios/intersection/intersection.net.xml"/>
-    <output-trip-file value="/tmp/tacood-intersection-25626/demand.persons.xml"/>
+    <net-file value="/work/main/scenarios/intersection/intersection.net.xml"/>
+    <output-trip-file value="/tmp/tacood-intersection-30977/demand.persons.xml"/>
     <persons value="True"/>
     <prefix value="bgped"/>
     <seed value="7"/>
     <max-distance value="150.0"/>
-    <end value="20.0"/>
+    <end value="11.35"/>
     <period value="6.0"/>
 </configuration>
 -->
 
-<!-- generated on 2026-12-13T12:03:34.322651+00:00 by Eclipse SUMO duarouter 1.28.0
+<!-- generated on 2026-12-13T12:08:04.231760+00:00 by Eclipse SUMO duarouter 1.28.0
 <duarouterConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/duarouterConfiguration.xsd">
 
     <input>
-        <net-file value="scenarios/intersection/intersection.net.xml"/>
-        <route-files value="/tmp/tacood-intersection-25626/demand.persons.xml"/>
+        <net-file value="/work/main/scenarios/intersection/intersection.net.xml"/>
+        <route-files value="/tmp/tacood-intersection-30977/demand.persons.xml"/>
     </input>
 
     <output>
@@ -41,11 +41,5 @@
     </person>
     <person id="bgped1" depart="6.00">
         <walk edges="C2E C2W"/>
-    </person>
-    <person id="bgped2" depart="12.00">
-        <walk edges="C2E"/>
-    </person>
-    <person id="bgped3" depart="18.00">
-        <walk edges="C2E C2N"/>
     </person>
 </routes>

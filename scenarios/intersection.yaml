@@ -3,7 +3,7 @@
 name: intersection
 seed: 7
 duration: 60.0
-warmup: 5.0
+warmup: 15.0
 traffic:
   engine: sumo
   net: intersection/intersection.net.xml

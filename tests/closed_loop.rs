@@ -21,7 +21,7 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
     let sc = sc.to_str().unwrap();
     let o = out.to_str().unwrap();
-    let common = ["run", sc, "--out", o, "--quiet", "--set", "warmup=20", "--set", "duration=25", "--set", "communication.latency=0.1"];
+    let common = ["run", sc, "--out", o, "--quiet", "--set", "warmup=15", "--set", "duration=20", "--set", "communication.latency=0.1"];
     let mut ap7 = std::collections::BTreeMap::new();
     for model in ["oracle-aligned", "oracle-observed", "oracle-extrapolated"] {
         let setting = format!("perception.model={model}");

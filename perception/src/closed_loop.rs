@@ -49,9 +49,10 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     let dir = dataset::scenario_dir(sc, out, "run")?;
     let reuse = dir.join("frames.jsonl").is_file()
         && std::fs::read_to_string(dir.join("scenario.yaml")).is_ok_and(|y| y == sim_sc.resolved_yaml());
-    let (mut traffic, mut generated) = (None, None);
+    let (mut traffic, mut generated, mut store) = (None, None, None);
     if !reuse {
-        let (store, summary) = sim::traffic::simulate(sc, Some(&out.join("sumo")), progress)?;
+        let (st, summary) = sim::traffic::simulate(sc, Some(&out.join("sumo")), progress)?;
+        let store = store.insert(st);
         write(out, "trajectories.csv", sim::export::trajectories_csv(&store).as_bytes())?;
         write(out, "summary.json", serde_json::to_string_pretty(&summary).expect("summary serialises").as_bytes())?;
         let events: String = store.events.iter().map(|e| serde_json::to_string(e).expect("event serialises") + "\n").collect();
@@ -63,7 +64,7 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
         let env = sim::python_env::PythonEnv::ensure().map_err(sim::traffic::TrafficError::from)?;
         let world = sim::world::World::build(sc, Some(&env.mesh_dir()))?;
         let opts = Options { split: "run".into(), progress, render: false };
-        generated = Some(dataset::write(&sim_sc, &store, &world, out, &opts)?);
+        generated = Some(dataset::write(&sim_sc, store, &world, out, &opts)?);
     }
     let records = sim::export::read_frames(&dir)?;
     let detections: Vec<FrameDetections> =
@@ -86,7 +87,47 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     write(out, "metrics.json", (serde_json::to_string_pretty(&json).expect("json") + "\n").as_bytes())?;
     let png = eval::plot::pr_plot_png(&metrics).map_err(|e| LoopError::Plot(e.to_string()))?;
     write(out, "pr_curve.png", &png)?;
+    if let Some(store) = &store {
+        render_busiest(&sim_sc, store, &dir, &records, &detections, out)?;
+    }
     Ok(LoopReport { dataset: dir, traffic, generated, frames: records.len(), metrics: Some(metrics) })
+}
+
+/// `bev.png`: the fused bird's-eye view (paper Figure 1 style) of the frame with the most
+/// objects, with the model's detections in red.
+fn render_busiest(
+    sc: &Scenario,
+    store: &sim::trajectory::TrajectoryStore,
+    dir: &Path,
+    records: &[sim::frames::FrameRecord],
+    detections: &[FrameDetections],
+    out: &Path,
+) -> Result<(), LoopError> {
+    let Some((f, dets)) = records.iter().zip(detections).max_by_key(|(f, _)| f.objects.len()) else { return Ok(()) };
+    let rigs = sim::lidar::rig::SensorRig::from_scenario(sc, store).map_err(dataset::DatasetError::from)?;
+    let mut layers = Vec::new();
+    for a in &f.agents {
+        let Some(rig) = rigs.iter().find(|r| r.agent == a.id) else { continue };
+        let path = dir.join(&a.pcd);
+        let bytes = std::fs::read(&path).map_err(|source| LoopError::Io { path: path.clone(), source })?;
+        let points = dataset::pcd::decode(&bytes).map_err(|e| LoopError::Frames { path: path.clone(), message: e.to_string() })?;
+        let world = sim::lidar::undistort::points_to_world(&points, rig, store)
+            .map_err(|e| LoopError::Frames { path, message: e.to_string() })?;
+        layers.push(sim::render::Layer { agent: a.id.clone(), world, times: points.iter().map(|p| p.t).collect() });
+    }
+    let pose = f.ego_pose_aligned;
+    let world_dets: Vec<_> = dets
+        .boxes
+        .iter()
+        .map(|b| {
+            let c = pose.transform_point([b.x, b.y, b.z]);
+            sim::geometry::Box3 { x: c[0], y: c[1], z: c[2], yaw: sim::geometry::wrap_angle(b.yaw + pose.yaw), ..*b }
+        })
+        .collect();
+    if let Some((_, png)) = sim::render::frame_pngs(f, &layers, Some(&world_dets)).into_iter().find(|(n, _)| n == "fused") {
+        write(out, "bev.png", &png)?;
+    }
+    Ok(())
 }
 
 fn write(out: &Path, name: &str, bytes: &[u8]) -> Result<(), LoopError> {

@@ -33,7 +33,9 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     let opts = TrainOptions { config: a.config, out: a.out, steps: a.steps, resume: a.resume, progress: true };
     let r = train(&opts).map_err(|e| match e {
-        DetectorError::Config(_) | DetectorError::OutputInUse(_) => anyhow::Error::new(BadInput(e.to_string())),
+        DetectorError::Config(_) | DetectorError::OutputInUse(_) | DetectorError::Data(_) => {
+            anyhow::Error::new(BadInput(with_causes(&e)))
+        }
         other => anyhow::Error::new(other).context(format!("training into {}", opts.out.display())),
     })?;
     if let Some(s) = r.resumed_from {
@@ -52,4 +54,15 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     println!("log: {}  plot: {}", r.log.display(), r.plot.display());
     Ok(())
+}
+
+/// The error's message followed by its causes, `a: b: c`.
+fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        s.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    s
 }

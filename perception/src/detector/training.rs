@@ -48,7 +48,7 @@ pub enum DetectorError {
     Train(#[from] TrainError),
     #[error(transparent)]
     Data(#[from] DatasetError),
-    #[error("{path}: {source}")]
+    #[error("i/o on {path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0} already holds checkpoints of a run: pass --resume to continue it, or choose another output folder")]
     OutputInUse(PathBuf),
@@ -158,13 +158,10 @@ mod resume_tests {
         let mut cfg = DetectorConfig::from_yaml_file(&path).unwrap();
         cfg.train.steps = 10;
         cfg.train.checkpoint_every = 3;
-        cfg.data = super::super::config::DataConfig::Synthetic {
-            scenes: match &cfg.data {
-                super::super::config::DataConfig::Synthetic { scenes, .. } => scenes.clone(),
-                _ => unreachable!("the tiny config is synthetic"),
-            },
-            augment: true,
-        };
+        // Augmentation on, so the per-step random streams must be restored too.
+        if let super::super::config::DataConfig::Synthetic { augment, .. } = &mut cfg.data {
+            *augment = true;
+        }
         let frames = Frames::open(&cfg.data).unwrap();
         let run = |resume: bool, until: u64| {
             let store = ParamStore::new(cfg.train.seed);

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 pub enum TrainError {
     #[error(transparent)]
     Candle(#[from] candle_core::Error),
-    #[error("{path}: {source}")]
+    #[error("i/o on {path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("checkpoint {path}: {what}")]
     BadCheckpoint { path: PathBuf, what: String },
