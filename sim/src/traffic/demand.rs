@@ -9,28 +9,37 @@ use std::process::Command;
 /// Write `<dir>/demand.rou.xml` (and `<dir>/demand.persons.xml` when pedestrians are asked for)
 /// for the scenario's seed; return the files to load.
 pub fn generate(sc: &Scenario, d: &Demand, env: &PythonEnv, dir: &Path) -> Result<Vec<PathBuf>, TrafficError> {
-    let net = sc.resolve(&sc.traffic.net);
-    let additional: Vec<String> =
-        sc.traffic.additional.iter().map(|p| sc.resolve(p).to_string_lossy().into_owned()).collect();
+    // randomTrips runs inside `dir`, so every path it gets is absolute.
+    let abs = |p: &Path| std::path::absolute(p).map_err(TrafficError::Io);
+    let dir = &abs(dir)?;
+    let net = abs(&sc.resolve(&sc.traffic.net))?;
+    let additional = sc
+        .traffic
+        .additional
+        .iter()
+        .map(|p| abs(&sc.resolve(p)).map(|a| a.to_string_lossy().into_owned()))
+        .collect::<Result<Vec<_>, _>>()?;
     let mut files = Vec::new();
     let vehicles = dir.join("demand.rou.xml");
     let mut args = common_args(sc, &net, &vehicles, &d.prefix, d.period);
     args.push(format!("--fringe-factor={}", d.fringe_factor));
     args.push("--validate".into());
+    // Validation routes the trips with duarouter; its output stays in the work folder.
+    args.push(format!("--route-file={}", dir.join("demand.routes.xml").display()));
     if !additional.is_empty() {
         args.push(format!("--additional-files={}", additional.join(",")));
     }
     if let Some(vtype) = &d.vtype {
         args.push(format!("--trip-attributes=type=\"{vtype}\""));
     }
-    run(env, &args, "vehicles")?;
+    run(env, &args, dir, "vehicles")?;
     files.push(vehicles);
     if let Some(p) = d.pedestrian_period {
         let persons = dir.join("demand.persons.xml");
         let mut args = common_args(sc, &net, &persons, &format!("{}ped", d.prefix), p);
         args.push("--pedestrians".into());
         args.push("--max-distance=150".into());
-        run(env, &args, "pedestrians")?;
+        run(env, &args, dir, "pedestrians")?;
         files.push(persons);
     }
     Ok(files)
@@ -48,11 +57,13 @@ fn common_args(sc: &Scenario, net: &Path, out: &Path, prefix: &str, period: f64)
     ]
 }
 
-fn run(env: &PythonEnv, args: &[String], what: &str) -> Result<(), TrafficError> {
+fn run(env: &PythonEnv, args: &[String], dir: &Path, what: &str) -> Result<(), TrafficError> {
     let script = env.sumo_tool("randomTrips.py");
+    // randomTrips and duarouter leave side files in their working folder: keep them in `dir`.
     let out = Command::new(&env.python)
         .arg(&script)
         .args(args)
+        .current_dir(dir)
         .env("SUMO_HOME", env.sumo_home())
         .output()
         .map_err(|e| TrafficError::Demand(format!("cannot run {}: {e}", script.display())))?;
