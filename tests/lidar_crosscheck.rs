@@ -8,10 +8,15 @@ use sim::scenario::{SensorOverrides, SensorPreset, Timing};
 fn compare(world: &sim::world::World, timing: Timing) {
     let store = store_of(&busy_objects(), 10.0);
     let o = SensorOverrides { azimuth_steps: Some(450), ..Default::default() };
-    let rigs = [
-        cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02),
-        rsu(1, spec(SensorPreset::Os128, o.clone()), [6.0, -10.0, 0.0], 0.05),
-    ];
+    let mut tilted = cav(&store, "north", 2, spec(SensorPreset::Hdl32e, o.clone()), 0.07);
+    // A tilted mount: the column's beams then span a plane that is not vertical.
+    tilted.mount = sim::geometry::Pose { x: 1.0, y: 0.3, z: 1.8, roll: 0.05, pitch: -0.12, yaw: 0.4 };
+    let mut rsu_tilted = rsu(1, spec(SensorPreset::Os128, o.clone()), [6.0, -10.0, 0.0], 0.05);
+    if let sim::lidar::rig::Mounting::Fixed(p) = &mut rsu_tilted.mounting {
+        p.pitch = 0.2;
+        p.yaw = 2.3;
+    }
+    let rigs = [cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02), rsu_tilted, tilted];
     for rig in &rigs {
         let fast = sim::lidar::cast(world, &store, rig, 4, timing, 3).unwrap();
         let slow = sim::lidar::reference::cast(world, &store, rig, 4, timing, 3).unwrap();

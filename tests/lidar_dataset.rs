@@ -149,3 +149,15 @@ fn a_different_seed_changes_the_noise() {
     assert_eq!(sa.points.len(), sb.points.len());
     assert_ne!(sa.points, sb.points);
 }
+
+#[test]
+fn casting_does_not_depend_on_the_thread_count() {
+    let store = store_of(&busy_objects(), 10.0);
+    let world = world_with_mesh();
+    let rig = cav(&store, "ego", 0, spec(sim::scenario::SensorPreset::Hdl64e, Default::default()), 0.01);
+    let cast = |threads| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| sim::lidar::cast(&world, &store, &rig, 9, sim::scenario::Timing::Exact, 5).unwrap())
+    };
+    let one = cast(1);
+    assert_eq!(dataset::pcd::encode(&one.points), dataset::pcd::encode(&cast(3).points));
+}

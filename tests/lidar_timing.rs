@@ -63,3 +63,39 @@ fn seeded_phases_are_asynchronous_and_reproducible() {
     let bad = sim::scenario::Scenario::load(&file, &["agents.2.phase=0.2".into()]).unwrap();
     assert!(sim::lidar::rig::SensorRig::from_scenario(&bad, &store).is_err());
 }
+
+#[test]
+fn nearest_azimuth_time_is_when_the_beam_sweeps_the_object() {
+    let store = store_of(&busy_objects(), 10.0);
+    let spec = spec(SensorPreset::Vlp16, SensorOverrides::default());
+    let rig = cav(&store, "ego", 0, spec.clone(), 0.01);
+    let k = 20;
+    for name in ["oncoming", "p2", "walker", "bus"] {
+        let id = store.id_of(name).unwrap();
+        let t = sim::frames::truth::nearest_azimuth_time(&rig, &store, id, k).unwrap();
+        assert!(t >= rig.revolution_start(k) && t < rig.revolution_end(k));
+        let b = store.state_at(id, t).unwrap().bbox;
+        let p = rig.pose_at(&store, t).unwrap().inverse_transform_point([b.x, b.y, b.z]);
+        let j = ((t - rig.revolution_start(k)) * spec.azimuth_steps as f64 * spec.frequency).round() as u32;
+        let step = 2.0 * std::f64::consts::PI / spec.azimuth_steps as f64;
+        // Within a step of the bearing (both move while the beam sweeps).
+        assert!(sim::geometry::angle_diff(spec.column_azimuth(j), p[1].atan2(p[0])).abs() <= step, "{name}");
+    }
+}
+
+#[test]
+fn a_cooperator_that_never_appears_is_left_out_but_a_missing_ego_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("net.net.xml"), "<net/>").unwrap();
+    let yaml = "name: t\nduration: 5\nwarmup: 1\ntraffic: {engine: sumo, net: net.net.xml}\nagents:\n  - {id: a, kind: cav, vehicle: ego, sensor: vlp-16, mount: [0, 0, 2, 0, 0, 0]}\n  - {id: b, kind: cav, vehicle: ghost, sensor: vlp-16, mount: [0, 0, 2, 0, 0, 0]}\n";
+    let file = dir.path().join("s.yaml");
+    std::fs::write(&file, yaml).unwrap();
+    let store = store_of(&busy_objects(), 5.0);
+    let sc = sim::scenario::Scenario::load(&file, &[]).unwrap();
+    let rigs = sim::lidar::rig::SensorRig::from_scenario(&sc, &store).unwrap();
+    assert_eq!(rigs.iter().map(|r| r.agent.as_str()).collect::<Vec<_>>(), ["a"]);
+    assert!(!sim::frames::plan_frames(&sc, &rigs, &store).unwrap().is_empty());
+    let ghost_ego = sim::scenario::Scenario::load(&file, &["ego=b".into()]).unwrap();
+    let e = sim::lidar::rig::SensorRig::from_scenario(&ghost_ego, &store).unwrap_err().to_string();
+    assert!(e.contains("ghost") && e.contains("never appears"), "{e}");
+}

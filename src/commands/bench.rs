@@ -14,6 +14,9 @@ pub struct Args {
     /// Timed repetitions per layer (the median is reported), after one warm-up run.
     #[arg(long, default_value_t = 7)]
     pub reps: usize,
+    /// Rounds alternating ours and PyTorch (each layer keeps its best round).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
     /// Threads on both sides (rayon/candle and PyTorch).
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -38,8 +41,8 @@ pub enum Target {
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
-    if a.reps == 0 || a.threads == 0 {
-        return Err(super::BadInput("--reps and --threads must be at least 1".into()).into());
+    if a.reps == 0 || a.threads == 0 || a.rounds == 0 {
+        return Err(super::BadInput("--reps, --rounds and --threads must be at least 1".into()).into());
     }
     match a.target {
         Target::Perception => perception(&a),
@@ -67,44 +70,62 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     let script = dir.path().join("sparse_bench.py");
     std::fs::write(&script, TORCH_SCRIPT).context("writing the PyTorch script")?;
 
-    let mut ours = Vec::new();
-    for c in &cases {
-        eprintln!("ours: {}", c.name);
-        ours.push(pb::time_conv(c, a.reps)?);
-    }
-    eprintln!("ours: attention");
-    let our_att = pb::time_attention(a.reps)?;
-    eprintln!("ours: whole backbone of {}", a.config.display());
-    let (backbone, voxels) = pb::time_backbone(&cfg, a.reps)?;
-
-    eprintln!("PyTorch: same layers ...");
-    let out = Command::new(&python)
-        .arg(&script)
-        .arg(dir.path())
-        .arg(a.reps.to_string())
-        .arg(a.threads.to_string())
-        .env("OMP_NUM_THREADS", a.threads.to_string())
-        .env("MKL_NUM_THREADS", a.threads.to_string())
-        .output()
-        .with_context(|| format!("running {}", python.display()))?;
-    if !out.status.success() {
-        bail!("the PyTorch bench failed:\n{}", String::from_utf8_lossy(&out.stderr));
-    }
-    let torch: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the PyTorch bench's JSON output")?;
-    let timing = |v: &serde_json::Value| -> anyhow::Result<pb::Timing> {
-        let f = |k: &str| v[k].as_f64().with_context(|| format!("PyTorch output lacks {k}"));
-        Ok(pb::Timing { forward_ms: f("forward_ms")?, total_ms: f("total_ms")? })
+    // Rounds alternate our side and PyTorch's, and each layer keeps its fastest round, so load
+    // from other work on the machine (2 shared cores) skews neither side more than the other.
+    let best = |a: &mut Option<pb::Timing>, t: pb::Timing| {
+        *a = Some(match *a {
+            Some(b) => pb::Timing { forward_ms: b.forward_ms.min(t.forward_ms), total_ms: b.total_ms.min(t.total_ms) },
+            None => t,
+        })
     };
-    let theirs: Vec<pb::Timing> = torch["convs"]
-        .as_array()
-        .context("PyTorch output lacks convs")?
-        .iter()
-        .map(timing)
-        .collect::<anyhow::Result<_>>()?;
-    let their_att = timing(&torch["attention"])?;
-    if theirs.len() != cases.len() {
-        bail!("PyTorch timed {} conv layers, we timed {}", theirs.len(), cases.len());
+    let mut ours = vec![None; cases.len()];
+    let mut theirs = vec![None; cases.len()];
+    let (mut our_att, mut their_att, mut backbone) = (None, None, None);
+    let mut torch_version = String::new();
+    let mut torch_threads = serde_json::Value::Null;
+    for round in 1..=a.rounds {
+        for (c, o) in cases.iter().zip(&mut ours) {
+            eprintln!("round {round}/{}: ours: {}", a.rounds, c.name);
+            best(o, pb::time_conv(c, a.reps)?);
+        }
+        eprintln!("round {round}/{}: ours: attention", a.rounds);
+        best(&mut our_att, pb::time_attention(a.reps)?);
+        eprintln!("round {round}/{}: ours: whole backbone of {}", a.rounds, a.config.display());
+        best(&mut backbone, pb::time_backbone(&cfg, a.reps)?);
+
+        eprintln!("round {round}/{}: PyTorch: same layers ...", a.rounds);
+        let out = Command::new(&python)
+            .arg(&script)
+            .arg(dir.path())
+            .arg(a.reps.to_string())
+            .arg(a.threads.to_string())
+            .env("OMP_NUM_THREADS", a.threads.to_string())
+            .env("MKL_NUM_THREADS", a.threads.to_string())
+            .output()
+            .with_context(|| format!("running {}", python.display()))?;
+        if !out.status.success() {
+            bail!("the PyTorch bench failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        }
+        let torch: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the PyTorch bench's JSON output")?;
+        let timing = |v: &serde_json::Value| -> anyhow::Result<pb::Timing> {
+            let f = |k: &str| v[k].as_f64().with_context(|| format!("PyTorch output lacks {k}"));
+            Ok(pb::Timing { forward_ms: f("forward_ms")?, total_ms: f("total_ms")? })
+        };
+        let convs = torch["convs"].as_array().context("PyTorch output lacks convs")?;
+        if convs.len() != cases.len() {
+            bail!("PyTorch timed {} conv layers, we timed {}", convs.len(), cases.len());
+        }
+        for (t, v) in theirs.iter_mut().zip(convs) {
+            best(t, timing(v)?);
+        }
+        best(&mut their_att, timing(&torch["attention"])?);
+        torch_version = torch["torch"].as_str().unwrap_or("?").to_string();
+        torch_threads = torch["threads"].clone();
     }
+    let (voxels, backbone) = (pb::bench_voxels(&cfg), backbone.context("no rounds")?);
+    let ours: Vec<pb::Timing> = ours.into_iter().collect::<Option<_>>().context("no rounds")?;
+    let theirs: Vec<pb::Timing> = theirs.into_iter().collect::<Option<_>>().context("no rounds")?;
+    let (our_att, their_att) = (our_att.context("no rounds")?, their_att.context("no rounds")?);
 
     let mut table = String::from(
         "| layer | pairs | ours fwd (ms) | ours fwd+bwd (ms) | PyTorch fwd (ms) | PyTorch fwd+bwd (ms) | ours / PyTorch (fwd+bwd) |\n|---|---:|---:|---:|---:|---:|---:|\n",
@@ -137,14 +158,15 @@ fn perception(a: &Args) -> anyhow::Result<()> {
 
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let report = format!(
-        "# Perception layer benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {} (ours: rayon + gemm; PyTorch {} with {} threads)\n- scene: {} ray-cast 64-beam scans of a street scene batched, 0.4 m voxels, f32, median of {} runs after a warm-up\n- load average before the run: {load}\n\n{table}\nSparse convs summed: ours {ours_sum:.1} ms, PyTorch {theirs_sum:.1} ms (fwd+bwd).\n\nsparse_conv_vs_pytorch={ratio:.3}\nattention_vs_sdpa={att_ratio:.3}\n",
+        "# Perception layer benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {} (ours: rayon + gemm; PyTorch {} with {} threads)\n- scene: {} ray-cast 64-beam scans of a street scene batched, 0.4 m voxels, f32\n- timing: median of {} runs after a warm-up, best of {} rounds that alternate ours and PyTorch\n- load average before the run: {load}\n\n{table}\nSparse convs summed: ours {ours_sum:.1} ms, PyTorch {theirs_sum:.1} ms (fwd+bwd).\n\nsparse_conv_vs_pytorch={ratio:.3}\nattention_vs_sdpa={att_ratio:.3}\n",
         machine(),
         date(),
         a.threads,
-        torch["torch"].as_str().unwrap_or("?"),
-        torch["threads"],
+        torch_version,
+        torch_threads,
         pb::SENSORS.len(),
         a.reps,
+        a.rounds,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -188,6 +210,7 @@ const LIDAR_SCENARIO: &str = "scenarios/intersection.yaml";
 const LIDAR_INSTANT: f64 = 15.0;
 
 fn lidar(a: &Args) -> anyhow::Result<()> {
+    let load = std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_default();
     let sc = sim::scenario::Scenario::load(Path::new(LIDAR_SCENARIO), &[format!("duration={}", LIDAR_INSTANT + 1.0)])?;
     eprintln!("simulating {LIDAR_SCENARIO} to t = {LIDAR_INSTANT} s ...");
     let (store, _) = sim::traffic::simulate(&sc, None, true).context("simulating the bench traffic")?;
@@ -213,8 +236,8 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
         "# LiDAR ray casting benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- scene: {LIDAR_SCENARIO} at t = {LIDAR_INSTANT} s, \
          {} HDL-64E (64 x 2048 rays each, {} rays a revolution set), SUMO meshes, {} triangles in the frozen instant; \
          median of {} runs after a warm-up; Open3D's BVH build ({:.2} s, all sensors) not counted\n\
-         - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n\n{table}\nspeedup_vs_open3d={ratio:.2}\n",
-        machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, 100.0 * r.agreement,
+         - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n- load average at start (the machine is shared): {}\n\n{table}\nspeedup_vs_open3d={ratio:.2}\n",
+        machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, 100.0 * r.agreement, load,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_lidar.md"));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {

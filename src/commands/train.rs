@@ -56,12 +56,16 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The error's message followed by its causes, `a: b: c`.
+/// The error's message followed by its causes, `a: b: c` (a cause that a message already
+/// quotes is not repeated).
 fn with_causes(e: &dyn std::error::Error) -> String {
     let mut s = e.to_string();
     let mut cause = e.source();
     while let Some(c) = cause {
-        s.push_str(&format!(": {c}"));
+        let text = c.to_string();
+        if !s.contains(&text) {
+            s.push_str(&format!(": {text}"));
+        }
         cause = c.source();
     }
     s

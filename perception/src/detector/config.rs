@@ -117,10 +117,12 @@ impl DetectorConfig {
         if t.batch_size == 0 || t.checkpoint_every == 0 || t.steps == 0 {
             return Err("train.batch_size, train.steps and train.checkpoint_every must be positive".into());
         }
-        if !(t.schedule.peak_lr > 0.0) {
+        let lr = t.schedule.peak_lr;
+        if lr.is_nan() || lr <= 0.0 {
             return Err("train.schedule.peak_lr must be positive".into());
         }
-        if self.head.hidden == 0 || !(self.head.prior > 0.0 && self.head.prior < 1.0) {
+        let prior = self.head.prior;
+        if self.head.hidden == 0 || prior.is_nan() || prior <= 0.0 || prior >= 1.0 {
             return Err("head.hidden must be positive and head.prior in (0, 1)".into());
         }
         match &self.data {

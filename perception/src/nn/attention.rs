@@ -1,6 +1,6 @@
 //! Multi-head attention with q/k/v/output projections, on ops that all have a backward.
 
-use super::softmax::softmax_last_dim;
+use super::scaled_dot_product::scaled_dot_product_attention;
 use candle_core::{Result, Tensor};
 use candle_nn::{Linear, Module, VarBuilder};
 
@@ -28,9 +28,9 @@ impl MultiHeadAttention {
         })
     }
 
-    /// `query [B, Lq, D]`, `key`/`value [B, Lk, D]`, optional additive `mask` broadcastable to
-    /// `[B, heads, Lq, Lk]` (e.g. `[B, 1, 1, Lk]` with -inf at padded keys) -> `[B, Lq, D]`.
-    pub fn forward(&self, query: &Tensor, key: &Tensor, value: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
+    /// `query [B, Lq, D]`, `key`/`value [B, Lk, D]`, optional additive `key_bias [B, Lk]` (0, or
+    /// -inf at padded keys) -> `[B, Lq, D]`.
+    pub fn forward(&self, query: &Tensor, key: &Tensor, value: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor> {
         let (b, lq, d) = query.dims3()?;
         let lk = key.dim(1)?;
         let dh = d / self.heads;
@@ -38,11 +38,7 @@ impl MultiHeadAttention {
         let q = split(self.q.forward(query)?, lq)?;
         let k = split(self.k.forward(key)?, lk)?;
         let v = split(self.v.forward(value)?, lk)?;
-        let mut scores = (q.matmul(&k.transpose(2, 3)?)? * (1.0 / (dh as f64).sqrt()))?;
-        if let Some(m) = mask {
-            scores = scores.broadcast_add(m)?;
-        }
-        let att = softmax_last_dim(&scores)?.matmul(&v)?;
+        let att = scaled_dot_product_attention(&q, &k, &v, key_bias)?;
         self.out.forward(&att.transpose(1, 2)?.reshape((b, lq, d))?)
     }
 }
@@ -71,7 +67,7 @@ mod tests {
         // Masking the last 3 keys equals dropping them.
         let mut m = vec![0f32; 7];
         m[4..].iter_mut().for_each(|v| *v = f32::NEG_INFINITY);
-        let mask = Tensor::from_vec(m, (1, 1, 1, 7), &dev).unwrap();
+        let mask = Tensor::from_vec([m.clone(), m].concat(), (2, 7), &dev).unwrap();
         let a = att.forward(&q, &kv, &kv, Some(&mask)).unwrap();
         let kv4 = kv.narrow(1, 0, 4).unwrap();
         let b = att.forward(&q, &kv4, &kv4, None).unwrap();

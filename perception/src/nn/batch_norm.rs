@@ -58,8 +58,11 @@ impl BatchNorm {
 /// leaves `(mean, var)` in `stats` for the running averages.
 struct BatchNormTrain {
     eps: f64,
-    stats: Arc<Mutex<Option<(Vec<f64>, Vec<f64>)>>>,
+    stats: Arc<Mutex<Option<MeanVar>>>,
 }
+
+/// Per-channel batch mean and (biased) variance.
+type MeanVar = (Vec<f64>, Vec<f64>);
 
 /// Rows per parallel block; partial sums are added in block order (deterministic).
 const ROWS: usize = 2048;

@@ -4,18 +4,24 @@
 //! - `batch_norm`: batch norm over rows (`[N, C]`) with running statistics.
 //! - `layer_norm`: layer norm over the last dim, with or without affine parameters.
 //! - `leaky_relu`, `softmax`: fused element/row ops with hand-written backward.
-//! - `attention`: multi-head attention with projections.
+//! - `scaled_dot_product`: fused blockwise attention with a recomputing backward; `attention`:
+//!   multi-head attention with projections on top of it.
+//! - `matmul`, `fast_exp`: the raw GEMM and the vectorised exp the fused ops share.
 
 pub mod attention;
 pub mod batch_norm;
+pub(crate) mod fast_exp;
 pub mod layer_norm;
 pub mod leaky_relu;
+pub(crate) mod matmul;
+pub mod scaled_dot_product;
 pub mod softmax;
 
 pub use attention::MultiHeadAttention;
 pub use batch_norm::BatchNorm;
 pub use layer_norm::{layer_norm, LayerNorm};
 pub use leaky_relu::leaky_relu;
+pub use scaled_dot_product::scaled_dot_product_attention;
 pub use softmax::softmax_last_dim;
 
 #[cfg(test)]

@@ -198,16 +198,22 @@ pub fn time_attention(reps: usize) -> Result<Timing> {
     })
 }
 
+/// Stride-1 voxels of the bench scans in the grid of `cfg`.
+pub fn bench_voxels(cfg: &crate::backbone::Config) -> usize {
+    let scans = street_scans(1);
+    let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
+    voxelize(&cfg.grid, &refs).num_voxels()
+}
+
 /// Times the whole backbone of `cfg` (training mode) on the bench scans, forward and backward of
-/// a loss on both BEV maps; also returns the number of stride-1 voxels.
-pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<(Timing, usize)> {
+/// a loss on both BEV maps.
+pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<Timing> {
     let scans = street_scans(1);
     let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
     let dev = Device::Cpu;
     let vm = VarMap::new();
     let net = crate::backbone::Backbone::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), cfg)?;
-    let voxels = voxelize(&cfg.grid, &refs).num_voxels();
-    let t = time_it(reps, |backward| {
+    time_it(reps, |backward| {
         // Voxelising and building the maps is part of every training step.
         let vox = voxelize(&cfg.grid, &refs);
         let out = net.forward(&vox, &dev, true)?;
@@ -218,8 +224,7 @@ pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<(Timi
             loss.to_scalar::<f32>()?;
         }
         Ok(())
-    })?;
-    Ok((t, voxels))
+    })
 }
 
 /// Writes each case's map as `case{i}_{in,out,start}.npy` (int64) and `cases.json` into `dir`.

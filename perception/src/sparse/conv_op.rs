@@ -137,6 +137,7 @@ fn per_group<S: Send>(groups: &[Vec<usize>], init: impl Fn() -> S + Sync, work: 
 }
 
 /// Sums the partial results in a fixed order.
+#[inline(never)]
 fn reduce<T: Elem>(mut parts: Vec<Vec<T>>, len: usize) -> Vec<T> {
     if parts.is_empty() {
         return vec![T::zero(); len];
@@ -153,6 +154,7 @@ fn reduce<T: Elem>(mut parts: Vec<Vec<T>>, len: usize) -> Vec<T> {
     total
 }
 
+#[inline(never)]
 fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     for (d, &r) in dst.chunks_exact_mut(width).zip(rows) {
         let r = r as usize;
@@ -160,6 +162,7 @@ fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     }
 }
 
+#[inline(never)]
 fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
     for (s, &r) in src.chunks_exact(width).zip(rows) {
         let r = r as usize;
@@ -169,38 +172,9 @@ fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
     }
 }
 
-/// Row-major `c (m x n) [+]= a (m x k) b (k x n)`, with `a`, `b` given by (row, column) strides.
 #[allow(clippy::too_many_arguments)]
-fn gemm<T: Elem>(m: usize, n: usize, k: usize, c: &mut [T], a: &[T], a_strides: (isize, isize), b: &[T], b_strides: (isize, isize), accumulate: bool) {
-    debug_assert!(c.len() >= m * n);
-    if m == 0 {
-        return;
-    }
-    // SAFETY: every index the strides reach lies in the slices: c is m x n row-major, and the
-    // callers pass a, b with extents (m, k) and (k, n) under the given strides.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            a.as_ptr(),
-            a_strides.1,
-            a_strides.0,
-            b.as_ptr(),
-            b_strides.1,
-            b_strides.0,
-            T::one(),
-            T::one(),
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        )
-    }
+fn gemm<T: Elem>(m: usize, n: usize, k: usize, c: &mut [T], a: &[T], sa: (isize, isize), b: &[T], sb: (isize, isize), acc: bool) {
+    crate::nn::matmul::gemm(m, n, k, c, a, sa, b, sb, acc, T::one());
 }
 
 pub(crate) fn forward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], cin: usize, cout: usize) -> Vec<T> {
@@ -248,13 +222,20 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
         },
         |k, s| {
             let wk = &w[k * ksize..(k + 1) * ksize];
-            // W^T as a (cout x cin) matrix, X^T as (cin x m): strides swapped.
-            let wt = (1, cout as isize);
+            // W^T copied row-major (gemm runs at half speed on a column-major rhs here); X^T as
+            // (cin x m) by swapped strides.
+            let mut wtk = vec![T::zero(); ksize];
+            for (a, row) in wk.chunks_exact(cout).enumerate() {
+                for (b, &v) in row.iter().enumerate() {
+                    wtk[b * cin + a] = v;
+                }
+            }
+            let wt = (cin as isize, 1);
             let mut dwk = vec![T::zero(); ksize];
             if map.is_identity(k) {
                 let n = map.n_in;
                 gemm(cin, cout, n, &mut dwk, x, (1, cin as isize), dy, (cout as isize, 1), false);
-                gemm(n, cin, cout, &mut s.dx, dy, (cout as isize, 1), wk, wt, true);
+                gemm(n, cin, cout, &mut s.dx, dy, (cout as isize, 1), &wtk, wt, true);
             } else {
                 let (ins, outs) = map.pairs(k);
                 for (c, (ic, oc)) in ins.chunks(CHUNK).zip(outs.chunks(CHUNK)).enumerate() {
@@ -262,7 +243,7 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
                     gather(x, cin, ic, &mut s.gx[..m * cin]);
                     gather(dy, cout, oc, &mut s.gy[..m * cout]);
                     gemm(cin, cout, m, &mut dwk, &s.gx, (1, cin as isize), &s.gy, (cout as isize, 1), c > 0);
-                    gemm(m, cin, cout, &mut s.gdx, &s.gy, (cout as isize, 1), wk, wt, false);
+                    gemm(m, cin, cout, &mut s.gdx, &s.gy, (cout as isize, 1), &wtk, wt, false);
                     scatter_add(&mut s.dx, cin, ic, &s.gdx[..m * cin]);
                 }
             }

@@ -109,14 +109,15 @@ mod tests {
     /// One frame: the ego (cav1 on object 2, yawed +90 degrees) saw car 4 with 2 points; car 5
     /// was seen by nobody; a PCD of three points.
     fn write_scenario(dir: &Path) {
+        use std::f64::consts::FRAC_PI_2;
         let line = serde_json::json!({
             "frame": 7, "t_aligned": 1.0, "aligned": "scan_end", "ego": "cav1",
-            "ego_pose_aligned": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
+            "ego_pose_aligned": [0.0, 0.0, 1.8, 0.0, 0.0, FRAC_PI_2],
             "agents": [{
                 "id": "cav1", "kind": "cav", "carrier": 2, "sensor": "hdl-64e", "mount": [0.0, 0.0, 1.8, 0.0, 0.0, 0.0],
                 "revolution": 7, "scan_start": 0.9, "scan_end": 1.0, "latency": 0.0,
-                "sensor_pose_start": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
-                "sensor_pose_end": [0.0, 0.0, 1.8, 0.0, 0.0, 1.5707963267948966],
+                "sensor_pose_start": [0.0, 0.0, 1.8, 0.0, 0.0, FRAC_PI_2],
+                "sensor_pose_end": [0.0, 0.0, 1.8, 0.0, 0.0, FRAC_PI_2],
                 "num_points": 3, "pcd": "cav1/000007.pcd"
             }],
             "objects": [

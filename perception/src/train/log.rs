@@ -30,9 +30,12 @@ impl TrainLog {
         if path.exists() {
             let text = std::fs::read_to_string(path).map_err(TrainError::io(path))?;
             let mut kept = String::new();
+            let columns = text.lines().next().map_or(0, |h| h.split(',').count());
             for (i, line) in text.lines().enumerate() {
                 let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
-                if i == 0 || step.is_some_and(|s| s <= resume_step) {
+                // A line cut short by a kill mid-write has too few columns.
+                let whole = line.split(',').count() == columns;
+                if i == 0 || (whole && step.is_some_and(|s| s <= resume_step)) {
                     kept.push_str(line);
                     kept.push('\n');
                 }
@@ -125,6 +128,8 @@ mod tests {
         for s in 1..=5 {
             log.append(&row(s, 1.0 / s as f32)).unwrap();
         }
+        // A kill mid-write left a partial row.
+        std::fs::OpenOptions::new().append(true).open(&p).unwrap().write_all(b"2,0.5").unwrap();
         let mut log = TrainLog::open(&p, 3).unwrap();
         log.append(&row(4, 0.3)).unwrap();
         let (h, rows) = TrainLog::read(&p).unwrap();

@@ -135,9 +135,9 @@ impl Trainer {
             };
             log.append(&row)?;
             bar.set_position(step + 1);
-            bar.set_message(format!("loss {:.4}  {:.2} it/s", row.total, 1.0 / row.seconds.max(1e-9)));
+            bar.set_message(format!("loss {:.4}  {:.2} samples/s", row.total, bs as f64 / row.seconds.max(1e-9)));
             rows.push(row);
-            if self.step() % self.cfg.checkpoint_every == 0 && self.step() < until {
+            if self.step().is_multiple_of(self.cfg.checkpoint_every) && self.step() < until {
                 self.save_checkpoint()?;
             }
         }

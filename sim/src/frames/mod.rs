@@ -11,6 +11,8 @@ pub use truth::{ground_truth, AgentRecord, FrameRecord, ObjectRecord, ObservedRe
 pub enum FrameError {
     #[error("the scenario has no agents: frames are the ego's revolutions")]
     NoAgents,
+    #[error("the ego agent `{0}` has no sensor rig (its vehicle never appears in the traffic)")]
+    EgoAbsent(String),
     #[error(transparent)]
     Trajectory(#[from] crate::trajectory::TrajectoryError),
 }

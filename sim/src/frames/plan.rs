@@ -25,9 +25,10 @@ pub struct FramePlan {
     pub contributions: Vec<Contribution>,
 }
 
-pub fn ego_index(sc: &Scenario) -> Result<usize, FrameError> {
+/// Index of the ego's rig in `rigs`.
+pub fn ego_index(sc: &Scenario, rigs: &[SensorRig]) -> Result<usize, FrameError> {
     let ego = sc.ego_agent().ok_or(FrameError::NoAgents)?;
-    Ok(sc.agents.iter().position(|a| a.id == ego.id).unwrap_or(0))
+    rigs.iter().position(|r| r.agent == ego.id).ok_or_else(|| FrameError::EgoAbsent(ego.id.clone()))
 }
 
 /// Frames from `warmup` to `duration`: every ego revolution that starts at or after the warmup,
@@ -35,7 +36,7 @@ pub fn ego_index(sc: &Scenario) -> Result<usize, FrameError> {
 /// latest revolution that ended at or before `t_aligned - latency`, if it was present for all
 /// of it and its sensor was within communication range of the ego's at `t_aligned`.
 pub fn plan_frames(sc: &Scenario, rigs: &[SensorRig], store: &TrajectoryStore) -> Result<Vec<FramePlan>, FrameError> {
-    let e = ego_index(sc)?;
+    let e = ego_index(sc, rigs)?;
     let ego = &rigs[e];
     let f = ego.spec.frequency;
     let end = sc.duration.min(store.t_end);

@@ -31,7 +31,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
             let mut out = Vec::with_capacity((j1 - j0) as usize * trig.len());
             let mut best = vec![None; trig.len()];
             for j in j0..j1 {
-                cast_column(scene, rig, k, j, timing, seed, &trig, &mut best, &mut out)?;
+                cast_column(&Revolution { scene, rig, k, timing, seed, trig: &trig }, j, &mut best, &mut out)?;
             }
             Ok(out)
         })
@@ -45,17 +45,19 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     })
 }
 
-fn cast_column(
-    scene: &RevolutionScene,
-    rig: &SensorRig,
+/// What every column of one revolution shares.
+struct Revolution<'a> {
+    scene: &'a RevolutionScene<'a>,
+    rig: &'a SensorRig,
     k: i64,
-    j: u32,
     timing: Timing,
     seed: u64,
-    trig: &[(f64, f64)],
-    best: &mut [Option<Hit>],
-    out: &mut Vec<Point>,
-) -> Result<(), CastError> {
+    /// (cos, sin) of each channel's elevation.
+    trig: &'a [(f64, f64)],
+}
+
+fn cast_column(rev: &Revolution, j: u32, best: &mut [Option<Hit>], out: &mut Vec<Point>) -> Result<(), CastError> {
+    let Revolution { scene, rig, k, timing, seed, trig } = *rev;
     let spec = &rig.spec;
     let t_fire = rig.column_time(k, j);
     let t_pose = pose_time(timing, rig, k, j);

@@ -22,18 +22,18 @@ pub struct Hit {
 const INTENSITY_FALLOFF: f64 = 200.0;
 
 /// Turn a beam's hit into a point; `dir` is the beam's unit direction in the sensor frame.
-/// The stream's consumption does not depend on the hit (three u32 per beam), so two
+/// The stream's consumption does not depend on the hit (two u32 per beam), so two
 /// casters that agree on geometry agree on noise.
 pub fn measure(spec: &SensorSpec, ring: usize, dir: [f64; 3], t: f64, hit: Option<Hit>, rng: &mut impl Rng) -> Option<Point> {
-    // 32-bit uniforms: ample resolution for a dropout test and noise to 6.6 sigma, half the draws.
-    let unit = |x: u32| x as f64 * (1.0 / 4_294_967_296.0);
+    // 32-bit uniforms in (0, 1): ample resolution for a dropout test and noise to 6 sigma.
+    let unit = |x: u32| (x as f64 + 0.5) * (1.0 / 4_294_967_296.0);
     let drop = unit(rng.random::<u32>());
-    let (u1, u2) = (unit(rng.random::<u32>()), unit(rng.random::<u32>()));
+    let u = unit(rng.random::<u32>());
     let h = hit?;
     if h.range < spec.min_range || h.range > spec.max_range || drop < spec.dropout {
         return None;
     }
-    let noise = if spec.range_noise > 0.0 { spec.range_noise * rng::normal_from(u1, u2) } else { 0.0 };
+    let noise = if spec.range_noise > 0.0 { spec.range_noise * rng::normal_from(u) } else { 0.0 };
     let r = (h.range + noise).max(0.0);
     let intensity = h.surface.reflectivity() * h.cos_incidence.clamp(0.0, 1.0) * (-h.range / INTENSITY_FALLOFF).exp();
     Some(Point {

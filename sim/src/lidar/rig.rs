@@ -42,11 +42,20 @@ pub enum RigError {
 
 impl SensorRig {
     /// One rig per scenario agent, carriers resolved in `store`, phases drawn from the seed
-    /// where the scenario leaves them open.
+    /// where the scenario leaves them open. A cooperator whose vehicle never appears in the
+    /// simulated time is left out (with a warning); the ego's is an error.
     pub fn from_scenario(sc: &Scenario, store: &TrajectoryStore) -> Result<Vec<SensorRig>, RigError> {
+        let ego = sc.ego_agent().map(|a| a.id.as_str());
         sc.agents
             .iter()
             .enumerate()
+            .filter(|(_, a)| {
+                let absent = a.kind == AgentKind::Cav && a.vehicle.as_deref().and_then(|v| store.id_of(v)).is_none();
+                if absent && Some(a.id.as_str()) != ego {
+                    tracing::warn!("agent `{}`: vehicle `{}` never appears in the traffic; it contributes nothing", a.id, a.vehicle.as_deref().unwrap_or(""));
+                }
+                !absent || Some(a.id.as_str()) == ego
+            })
             .map(|(index, a)| {
                 let mut ov = sc.lidar.defaults.clone();
                 merge(&mut ov, &a.sensor_overrides);
