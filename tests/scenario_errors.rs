@@ -15,9 +15,22 @@ fn check(yaml: &str) -> (i32, String) {
 const GOOD: &str = "name: t\nseed: 1\nduration: 10\ntraffic:\n  engine: sumo\n  net: NET/t-junction/t-junction.net.xml\n";
 
 #[test]
-fn good_file_passes() {
+fn good_file_passes_and_its_resolved_form_loads_again() {
     let (code, err) = check(GOOD);
     assert_eq!(code, 0, "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/roundabout.yaml");
+    let out = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["check", sc.to_str().unwrap(), "--set", "seed=99", "--out", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resolved = dir.path().join("scenario.yaml");
+    let text = std::fs::read_to_string(&resolved).unwrap();
+    assert!(text.contains("seed: 99") && text.contains("step_length: 0.05"), "defaults and overrides are filled: {text}");
+    // Paths were made absolute, so the resolved file is valid from its new folder.
+    let again = Command::new(env!("CARGO_BIN_EXE_tacood")).args(["check", resolved.to_str().unwrap()]).output().unwrap();
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
 }
 
 #[test]

@@ -1,9 +1,12 @@
 //! `tacood check`: validate a scenario without running it.
 
 use super::ScenarioArgs;
+use anyhow::Context;
+use std::path::PathBuf;
 
 /// Validate a scenario file (syntax, types, unknown keys, referenced files) without running it.
-/// Prints the resolved scenario (all defaults filled) with --print.
+/// Prints the resolved scenario (all defaults filled) with --print; writes it as
+/// `DIR/scenario.yaml` with --out DIR.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
@@ -11,10 +14,17 @@ pub struct Args {
     /// Print the resolved scenario as YAML.
     #[arg(long)]
     pub print: bool,
+    /// Write the resolved scenario to DIR/scenario.yaml.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
+    if let Some(dir) = &a.out {
+        let path = dir.join("scenario.yaml");
+        sim::export::atomic_write(&path, sc.resolved_yaml().as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    }
     if a.print {
         print!("{}", sc.resolved_yaml());
     } else {
