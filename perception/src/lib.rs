@@ -1,4 +1,6 @@
-//! `perception`: from frames to scored detections.
+//! `perception`: from frames to scored detections. Modules in data-flow order below: the
+//! engine (`sparse`, `nn`, `backbone`), the model parts (`heads`, `detector`), `train`, then
+//! `oracle`, `eval` and the `closed_loop` that ties simulation, model and scoring together.
 
 /// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
 pub mod boxes;

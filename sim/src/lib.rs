@@ -10,7 +10,7 @@
 //! - `frames`: which revolutions make a frame, and its ground truth.
 //! - `dataset`: the native dataset writer (PCD, frames.jsonl), resumable.
 //! - `render`: bird's-eye-view PNGs of a frame.
-//! - `export`: files written from the store (trajectories.csv) and atomic writes.
+//! - `export`: atomic writes, trajectories.csv, and the OPV2V / CoSense3D exports.
 
 pub mod dataset;
 pub mod export;
