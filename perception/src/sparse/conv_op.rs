@@ -1,6 +1,8 @@
 //! The fused sparse convolution: one candle op, `y = sum_k scatter(gather(x, in_k) W[k], out_k)`,
-//! with a hand-written backward (same gather-GEMM-scatter per offset; the weight gradient of an
-//! offset is computed by the one thread that owns it).
+//! with a hand-written backward (same gather-GEMM-scatter per offset). Offsets are dealt to a
+//! fixed number of groups that run in parallel, each summing into its own buffer; the buffers are
+//! added in group order, so results are bit-identical whatever the thread count. The weight
+//! gradient of an offset is computed whole by its group.
 
 use super::maps::KernelMap;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
@@ -137,7 +139,6 @@ fn per_group<S: Send>(groups: &[Vec<usize>], init: impl Fn() -> S + Sync, work: 
 }
 
 /// Sums the partial results in a fixed order.
-#[inline(never)]
 fn reduce<T: Elem>(mut parts: Vec<Vec<T>>, len: usize) -> Vec<T> {
     if parts.is_empty() {
         return vec![T::zero(); len];
@@ -154,7 +155,6 @@ fn reduce<T: Elem>(mut parts: Vec<Vec<T>>, len: usize) -> Vec<T> {
     total
 }
 
-#[inline(never)]
 fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     for (d, &r) in dst.chunks_exact_mut(width).zip(rows) {
         let r = r as usize;
@@ -162,8 +162,24 @@ fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     }
 }
 
-#[inline(never)]
+/// `dst[rows[i]] += src[i]` row by row, with AVX2 when the CPU has it.
 fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports the feature the function is compiled for.
+        return unsafe { scatter_add_avx2(dst, width, rows, src) };
+    }
+    scatter_add_generic(dst, width, rows, src)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scatter_add_avx2<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
+    scatter_add_generic(dst, width, rows, src)
+}
+
+#[inline(always)]
+fn scatter_add_generic<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
     for (s, &r) in src.chunks_exact(width).zip(rows) {
         let r = r as usize;
         for (d, v) in dst[r * width..(r + 1) * width].iter_mut().zip(s) {

@@ -262,3 +262,25 @@ fn scatter_mean_forward_and_gradient() {
     assert_eq!(dx[1], vec![1.0, 2.0]);
     assert!((dx[0][0] - 1.0).abs() < 1e-12 && (dx[3][1] - 4.0 / 3.0).abs() < 1e-12);
 }
+
+#[test]
+fn results_are_bit_identical_across_thread_counts() {
+    let cells = random_cells(&mut ChaCha8Rng::seed_from_u64(24), 3000, [30, 30, 5], 3);
+    let cache = MapCache::new(CoordKey::voxel(1), CoordSet::from_coords(cells));
+    let map = cache.resolve(CoordKey::voxel(1), MapKind::Submanifold { kernel: 3 }).unwrap().map;
+    let dev = Device::Cpu;
+    let x = Var::randn(0f32, 1.0, (3000, 8), &dev).unwrap();
+    let w = Var::randn(0f32, 1.0, (27, 8, 8), &dev).unwrap();
+    let r = Tensor::randn(0f32, 1.0, (3000, 8), &dev).unwrap();
+    let run = |threads: usize| -> Vec<Vec<f32>> {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let y = conv_op::sparse_conv(x.as_tensor(), w.as_tensor(), map.clone()).unwrap();
+            let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            [&y, g.get(x.as_tensor()).unwrap(), g.get(w.as_tensor()).unwrap()]
+                .iter()
+                .map(|t| t.flatten_all().unwrap().to_vec1().unwrap())
+                .collect()
+        })
+    };
+    assert_eq!(run(1), run(3));
+}

@@ -3,13 +3,15 @@
 //! cast (`caster`, fast; `reference`, per-ray through parry, for cross-checks).
 //!
 //! - `preset`: sensor specifications and overrides; `rig`: a mounted sensor and its clock.
-//! - `scene`: what one revolution can hit; `measure`: hit -> point (noise, dropout, intensity).
+//! - `scene`: what one revolution can hit; `grid`: its footprints, walked along a column.
+//! - `measure`: hit -> point (noise, dropout, intensity).
 //! - `scan`: points and per-object observations; `undistort`: points -> world.
 //! - `rng`: the seeded per-sensor, per-revolution, per-column random streams.
 //! - `bench`: the fixed scene of `tacood bench lidar` and its export for Open3D.
 
 pub mod bench;
 pub mod caster;
+pub mod grid;
 pub mod measure;
 pub mod preset;
 pub mod reference;
