@@ -2,7 +2,6 @@
 
 use super::ScenarioArgs;
 use anyhow::Context;
-use std::path::PathBuf;
 
 /// Validate a scenario file (syntax, types, unknown keys, referenced files) without running it.
 /// Prints the resolved scenario (all defaults filled) with --print; writes it as
@@ -14,14 +13,11 @@ pub struct Args {
     /// Print the resolved scenario as YAML.
     #[arg(long)]
     pub print: bool,
-    /// Write the resolved scenario to DIR/scenario.yaml.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
-    if let Some(dir) = &a.out {
+    if let Some(dir) = &a.scenario.out {
         let path = dir.join("scenario.yaml");
         sim::export::atomic_write(&path, sc.resolved_yaml().as_bytes()).with_context(|| format!("writing {}", path.display()))?;
     }

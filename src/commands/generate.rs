@@ -3,7 +3,6 @@
 use super::{BadInput, ScenarioArgs};
 use anyhow::Context;
 use sim::dataset::{self, DatasetError};
-use std::path::PathBuf;
 
 /// Simulate a scenario (SUMO traffic, then every agent's rotating LiDAR cast column by column
 /// at each column's own firing time) and write the dataset of conventions.md:
@@ -14,9 +13,6 @@ use std::path::PathBuf;
 pub struct Args {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Output root (default: the scenario's `output.dir`).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
     /// Dataset split folder.
     #[arg(long, default_value = "train")]
     pub split: String,
@@ -51,7 +47,7 @@ fn user_error(e: DatasetError) -> anyhow::Error {
 pub fn main(a: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let sc = a.scenario.load()?;
-    let out = a.out.clone().unwrap_or_else(|| sc.output.dir.clone());
+    let out = a.scenario.out_dir(&sc);
     // Refuse before the traffic runs, not after.
     let dir = dataset::scenario_dir(&sc, &out, &a.split).map_err(user_error)?;
     if dir.join("frames.jsonl").exists() {

@@ -18,11 +18,19 @@ pub struct ScenarioArgs {
     /// `--set agents.0.sensor=hdl-32e`; typed and validated like the file. Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
+    /// Output folder (default: the scenario's `output.dir`; `check` writes only when given).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 impl ScenarioArgs {
     pub fn load(&self) -> anyhow::Result<sim::scenario::Scenario> {
         Ok(sim::scenario::Scenario::load(&self.scenario, &self.overrides)?)
+    }
+
+    /// `--out`, else the scenario's `output.dir`.
+    pub fn out_dir(&self, sc: &sim::scenario::Scenario) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| sc.output.dir.clone())
     }
 }
 

@@ -2,7 +2,6 @@
 
 use super::ScenarioArgs;
 use anyhow::Context;
-use std::path::PathBuf;
 
 /// Run the closed loop on a scenario: SUMO traffic (libsumo, in process), LiDAR frames for its
 /// agents, the `perception.model` detector, scoring against time-aligned ground truth.
@@ -16,9 +15,6 @@ use std::path::PathBuf;
 pub struct Args {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
-    /// Output folder (default: the scenario's `output.dir`).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -26,7 +22,7 @@ pub struct Args {
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
-    let out = a.out.clone().unwrap_or_else(|| sc.output.dir.clone());
+    let out = a.scenario.out_dir(&sc);
     std::fs::create_dir_all(&out).with_context(|| format!("creating output folder {}", out.display()))?;
     let started = std::time::Instant::now();
     let report = perception::closed_loop::run(&sc, &out, !a.quiet)
