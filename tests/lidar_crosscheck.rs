@@ -7,6 +7,11 @@ use sim::scenario::{SensorOverrides, SensorPreset, Timing};
 
 fn compare(world: &sim::world::World, timing: Timing) {
     let store = store_of(&busy_objects(), 10.0);
+    // An upright pole unit: the sensor sits right above its own pole (origin inside a footprint).
+    let mut world = world.clone();
+    let pole = sim::geometry::Box3 { x: -9.0, y: 9.0, z: 1.875, l: 0.3, w: 0.3, h: 3.75, yaw: 0.0 };
+    world.statics.push(sim::world::StaticBlock { bbox: pole, surface: sim::world::Surface::Pole });
+    let world = &world;
     let o = SensorOverrides { azimuth_steps: Some(450), ..Default::default() };
     let mut tilted = cav(&store, "north", 2, spec(SensorPreset::Hdl32e, o.clone()), 0.07);
     // A tilted mount: the column's beams then span a plane that is not vertical.
@@ -16,7 +21,8 @@ fn compare(world: &sim::world::World, timing: Timing) {
         p.pitch = 0.2;
         p.yaw = 2.3;
     }
-    let rigs = [cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02), rsu_tilted, tilted];
+    let rsu_upright = rsu(3, spec(SensorPreset::Hdl64e, o.clone()), [-9.0, 9.0, 0.0], 0.03);
+    let rigs = [cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02), rsu_tilted, tilted, rsu_upright];
     for rig in &rigs {
         let fast = sim::lidar::cast(world, &store, rig, 4, timing, 3).unwrap();
         let slow = sim::lidar::reference::cast(world, &store, rig, 4, timing, 3).unwrap();

@@ -34,7 +34,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     // Each task casts a chunk of columns straight into its own region of the scan's buffer
     // (a chunk's points never outnumber its rays); the regions are then closed up in order.
     // One write of every point and one move, instead of per-chunk buffers and a concatenation.
-    let per_chunk = COLUMNS_PER_TASK as usize * rings.len();
+    let per_chunk = (COLUMNS_PER_TASK as usize * rings.len()).max(1);
     let rays = spec.azimuth_steps as usize * rings.len();
     let mut points: Vec<Point> = Vec::with_capacity(rays);
     let counts: Vec<usize> = points.spare_capacity_mut()[..rays]
@@ -44,7 +44,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
             let j0 = c as u32 * COLUMNS_PER_TASK;
             let j1 = (j0 + COLUMNS_PER_TASK).min(spec.azimuth_steps);
             let mut out = Out { region, len: 0 };
-            let mut scratch = Scratch { best: vec![None; rings.len()], seen: vec![u32::MAX; scene.targets.len()] };
+            let mut scratch = Scratch { best: vec![None; rings.len()], seen: vec![u32::MAX; scene.targets.len()], entering: Vec::new() };
             for j in j0..j1 {
                 cast_column(&rev, j, &mut scratch, &mut out)?;
             }
@@ -106,6 +106,8 @@ struct Revolution<'a> {
 struct Scratch {
     best: Vec<Option<Hit>>,
     seen: Vec<u32>,
+    /// Beams of one column that enter one meshed box.
+    entering: Vec<Entering>,
 }
 
 fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, out: &mut Out) -> Result<(), CastError> {
@@ -137,7 +139,7 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, out: &mut Out) -
 
     let column = Column { o, u, v, t_pose, max_range: spec.max_range };
     if u[2].abs() <= UPRIGHT && v[0].abs() <= UPRIGHT && v[1].abs() <= UPRIGHT {
-        upright_column(scene, rings, &column, j, best, &mut scratch.seen);
+        upright_column(scene, rings, &column, j, best, &mut scratch.seen, &mut scratch.entering);
     } else {
         tilted_column(scene, rings, &spec.elevations, &column, best);
     }
@@ -163,7 +165,7 @@ struct Column {
 /// A vertical column plane: walk the footprint grid along its ground trace, nearest first.
 /// Beam `i` reaches ground distance `range cos(e_i)`; once the walk enters cells beyond every
 /// beam's current reach, no target met later can be nearer.
-fn upright_column(scene: &RevolutionScene, rings: &[Ring], c: &Column, j: u32, best: &mut [Option<Hit>], seen: &mut [u32]) {
+fn upright_column(scene: &RevolutionScene, rings: &[Ring], c: &Column, j: u32, best: &mut [Option<Hit>], seen: &mut [u32], entering: &mut Vec<Entering>) {
     let norm = (c.u[0] * c.u[0] + c.u[1] * c.u[1]).sqrt();
     let h = [c.u[0] / norm, c.u[1] / norm];
     let reach = |best: &[Option<Hit>]| best.iter().zip(rings).map(|(b, r)| b.map_or(c.max_range, |b| b.range) * r.cos).fold(0.0, f64::max);
@@ -178,7 +180,7 @@ fn upright_column(scene: &RevolutionScene, rings: &[Ring], c: &Column, j: u32, b
         for &idx in items {
             if seen[idx as usize] != j {
                 seen[idx as usize] = j;
-                upright_target(scene, &scene.targets[idx as usize], rings, c, h, best);
+                upright_target(scene, &scene.targets[idx as usize], rings, c, h, best, entering);
             }
         }
         true
@@ -186,7 +188,7 @@ fn upright_column(scene: &RevolutionScene, rings: &[Ring], c: &Column, j: u32, b
 }
 
 /// One target against a vertical column's beams, all in closed form but the mesh search.
-fn upright_target(scene: &RevolutionScene, target: &Target, rings: &[Ring], c: &Column, h: [f64; 2], best: &mut [Option<Hit>]) {
+fn upright_target(scene: &RevolutionScene, target: &Target, rings: &[Ring], c: &Column, h: [f64; 2], best: &mut [Option<Hit>], entering: &mut Vec<Entering>) {
     let Some(b) = scene.pose(target, c.t_pose) else { return };
     // The ground trace in the box's frame, clipped against its footprint: s in [s0, s1].
     let ol = to_local(&b, c.o, true);
@@ -222,6 +224,7 @@ fn upright_target(scene: &RevolutionScene, target: &Target, rings: &[Ring], c: &
     // One ring of slack each side: the exact test below decides.
     let lo = rings.partition_point(|r| r.tan < lo_tan).saturating_sub(1);
     let hi = (rings.partition_point(|r| r.tan <= hi_tan) + 1).min(rings.len());
+    entering.clear();
     for i in lo..hi {
         let r = &rings[i];
         let max = best[i].map_or(c.max_range, |h| h.range);
@@ -242,12 +245,95 @@ fn upright_target(scene: &RevolutionScene, target: &Target, rings: &[Ring], c: &
         if s_in > s_out || s_in <= 0.0 || t_in > max {
             continue;
         }
-        let hit = match &target.shape {
-            Shape::Box => Some((t_in, if s0 >= z0 { r.cos * hl[axis].abs() } else { r.sin.abs() })),
-            Shape::Mesh(m) => mesh_hit(&m.mesh, &b, ol, [r.cos * hl[0], r.cos * hl[1], r.sin], max),
+        match &target.shape {
+            Shape::Box => {
+                let cos_incidence = if s0 >= z0 { r.cos * hl[axis].abs() } else { r.sin.abs() };
+                best[i] = Some(Hit { range: t_in, object: target.id, surface: target.surface, cos_incidence });
+            }
+            Shape::Mesh(_) => entering.push(Entering { ring: i, d: [r.cos * hl[0], r.cos * hl[1], r.sin], tan: r.tan, max, hit: None }),
+        }
+    }
+    let Shape::Mesh(m) = &target.shape else { return };
+    if entering.len() < SLICE_MIN_BEAMS {
+        for e in entering.iter() {
+            if let Some((range, cos_incidence)) = mesh_hit(&m.mesh, &b, ol, e.d, e.max) {
+                best[e.ring] = Some(Hit { range, object: target.id, surface: target.surface, cos_incidence });
+            }
+        }
+        return;
+    }
+    slice_mesh(&m.mesh, &b, ol, hl, entering);
+    for e in entering.iter() {
+        if let Some(hit) = e.hit {
+            let (range, cos_incidence) = scaled_hit(&b, e.d, &hit);
+            best[e.ring] = Some(Hit { range, object: target.id, surface: target.surface, cos_incidence });
+        }
+    }
+}
+
+/// A beam that enters a meshed box: ring, local direction, tan of its elevation, the range to
+/// beat and the nearest triangle hit so far (unit space).
+struct Entering {
+    ring: usize,
+    d: [f64; 3],
+    tan: f64,
+    max: f64,
+    hit: Option<parry3d::query::RayIntersection>,
+}
+
+/// From this many beams into one meshed box on, the column's beams share one pass over the
+/// triangles near their plane instead of one mesh search each.
+const SLICE_MIN_BEAMS: usize = 3;
+
+/// Slack of the slice (m, and in tan of elevation): the beams are cast in f32, a hair off the
+/// f64 plane; every triangle they could touch stays in.
+const SLICE_SLACK: f64 = 1e-4;
+
+/// All `entering` beams of one vertical column against a unit-box mesh scaled to `b`: the
+/// triangles within `SLICE_SLACK` of the column plane (pruned through the mesh's BVH), each
+/// tested, with parry's own ray-triangle cast, against the beams its elevation extent spans.
+/// The nearest hit per beam is what the mesh search would return (the same triangle tests).
+fn slice_mesh(mesh: &parry3d::shape::TriMesh, b: &Box3, ol: [f64; 3], hl: [f64; 3], entering: &mut [Entering]) {
+    let s = [b.l, b.w, b.h];
+    // Plane normal in the box frame (metric), and as a function of unit-space points.
+    let nl = [-hl[1], hl[0]];
+    let m = [nl[0] * s[0], nl[1] * s[1]];
+    let c0 = nl[0] * ol[0] + nl[1] * ol[1];
+    let rays: Vec<Ray> = entering.iter().map(|e| unit_ray(b, ol, e.d)).collect();
+    let near_plane = |node: &parry3d::partitioning::BvhNode| {
+        let a = node.aabb();
+        let centre = 0.5 * (m[0] * (a.mins.x + a.maxs.x) as f64 + m[1] * (a.mins.y + a.maxs.y) as f64);
+        let radius = 0.5 * (m[0].abs() * (a.maxs.x - a.mins.x) as f64 + m[1].abs() * (a.maxs.y - a.mins.y) as f64);
+        (centre - c0).abs() <= radius + SLICE_SLACK
+    };
+    for t in mesh.bvh().leaves(near_plane) {
+        let tri = mesh.triangle(t);
+        let p = [tri.a, tri.b, tri.c].map(|v| [v.x as f64 * s[0] - ol[0], v.y as f64 * s[1] - ol[1], v.z as f64 * s[2] - ol[2]]);
+        let dist = p.map(|q| nl[0] * q[0] + nl[1] * q[1]);
+        if dist.iter().all(|d| *d > SLICE_SLACK) || dist.iter().all(|d| *d < -SLICE_SLACK) {
+            continue;
+        }
+        // Elevation extent of the triangle seen from the centre, in the plane; all beams when
+        // it reaches behind or above the centre's vertical.
+        let along = p.map(|q| q[0] * hl[0] + q[1] * hl[1]);
+        let (lo, hi) = if along.iter().all(|a| *a > SLICE_SLACK) {
+            let tans = [0, 1, 2].map(|k| p[k][2] / along[k]);
+            let (t0, t1) = (tans.iter().copied().fold(f64::INFINITY, f64::min), tans.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+            (t0 - SLICE_SLACK * (1.0 + t0.abs()), t1 + SLICE_SLACK * (1.0 + t1.abs()))
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
         };
-        if let Some((range, cos_incidence)) = hit {
-            best[i] = Some(Hit { range, object: target.id, surface: target.surface, cos_incidence });
+        let first = entering.partition_point(|e| e.tan < lo);
+        for (e, ray) in entering[first..].iter_mut().zip(&rays[first..]) {
+            if e.tan > hi {
+                break;
+            }
+            let best = e.hit.map_or(e.max as f32, |h| h.time_of_impact);
+            if let Some(h) = tri.cast_local_ray_and_get_normal(ray, best, false) {
+                if e.hit.is_none_or(|old| h.time_of_impact < old.time_of_impact) {
+                    e.hit = Some(h);
+                }
+            }
         }
     }
 }
@@ -345,15 +431,79 @@ pub(crate) fn slab(o: [f64; 3], d: [f64; 3], half: [f64; 3], max: f64) -> Option
 /// First hit of a local-frame ray on a unit-box mesh scaled to `b`: range and |cos incidence|.
 /// The scaling is linear, so the ray parameter is the same in the unit space.
 pub(crate) fn mesh_hit(mesh: &parry3d::shape::TriMesh, b: &Box3, o: [f64; 3], d: [f64; 3], max: f64) -> Option<(f64, f64)> {
+    let hit = mesh.cast_local_ray_and_get_normal(&unit_ray(b, o, d), max as f32, false)?;
+    Some(scaled_hit(b, d, &hit))
+}
+
+/// A local-frame ray in the unit space of a mesh scaled to `b`.
+fn unit_ray(b: &Box3, o: [f64; 3], d: [f64; 3]) -> Ray {
     let s = [b.l, b.w, b.h];
-    let ray = Ray::new(
+    Ray::new(
         Vector::new((o[0] / s[0]) as f32, (o[1] / s[1]) as f32, (o[2] / s[2]) as f32),
         Vector::new((d[0] / s[0]) as f32, (d[1] / s[1]) as f32, (d[2] / s[2]) as f32),
-    );
-    let hit = mesh.cast_local_ray_and_get_normal(&ray, max as f32, false)?;
+    )
+}
+
+/// Range and |cos incidence| of a unit-space hit of the local direction `d`.
+fn scaled_hit(b: &Box3, d: [f64; 3], hit: &parry3d::query::RayIntersection) -> (f64, f64) {
+    let s = [b.l, b.w, b.h];
     // Normals map with the inverse transpose of the scaling.
     let nl = [hit.normal.x as f64 / s[0], hit.normal.y as f64 / s[1], hit.normal.z as f64 / s[2]];
     let norm = (nl[0] * nl[0] + nl[1] * nl[1] + nl[2] * nl[2]).sqrt();
     let cos = if norm > 0.0 { (nl[0] * d[0] + nl[1] * d[1] + nl[2] * d[2]).abs() / norm } else { 1.0 };
-    Some((hit.time_of_impact as f64, cos))
+    (hit.time_of_impact as f64, cos)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A UV sphere as OBJ text: hundreds of small triangles, like a vehicle model.
+    fn sphere_obj(rings: usize, segments: usize) -> String {
+        let mut s = String::new();
+        for i in 0..=rings {
+            let th = std::f64::consts::PI * i as f64 / rings as f64;
+            for k in 0..segments {
+                let ph = 2.0 * std::f64::consts::PI * k as f64 / segments as f64;
+                s += &format!("v {} {} {}\n", th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
+            }
+        }
+        for i in 0..rings {
+            for k in 0..segments {
+                let v = |i: usize, k: usize| i * segments + k % segments + 1;
+                s += &format!("f {} {} {} {}\n", v(i, k), v(i, k + 1), v(i + 1, k + 1), v(i + 1, k));
+            }
+        }
+        s
+    }
+
+    /// One pass over the triangles near a column plane finds, beam for beam, the hit of the
+    /// per-beam mesh search.
+    #[test]
+    fn sliced_mesh_matches_per_beam_search() {
+        let model = crate::world::mesh::parse_obj(&sphere_obj(16, 24), "sphere.obj").unwrap();
+        let b = Box3 { x: 6.0, y: 1.0, z: 0.75, l: 4.5, w: 1.8, h: 1.5, yaw: 0.3 };
+        let o = [0.0, 0.0, 1.8];
+        let rings: Vec<Ring> = (0..64).map(|i| Ring::new((-25.0 + 27.0 * i as f64 / 63.0f64).to_radians())).collect();
+        let (mut hits, mut beams) = (0, 0);
+        for a in 0..200 {
+            let az = -0.2 + 0.6 * a as f64 / 199.0;
+            let ol = to_local(&b, o, true);
+            let hl = to_local(&b, [az.cos(), az.sin(), 0.0], false);
+            let mut entering: Vec<Entering> = rings
+                .iter()
+                .enumerate()
+                .map(|(i, r)| Entering { ring: i, d: [r.cos * hl[0], r.cos * hl[1], r.sin], tan: r.tan, max: 100.0, hit: None })
+                .collect();
+            slice_mesh(&model.mesh, &b, ol, hl, &mut entering);
+            for e in &entering {
+                let want = mesh_hit(&model.mesh, &b, ol, e.d, e.max).map(|h| h.0);
+                let got = e.hit.map(|h| scaled_hit(&b, e.d, &h).0);
+                assert_eq!(got, want, "azimuth {az}, ring {}", e.ring);
+                hits += got.is_some() as usize;
+                beams += 1;
+            }
+        }
+        assert!(hits > beams / 10, "{hits} of {beams} beams hit");
+    }
 }
