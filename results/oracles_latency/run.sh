@@ -13,7 +13,7 @@ for sc in intersection t-junction roundabout; do
   for lat in 0 0.1 0.2; do
     for m in oracle-aligned oracle-observed oracle-extrapolated; do
       "$bin" run "$root/scenarios/$sc.yaml" --quiet --out "$work/$sc-$lat" \
-        --set duration="$dur" --set communication.latency="$lat" --set perception.model="$m" >/dev/null
+        --set duration="$dur" --set warmup=5 --set communication.latency="$lat" --set perception.model="$m" >/dev/null
       cp "$work/$sc-$lat/metrics.json" "$work/$sc-$lat/metrics-$m.json"
     done
     rm -rf "$work/$sc-$lat/run"   # the point clouds (about 1 GB per run) are not kept
