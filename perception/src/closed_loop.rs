@@ -115,15 +115,7 @@ fn render_busiest(
             .map_err(|e| LoopError::Frames { path, message: e.to_string() })?;
         layers.push(sim::render::Layer { agent: a.id.clone(), world, times: points.iter().map(|p| p.t).collect() });
     }
-    let pose = f.ego_pose_aligned;
-    let world_dets: Vec<_> = dets
-        .boxes
-        .iter()
-        .map(|b| {
-            let c = pose.transform_point([b.x, b.y, b.z]);
-            sim::geometry::Box3 { x: c[0], y: c[1], z: c[2], yaw: sim::geometry::wrap_angle(b.yaw + pose.yaw), ..*b }
-        })
-        .collect();
+    let world_dets: Vec<_> = dets.boxes.iter().map(|b| b.from_frame(&f.ego_pose_aligned)).collect();
     if let Some((_, png)) = sim::render::frame_pngs(f, &layers, Some(&world_dets)).into_iter().find(|(n, _)| n == "fused") {
         write(out, "bev.png", &png)?;
     }

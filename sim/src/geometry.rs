@@ -68,6 +68,12 @@ impl Box3 {
         let p = frame.inverse_transform_point([self.x, self.y, self.z]);
         Box3 { x: p[0], y: p[1], z: p[2], yaw: wrap_angle(self.yaw - frame.yaw), ..*self }
     }
+
+    /// The inverse of `in_frame`: a box given in `frame` expressed in the world.
+    pub fn from_frame(&self, frame: &Pose) -> Box3 {
+        let p = frame.transform_point([self.x, self.y, self.z]);
+        Box3 { x: p[0], y: p[1], z: p[2], yaw: wrap_angle(self.yaw + frame.yaw), ..*self }
+    }
 }
 
 /// A rigid pose `[x, y, z, roll, pitch, yaw]` (extrinsic Z-Y-X: R = Rz(yaw) Ry(pitch) Rx(roll)).
@@ -140,6 +146,11 @@ mod tests {
         let frame = Pose { x: 5.0, y: -2.0, z: 1.0, yaw: 0.7, ..Default::default() };
         let local = b.in_frame(&frame);
         assert!(local.x.abs() < 1e-12 && local.y.abs() < 1e-12 && local.yaw.abs() < 1e-12);
+        let other = Pose { x: -3.0, y: 8.0, z: 1.8, yaw: -2.9, ..Default::default() };
+        let back = b.in_frame(&other).from_frame(&other);
+        for (u, v) in <[f64; 7]>::from(b).iter().zip(<[f64; 7]>::from(back).iter()) {
+            assert!((u - v).abs() < 1e-12, "{b:?} vs {back:?}");
+        }
         assert!(b.contains([5.0 + 1.9 * 0.7f64.cos(), -2.0 + 1.9 * 0.7f64.sin(), 1.0], 0.0));
         assert!(!b.contains([5.0 + 2.1 * 0.7f64.cos(), -2.0 + 2.1 * 0.7f64.sin(), 1.0], 0.0));
     }

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 pub enum DatasetError {
     #[error("cannot read {path}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("{path} line {line}: {message}")]
-    Parse { path: PathBuf, line: usize, message: String },
+    #[error(transparent)]
+    Frames(sim::export::ExportError),
     #[error("{path}: {message}")]
     Pcd { path: PathBuf, message: String },
     #[error("{path} frame {frame}: the ego `{ego}` is not among the frame's agents")]
@@ -39,17 +39,11 @@ impl FrameDataset {
     pub fn open(scenario_dirs: &[PathBuf]) -> Result<Self, DatasetError> {
         let mut frames = Vec::new();
         for dir in scenario_dirs {
-            let path = dir.join("frames.jsonl");
-            let text = std::fs::read_to_string(&path).map_err(|source| DatasetError::Io { path: path.clone(), source })?;
-            let before = frames.len();
-            for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-                let rec: FrameRecord = serde_json::from_str(line)
-                    .map_err(|e| DatasetError::Parse { path: path.clone(), line: i + 1, message: e.to_string() })?;
-                frames.push((dir.clone(), rec));
-            }
-            if frames.len() == before {
+            let records = sim::export::read_frames(dir).map_err(DatasetError::Frames)?;
+            if records.is_empty() {
                 return Err(DatasetError::Empty(dir.clone()));
             }
+            frames.extend(records.into_iter().map(|r| (dir.clone(), r)));
         }
         Ok(FrameDataset { frames })
     }
