@@ -2,12 +2,12 @@
 //! features, then the mean over the points of each voxel.
 
 use super::config::Config;
-use crate::nn::BatchNorm;
+use crate::nn::{linear_no_bias, BatchNorm, Linear};
 use crate::sparse::scatter_mean::scatter_mean;
 use crate::sparse::voxelize::{Voxelized, POINT_FEATURES};
 use crate::sparse::SparseTensor;
 use candle_core::{Device, Result, Tensor};
-use candle_nn::{Linear, Module, VarBuilder};
+use candle_nn::{Module, VarBuilder};
 
 #[derive(Debug, Clone)]
 pub struct PointMlp {
@@ -18,7 +18,7 @@ pub struct PointMlp {
 impl PointMlp {
     pub fn new(vb: VarBuilder, cfg: &Config) -> Result<Self> {
         Ok(Self {
-            linear: candle_nn::linear_no_bias(POINT_FEATURES, cfg.point_channels, vb.pp("linear"))?,
+            linear: linear_no_bias(POINT_FEATURES, cfg.point_channels, vb.pp("linear"))?,
             norm: BatchNorm::new(vb.pp("norm"), cfg.point_channels)?,
         })
     }

@@ -6,7 +6,8 @@ use super::smooth_l1::masked_smooth_l1;
 use super::targets::Targets;
 use crate::train::Losses;
 use candle_core::{Result, Tensor};
-use candle_nn::{Init, Linear, Module, VarBuilder};
+use crate::nn::{linear, Linear};
+use candle_nn::{Init, Module, VarBuilder};
 
 /// Sizes of the head.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -58,11 +59,11 @@ pub struct HeadOutput {
 
 impl CenterHead {
     pub fn new(in_channels: usize, cfg: &CenterHeadConfig, vb: VarBuilder) -> Result<Self> {
-        let shared = candle_nn::linear(in_channels, cfg.hidden, vb.pp("shared"))?;
+        let shared = linear(in_channels, cfg.hidden, vb.pp("shared"))?;
         let cls_w = vb.pp("cls").get_with_hints((1, cfg.hidden), "weight", Init::Randn { mean: 0.0, stdev: 0.01 })?;
         let bias = -((1.0 - cfg.prior) / cfg.prior).ln();
         let cls_b = vb.pp("cls").get_with_hints(1, "bias", Init::Const(bias))?;
-        let reg = candle_nn::linear(cfg.hidden, CODE_LEN, vb.pp("reg"))?;
+        let reg = linear(cfg.hidden, CODE_LEN, vb.pp("reg"))?;
         Ok(CenterHead { shared, cls: Linear::new(cls_w, Some(cls_b)), reg })
     }
 

@@ -2,7 +2,8 @@
 
 use super::scaled_dot_product::scaled_dot_product_attention;
 use candle_core::{Result, Tensor};
-use candle_nn::{Linear, Module, VarBuilder};
+use super::linear::{linear, Linear};
+use candle_nn::{Module, VarBuilder};
 
 #[derive(Debug, Clone)]
 pub struct MultiHeadAttention {
@@ -20,10 +21,10 @@ impl MultiHeadAttention {
             candle_core::bail!("d_model {d_model} is not divisible by {heads} heads");
         }
         Ok(Self {
-            q: candle_nn::linear(d_model, d_model, vb.pp("q"))?,
-            k: candle_nn::linear(d_model, d_model, vb.pp("k"))?,
-            v: candle_nn::linear(d_model, d_model, vb.pp("v"))?,
-            out: candle_nn::linear(d_model, d_model, vb.pp("out"))?,
+            q: linear(d_model, d_model, vb.pp("q"))?,
+            k: linear(d_model, d_model, vb.pp("k"))?,
+            v: linear(d_model, d_model, vb.pp("v"))?,
+            out: linear(d_model, d_model, vb.pp("out"))?,
             heads,
         })
     }

@@ -1,9 +1,17 @@
-//! `exp` for the softmax kernels: f32 by range reduction and a degree-6 polynomial that the
-//! compiler vectorises (libm's `expf` is a call per element, the attention's main cost);
-//! f64 (gradient checks) keeps the exact `exp`.
+//! `exp` and the in-place row softmax of the fused ops: f32 by range reduction and a degree-6
+//! polynomial, 16 lanes at a time with AVX-512 (`scalef` applies the power of two), 8 with
+//! AVX2/FMA, else a loop the compiler vectorises (libm's `expf` is a call per element, the
+//! attention's main cost). f64 (gradient checks) keeps the exact `exp`.
 
-pub trait FastExp: Copy {
+pub trait FastExp: Copy + num_traits::Float {
     fn fast_exp(self) -> Self;
+
+    /// `row = softmax(row)` in place (max-shifted, so large scores do not overflow).
+    fn softmax_row(row: &mut [Self]) {
+        let m = row.iter().fold(Self::neg_infinity(), |a, &b| a.max(b));
+        let inv = Self::one() / exp_shifted_sum_generic(row, m);
+        row.iter_mut().for_each(|s| *s = *s * inv);
+    }
 }
 
 impl FastExp for f64 {
@@ -11,6 +19,11 @@ impl FastExp for f64 {
         self.exp()
     }
 }
+
+// exp(r) on [-ln2/2, ln2/2]: Taylor-like coefficients fitted for f32.
+const C: [f32; 7] = [1.0, 1.0, 0.5, 0.166_666_67, 0.041_666_41, 0.008_333_452, 0.001_393_6];
+const LN2_HI: f32 = 0.693_145_75;
+const LN2_LO: f32 = 1.428_606_8e-6;
 
 impl FastExp for f32 {
     /// Relative error below 2e-7 on [-87, 88]; inputs below -87 (masked scores) give ~1e-38.
@@ -21,32 +34,100 @@ impl FastExp for f32 {
         const SHIFT: f32 = 12_582_912.0;
         let n = (x * std::f32::consts::LOG2_E + SHIFT) - SHIFT;
         // x - n ln2 with ln2 split in two, so r stays exact to f32 precision.
-        let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
-        let p = 1.0 + r * (1.0 + r * (0.5 + r * (0.166_666_67 + r * (0.041_666_41 + r * (0.008_333_452 + r * 0.001_393_6)))));
+        let r = x - n * LN2_HI - n * LN2_LO;
+        let p = C[0] + r * (C[1] + r * (C[2] + r * (C[3] + r * (C[4] + r * (C[5] + r * C[6])))));
         p * f32::from_bits(((n as i32 + 127) as u32) << 23)
     }
-}
 
-/// `row[i] = exp(row[i] - max)` and returns the sum, with AVX2/FMA when the CPU has them.
-pub fn exp_shifted_sum<T: FastExp + num_traits::Float>(row: &mut [T], max: T) -> T {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features the function is compiled for.
-        return unsafe { exp_shifted_sum_avx2(row, max) };
+    fn softmax_row(row: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the feature the function is compiled for.
+                return unsafe { avx512::softmax_row(row) };
+            }
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                // SAFETY: as above.
+                return unsafe { softmax_row_avx2(row) };
+            }
+        }
+        softmax_row_generic(row)
     }
-    exp_shifted_sum_generic(row, max)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn exp_shifted_sum_avx2<T: FastExp + num_traits::Float>(row: &mut [T], max: T) -> T {
-    exp_shifted_sum_generic(row, max)
+unsafe fn softmax_row_avx2(row: &mut [f32]) {
+    softmax_row_generic(row)
 }
 
 #[inline(always)]
-fn exp_shifted_sum_generic<T: FastExp + num_traits::Float>(row: &mut [T], max: T) -> T {
+fn softmax_row_generic(row: &mut [f32]) {
+    let m = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+    let inv = 1.0 / exp_shifted_sum_generic(row, m);
+    row.iter_mut().for_each(|s| *s *= inv);
+}
+
+/// `row[i] = exp(row[i] - max)` and returns the sum.
+#[inline(always)]
+fn exp_shifted_sum_generic<T: FastExp>(row: &mut [T], max: T) -> T {
     row.iter_mut().for_each(|s| *s = (*s - max).fast_exp());
     row.iter().fold(T::zero(), |a, &b| a + b)
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{C, LN2_HI, LN2_LO};
+    use std::arch::x86_64::*;
+
+    /// 16 lanes of `exp(x)`, `x` clamped to [-87, 88] like the scalar version.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn exp16(x: __m512) -> __m512 {
+        let x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(-87.0)), _mm512_set1_ps(88.0));
+        let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(_mm512_mul_ps(
+            x,
+            _mm512_set1_ps(std::f32::consts::LOG2_E),
+        ));
+        let r = _mm512_fnmadd_ps(n, _mm512_set1_ps(LN2_LO), _mm512_fnmadd_ps(n, _mm512_set1_ps(LN2_HI), x));
+        let mut p = _mm512_set1_ps(C[6]);
+        for &c in C[..6].iter().rev() {
+            p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(c));
+        }
+        _mm512_scalef_ps(p, n)
+    }
+
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn softmax_row(row: &mut [f32]) {
+        let n = row.len();
+        let full = n / 16 * 16;
+        let tail: __mmask16 = ((1u32 << (n - full)) - 1) as __mmask16;
+        let ptr = row.as_mut_ptr();
+        // SAFETY (all loads and stores below): full-lane accesses stay below `full <= n`, the
+        // tail's are masked to the `n - full` elements left.
+        unsafe {
+            let mut m = _mm512_set1_ps(f32::NEG_INFINITY);
+            for i in (0..full).step_by(16) {
+                m = _mm512_max_ps(m, _mm512_loadu_ps(ptr.add(i)));
+            }
+            m = _mm512_max_ps(m, _mm512_mask_loadu_ps(_mm512_set1_ps(f32::NEG_INFINITY), tail, ptr.add(full)));
+            let m = _mm512_set1_ps(_mm512_reduce_max_ps(m));
+            let mut s = _mm512_setzero_ps();
+            for i in (0..full).step_by(16) {
+                let e = exp16(_mm512_sub_ps(_mm512_loadu_ps(ptr.add(i)), m));
+                _mm512_storeu_ps(ptr.add(i), e);
+                s = _mm512_add_ps(s, e);
+            }
+            let e = exp16(_mm512_sub_ps(_mm512_maskz_loadu_ps(tail, ptr.add(full)), m));
+            _mm512_mask_storeu_ps(ptr.add(full), tail, e);
+            s = _mm512_add_ps(s, _mm512_maskz_mov_ps(tail, e));
+            let inv = _mm512_set1_ps(1.0 / _mm512_reduce_add_ps(s));
+            for i in (0..full).step_by(16) {
+                _mm512_storeu_ps(ptr.add(i), _mm512_mul_ps(_mm512_loadu_ps(ptr.add(i)), inv));
+            }
+            _mm512_mask_storeu_ps(ptr.add(full), tail, _mm512_mul_ps(_mm512_maskz_loadu_ps(tail, ptr.add(full)), inv));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -64,5 +145,25 @@ mod tests {
         assert!(worst < 1e-6, "max relative error {worst}");
         assert!(f32::NEG_INFINITY.fast_exp() < 1e-37);
         assert_eq!(0.0f32.fast_exp(), 1.0);
+    }
+
+    #[test]
+    fn f32_softmax_row_matches_f64_for_every_tail_length() {
+        // Lengths around the 16-lane width (masked tails), spread and masked (-inf) scores.
+        for n in [1usize, 5, 15, 16, 17, 31, 33, 100, 1792] {
+            let x: Vec<f64> = (0..n).map(|i| ((i * 37 % 101) as f64 - 50.0) * 0.4).collect();
+            let mut x64 = x.clone();
+            if n > 3 {
+                x64[2] = f64::NEG_INFINITY;
+            }
+            let mut x32: Vec<f32> = x64.iter().map(|&v| v as f32).collect();
+            f64::softmax_row(&mut x64);
+            f32::softmax_row(&mut x32);
+            let sum: f32 = x32.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-5, "n {n}: sum {sum}");
+            for (a, b) in x32.iter().zip(&x64) {
+                assert!((f64::from(*a) - b).abs() < 1e-6 * b.max(1e-3), "n {n}: {a} vs {b}");
+            }
+        }
     }
 }

@@ -2,7 +2,7 @@
 //! 64 rows keep their score block in cache, and the backward recomputes the scores block by block
 //! instead of storing the `[Lq, Lk]` probabilities (candle-nn's `sdpa` has no backward).
 
-use super::fast_exp::{exp_shifted_sum, FastExp};
+use super::fast_exp::FastExp;
 use super::matmul::gemm;
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
@@ -67,10 +67,7 @@ impl Sdpa {
             if let Some(bias) = bias {
                 row.iter_mut().zip(bias).for_each(|(s, &b)| *s += T::from_f64(b));
             }
-            let m = row.iter().fold(T::neg_infinity(), |a, &b| num_traits::Float::max(a, b));
-            let sum = exp_shifted_sum(row, m);
-            let inv = T::one() / sum;
-            row.iter_mut().for_each(|s| *s *= inv);
+            T::softmax_row(row);
         }
     }
 

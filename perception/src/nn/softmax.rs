@@ -1,7 +1,7 @@
 //! Softmax over the last dim as one op with backward (candle-nn's fused one has no backward).
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
-use super::fast_exp::{exp_shifted_sum, FastExp};
+use super::fast_exp::FastExp;
 use rayon::prelude::*;
 
 /// `exp(x - max) / sum exp(x - max)` along the last dim.
@@ -20,11 +20,8 @@ fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
 fn fwd<T: WithDType + num_traits::Float + FastExp>(x: &[T], n: usize) -> Vec<T> {
     let mut y = vec![T::zero(); x.len()];
     y.par_chunks_mut(n).zip(x.par_chunks(n)).for_each(|(y, x)| {
-        let m = x.iter().fold(T::neg_infinity(), |a, &b| num_traits::Float::max(a, b));
         y.copy_from_slice(x);
-        let s = exp_shifted_sum(y, m);
-        let inv = T::one() / s;
-        y.iter_mut().for_each(|o| *o *= inv);
+        T::softmax_row(y);
     });
     y
 }

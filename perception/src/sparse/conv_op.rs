@@ -1,16 +1,14 @@
 //! The fused sparse convolution: one candle op, `y = sum_k scatter(gather(x, in_k) W[k], out_k)`,
-//! with a hand-written backward (same gather-GEMM-scatter per offset). Offsets are dealt to a
-//! fixed number of groups that run in parallel, each summing into its own buffer; the buffers are
-//! added in group order, so results are bit-identical whatever the thread count. The weight
-//! gradient of an offset is computed whole by its group.
+//! with a hand-written backward (same gather-GEMM-scatter per offset). The forward pass runs over
+//! blocks of output rows (the map's `by_output` buckets), the backward over blocks of input rows
+//! (`by_input`): each task owns its rows and sums into them in offset order, so nothing is
+//! reduced across threads except small per-task weight-gradient partials, added in task order.
+//! Results are bit-identical whatever the thread count.
 
 use super::maps::KernelMap;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
-
-/// Rows gathered per GEMM: the gather and product blocks (2 x 1024 x 64 x 4 B) stay in L2.
-const CHUNK: usize = 1024;
 
 /// Element types the kernels run on (f32 for training, f64 for gradient checks).
 pub(crate) trait Elem: WithDType + Send + Sync {}
@@ -105,56 +103,6 @@ fn with_slices<T: WithDType, R>(a: &Tensor, b: &Tensor, c: &Tensor, f: impl FnOn
     }
 }
 
-/// Partial sums per conv: a fixed number, so the summation order (and the result, to the bit)
-/// does not depend on the thread count or on scheduling.
-const GROUPS: usize = 4;
-
-/// Offsets split into `GROUPS` lists of similar pair counts (largest first, each to the lightest
-/// group), in a fixed order.
-fn schedule(map: &KernelMap) -> Vec<Vec<usize>> {
-    let mut order: Vec<usize> = (0..map.volume()).filter(|&k| !map.pairs(k).0.is_empty()).collect();
-    order.sort_by_key(|&k| (std::cmp::Reverse(map.pairs(k).0.len()), k));
-    let mut groups = vec![(0usize, Vec::new()); GROUPS];
-    for k in order {
-        let g = (0..GROUPS).min_by_key(|&g| (groups[g].0, g)).expect("GROUPS > 0");
-        groups[g].0 += map.pairs(k).0.len();
-        groups[g].1.push(k);
-    }
-    groups.into_iter().map(|(_, ks)| ks).filter(|ks| !ks.is_empty()).collect()
-}
-
-/// Runs `work(k, state)` for the offsets of each group in order, one state per group (groups
-/// run in parallel); returns the states in group order.
-fn per_group<S: Send>(groups: &[Vec<usize>], init: impl Fn() -> S + Sync, work: impl Fn(usize, &mut S) + Sync) -> Vec<S> {
-    groups
-        .par_iter()
-        .map(|ks| {
-            let mut state = init();
-            for &k in ks {
-                work(k, &mut state);
-            }
-            state
-        })
-        .collect()
-}
-
-/// Sums the partial results in a fixed order.
-fn reduce<T: Elem>(mut parts: Vec<Vec<T>>, len: usize) -> Vec<T> {
-    if parts.is_empty() {
-        return vec![T::zero(); len];
-    }
-    let mut total = parts.remove(0);
-    total.par_chunks_mut(4096).enumerate().for_each(|(c, dst)| {
-        for p in &parts {
-            let n = dst.len();
-            for (d, s) in dst.iter_mut().zip(&p[c * 4096..c * 4096 + n]) {
-                *d += *s;
-            }
-        }
-    });
-    total
-}
-
 fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     for (d, &r) in dst.chunks_exact_mut(width).zip(rows) {
         let r = r as usize;
@@ -162,26 +110,26 @@ fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     }
 }
 
-/// `dst[rows[i]] += src[i]` row by row, with AVX2 when the CPU has it.
-fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
+/// `dst[rows[i] - base] += src[i]` row by row, with AVX2 when the CPU has it.
+fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports the feature the function is compiled for.
-        return unsafe { scatter_add_avx2(dst, width, rows, src) };
+        return unsafe { scatter_add_avx2(dst, width, rows, base, src) };
     }
-    scatter_add_generic(dst, width, rows, src)
+    scatter_add_generic(dst, width, rows, base, src)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn scatter_add_avx2<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
-    scatter_add_generic(dst, width, rows, src)
+unsafe fn scatter_add_avx2<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
+    scatter_add_generic(dst, width, rows, base, src)
 }
 
 #[inline(always)]
-fn scatter_add_generic<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], src: &[T]) {
+fn scatter_add_generic<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
     for (s, &r) in src.chunks_exact(width).zip(rows) {
-        let r = r as usize;
+        let r = r as usize - base;
         for (d, v) in dst[r * width..(r + 1) * width].iter_mut().zip(s) {
             *d += *v;
         }
@@ -194,85 +142,100 @@ fn gemm<T: Elem>(m: usize, n: usize, k: usize, c: &mut [T], a: &[T], sa: (isize,
 }
 
 pub(crate) fn forward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], cin: usize, cout: usize) -> Vec<T> {
-    let len = map.n_out * cout;
-    let parts = per_group(
-        &schedule(map),
-        || (vec![T::zero(); len], vec![T::zero(); CHUNK * cin], vec![T::zero(); CHUNK * cout]),
-        |k, (acc, g, o)| {
-            let wk = &w[k * cin * cout..(k + 1) * cin * cout];
-            let row = (cin as isize, 1);
-            if map.is_identity(k) {
-                gemm(map.n_out, cout, cin, acc, x, row, wk, (cout as isize, 1), true);
-                return;
+    let bk = map.by_output();
+    let identity = (0..map.volume()).find(|&k| map.is_identity(k));
+    let mut y = vec![T::zero(); map.n_out * cout];
+    let row = (cin as isize, 1);
+    let wrow = (cout as isize, 1);
+    y.par_chunks_mut(bk.block * cout).enumerate().for_each_init(
+        || (vec![T::zero(); bk.block * cin], vec![T::zero(); bk.block * cout]),
+        |(g, o), (b, yb)| {
+            let r0 = b * bk.block;
+            let rows = yb.len() / cout;
+            if let Some(k) = identity {
+                gemm(rows, cout, cin, yb, &x[r0 * cin..], row, &w[k * cin * cout..], wrow, false);
             }
-            let (ins, outs) = map.pairs(k);
-            for (ic, oc) in ins.chunks(CHUNK).zip(outs.chunks(CHUNK)) {
-                let m = ic.len();
-                gather(x, cin, ic, &mut g[..m * cin]);
-                gemm(m, cout, cin, o, g, row, wk, (cout as isize, 1), false);
-                scatter_add(acc, cout, oc, &o[..m * cout]);
+            for k in (0..map.volume()).filter(|&k| Some(k) != identity) {
+                let (outs, ins) = bk.bucket(b, k);
+                let m = ins.len();
+                if m == 0 {
+                    continue;
+                }
+                gather(x, cin, ins, &mut g[..m * cin]);
+                gemm(m, cout, cin, o, g, row, &w[k * cin * cout..], wrow, false);
+                scatter_add(yb, cout, outs, r0, &o[..m * cout]);
             }
         },
     );
-    reduce(parts.into_iter().map(|p| p.0).collect(), len)
+    y
 }
 
+/// At most this many weight-gradient elements in per-task partial sums (64 MB in f32).
+const PARTIAL_BUDGET: usize = 1 << 24;
+
+/// `dx = sum_k scatter_in(gather_out(dy) W_k^T)` and `dW_k = X[in_k]^T dY[out_k]`, in one pass
+/// over input-row blocks: a task owns its blocks' rows of `dx` and sums its own partial `dW`;
+/// the partials are added in task order. Tasks are a fixed partition of the blocks, so the
+/// result is the same on any number of threads.
 pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin: usize, cout: usize) -> (Vec<T>, Vec<T>) {
-    let len = map.n_in * cin;
+    let bk = map.by_input();
+    let volume = map.volume();
     let ksize = cin * cout;
-    struct State<T> {
-        dx: Vec<T>,
-        dw: Vec<(usize, Vec<T>)>,
-        gx: Vec<T>,
-        gy: Vec<T>,
-        gdx: Vec<T>,
-    }
-    let parts = per_group(
-        &schedule(map),
-        || State {
-            dx: vec![T::zero(); len],
-            dw: Vec::new(),
-            gx: vec![T::zero(); CHUNK * cin],
-            gy: vec![T::zero(); CHUNK * cout],
-            gdx: vec![T::zero(); CHUNK * cin],
-        },
-        |k, s| {
-            let wk = &w[k * ksize..(k + 1) * ksize];
-            // W^T copied row-major (gemm runs at half speed on a column-major rhs here); X^T as
-            // (cin x m) by swapped strides.
-            let mut wtk = vec![T::zero(); ksize];
-            for (a, row) in wk.chunks_exact(cout).enumerate() {
-                for (b, &v) in row.iter().enumerate() {
-                    wtk[b * cin + a] = v;
-                }
+    let identity = (0..volume).find(|&k| map.is_identity(k));
+    // W_k^T row-major (gemm runs at half speed on a column-major rhs here).
+    let mut wt = vec![T::zero(); volume * ksize];
+    for k in 0..volume {
+        for (a, row) in w[k * ksize..(k + 1) * ksize].chunks_exact(cout).enumerate() {
+            for (b, &v) in row.iter().enumerate() {
+                wt[k * ksize + b * cin + a] = v;
             }
-            let wt = (cin as isize, 1);
-            let mut dwk = vec![T::zero(); ksize];
-            if map.is_identity(k) {
-                let n = map.n_in;
-                gemm(cin, cout, n, &mut dwk, x, (1, cin as isize), dy, (cout as isize, 1), false);
-                gemm(n, cin, cout, &mut s.dx, dy, (cout as isize, 1), &wtk, wt, true);
-            } else {
-                let (ins, outs) = map.pairs(k);
-                for (c, (ic, oc)) in ins.chunks(CHUNK).zip(outs.chunks(CHUNK)).enumerate() {
-                    let m = ic.len();
-                    gather(x, cin, ic, &mut s.gx[..m * cin]);
-                    gather(dy, cout, oc, &mut s.gy[..m * cout]);
-                    gemm(cin, cout, m, &mut dwk, &s.gx, (1, cin as isize), &s.gy, (cout as isize, 1), c > 0);
-                    gemm(m, cin, cout, &mut s.gdx, &s.gy, (cout as isize, 1), &wtk, wt, false);
-                    scatter_add(&mut s.dx, cin, ic, &s.gdx[..m * cin]);
-                }
-            }
-            s.dw.push((k, dwk));
-        },
-    );
-    let mut dw = vec![T::zero(); map.volume() * ksize];
-    let mut dxs = Vec::with_capacity(parts.len());
-    for p in parts {
-        for (k, dwk) in p.dw {
-            dw[k * ksize..(k + 1) * ksize].copy_from_slice(&dwk);
         }
-        dxs.push(p.dx);
     }
-    (reduce(dxs, len), dw)
+    let n_blocks = bk.n_blocks();
+    let max_tasks = (PARTIAL_BUDGET / (volume * ksize).max(1)).clamp(2, 32);
+    let per_task = n_blocks.div_ceil(max_tasks).max(1);
+    let mut dx = vec![T::zero(); map.n_in * cin];
+    let partials: Vec<Vec<T>> = dx
+        .par_chunks_mut(per_task * bk.block * cin)
+        .enumerate()
+        .map(|(t, dxt)| {
+            let mut dw = vec![T::zero(); volume * ksize];
+            let (mut gx, mut gy, mut gdx) =
+                (vec![T::zero(); bk.block * cin], vec![T::zero(); bk.block * cout], vec![T::zero(); bk.block * cin]);
+            let t0 = t * per_task * bk.block;
+            for (bl, dxb) in dxt.chunks_mut(bk.block * cin).enumerate() {
+                let b = t * per_task + bl;
+                let r0 = b * bk.block;
+                let rows = dxb.len() / cin;
+                debug_assert_eq!(r0, t0 + bl * bk.block);
+                if let Some(k) = identity {
+                    let (xb, dyb) = (&x[r0 * cin..(r0 + rows) * cin], &dy[r0 * cout..(r0 + rows) * cout]);
+                    gemm(rows, cin, cout, dxb, dyb, (cout as isize, 1), &wt[k * ksize..], (cin as isize, 1), false);
+                    gemm(cin, cout, rows, &mut dw[k * ksize..], xb, (1, cin as isize), dyb, (cout as isize, 1), true);
+                }
+                for k in (0..volume).filter(|&k| Some(k) != identity) {
+                    let (ins, outs) = bk.bucket(b, k);
+                    let m = ins.len();
+                    if m == 0 {
+                        continue;
+                    }
+                    gather(x, cin, ins, &mut gx[..m * cin]);
+                    gather(dy, cout, outs, &mut gy[..m * cout]);
+                    gemm(cin, cout, m, &mut dw[k * ksize..], &gx, (1, cin as isize), &gy, (cout as isize, 1), true);
+                    gemm(m, cin, cout, &mut gdx, &gy, (cout as isize, 1), &wt[k * ksize..], (cin as isize, 1), false);
+                    scatter_add(dxb, cin, ins, r0, &gdx[..m * cin]);
+                }
+            }
+            dw
+        })
+        .collect();
+    let mut dw = vec![T::zero(); volume * ksize];
+    for p in &partials {
+        dw.par_chunks_mut(4096).zip(p.par_chunks(4096)).for_each(|(d, s)| {
+            for (d, s) in d.iter_mut().zip(s) {
+                *d += *s;
+            }
+        });
+    }
+    (dx, dw)
 }

@@ -1,15 +1,19 @@
 //! Kernel maps: for each kernel offset, the (input row, output row) pairs it connects. One file
 //! per conv kind builds its map (and its output coordinate set where that differs).
 
+mod buckets;
 mod dilate;
 mod downsample;
 pub mod height;
 mod submanifold;
 
+pub use buckets::Buckets;
 pub use dilate::dilate_2d;
 pub use downsample::downsample;
 pub use height::height_compress;
 pub use submanifold::submanifold;
+
+use std::sync::{Arc, OnceLock};
 
 /// Which map to build from an input coordinate set (the other half of the cache key).
 #[derive(Clone, Copy, Debug, Hash, PartialEq, Eq)]
@@ -28,7 +32,7 @@ pub enum MapKind {
 }
 
 /// Pairs grouped by kernel offset (CSR): offset `k` owns `in_idx[start[k]..start[k+1]]`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct KernelMap {
     pub n_in: usize,
     pub n_out: usize,
@@ -38,6 +42,17 @@ pub struct KernelMap {
     /// Offsets that connect row `i` to row `i` for every row (the centre of a submanifold
     /// kernel): the conv skips their gather and scatter.
     identity: Vec<bool>,
+    /// The pairs bucketed by output block (forward pass) and by input block (backward), built
+    /// on first use and kept with the map.
+    by_out: OnceLock<Arc<Buckets>>,
+    by_in: OnceLock<Arc<Buckets>>,
+}
+
+impl PartialEq for KernelMap {
+    fn eq(&self, o: &Self) -> bool {
+        (self.n_in, self.n_out, &self.start, &self.in_idx, &self.out_idx, &self.identity)
+            == (o.n_in, o.n_out, &o.start, &o.in_idx, &o.out_idx, &o.identity)
+    }
 }
 
 impl KernelMap {
@@ -58,7 +73,22 @@ impl KernelMap {
             out_idx.extend_from_slice(&o);
             start.push(in_idx.len());
         }
-        Self { n_in, n_out, start, in_idx, out_idx, identity }
+        Self { n_in, n_out, start, in_idx, out_idx, identity, by_out: OnceLock::new(), by_in: OnceLock::new() }
+    }
+
+    /// Pairs bucketed by output row block (for passes that own output rows).
+    pub fn by_output(&self) -> &Buckets {
+        self.by_out.get_or_init(|| {
+            Arc::new(Buckets::build(self.n_out, self.volume(), |k| {
+                let (i, o) = self.pairs(k);
+                (o, i)
+            }))
+        })
+    }
+
+    /// Pairs bucketed by input row block (for passes that own input rows).
+    pub fn by_input(&self) -> &Buckets {
+        self.by_in.get_or_init(|| Arc::new(Buckets::build(self.n_in, self.volume(), |k| self.pairs(k))))
     }
 
     /// Kernel volume (number of offsets).
@@ -91,6 +121,8 @@ impl KernelMap {
             in_idx: self.out_idx.clone(),
             out_idx: self.in_idx.clone(),
             identity: self.identity.clone(),
+            by_out: self.by_in.clone(),
+            by_in: self.by_out.clone(),
         }
     }
 }
