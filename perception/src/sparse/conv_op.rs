@@ -11,8 +11,22 @@ use rayon::prelude::*;
 use std::sync::Arc;
 
 /// Element types the kernels run on (f32 for training, f64 for gradient checks).
-pub(crate) trait Elem: WithDType + Send + Sync {}
-impl Elem for f32 {}
+pub(crate) trait Elem: WithDType + Send + Sync {
+    /// `dst[i] = src[rows[i]]` row by row.
+    fn gather(src: &[Self], width: usize, rows: &[u32], dst: &mut [Self]) {
+        gather_generic(src, width, rows, dst)
+    }
+}
+impl Elem for f32 {
+    fn gather(src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if width.is_multiple_of(16) && std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports the feature the function is compiled for.
+            return unsafe { gather_avx512(src, width, rows, dst) };
+        }
+        gather_generic(src, width, rows, dst)
+    }
+}
 impl Elem for f64 {}
 
 /// `features [N_in, C_in]` x `weight [K, C_in, C_out]` -> `[N_out, C_out]` along `map`.
@@ -103,20 +117,52 @@ fn with_slices<T: WithDType, R>(a: &Tensor, b: &Tensor, c: &Tensor, f: impl FnOn
     }
 }
 
-fn gather<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
+fn gather<T: Elem>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
+    T::gather(src, width, rows, dst)
+}
+
+fn gather_generic<T: Copy>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     for (d, &r) in dst.chunks_exact_mut(width).zip(rows) {
         let r = r as usize;
         d.copy_from_slice(&src[r * width..(r + 1) * width]);
     }
 }
 
-/// `dst[rows[i] - base] += src[i]` row by row, with AVX2 when the CPU has it.
+/// Rows of a multiple of 16 floats copied with 512-bit moves (a `memcpy` call per row of 32 or
+/// 64 floats cost more than the copy).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn gather_avx512(src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
+    use std::arch::x86_64::{_mm512_loadu_ps, _mm512_storeu_ps};
+    assert!(dst.len() >= rows.len() * width && width.is_multiple_of(16));
+    for (i, &r) in rows.iter().enumerate() {
+        let s = &src[r as usize * width..(r as usize + 1) * width];
+        let d = &mut dst[i * width..(i + 1) * width];
+        for c in (0..width).step_by(16) {
+            // SAFETY: `c + 16 <= width` = the length of both row slices.
+            unsafe { _mm512_storeu_ps(d.as_mut_ptr().add(c), _mm512_loadu_ps(s.as_ptr().add(c))) };
+        }
+    }
+}
+
+/// `dst[rows[i] - base] += src[i]` row by row, with AVX-512 or AVX2 when the CPU has them.
 fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU supports the feature the function is compiled for.
+        return unsafe { scatter_add_avx512(dst, width, rows, base, src) };
+    }
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports the feature the function is compiled for.
         return unsafe { scatter_add_avx2(dst, width, rows, base, src) };
     }
+    scatter_add_generic(dst, width, rows, base, src)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn scatter_add_avx512<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
     scatter_add_generic(dst, width, rows, base, src)
 }
 
