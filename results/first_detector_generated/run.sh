@@ -12,4 +12,4 @@ for sc in intersection t-junction roundabout; do
   [ -f out/first_detector/train/$sc/frames.jsonl ] || "$bin" generate scenarios/$sc.yaml --out out/first_detector --split train --set "$ego" --quiet
 done
 [ -f out/first_detector/val/intersection/frames.jsonl ] || "$bin" generate scenarios/intersection.yaml --out out/first_detector --split val --set "$ego" --set seed=8 --quiet
-"$bin" train --config perception/config/first_detector_generated.yaml --out "${OUT:-out/first_detector_run}" --resume
+"$bin" train --config perception/config/first_detector_generated.yaml --out "${OUT:-out/first_detector_run}" --resume "$@"

@@ -74,6 +74,13 @@ impl Box3 {
         let p = frame.transform_point([self.x, self.y, self.z]);
         Box3 { x: p[0], y: p[1], z: p[2], yaw: wrap_angle(self.yaw + frame.yaw), ..*self }
     }
+
+    /// The world pose of something mounted at `mount` on a vehicle with this box: the mount is
+    /// given in the box frame at ground level (the box centre lowered by h/2), as in scenarios.
+    pub fn carried_pose(&self, mount: &Pose) -> Pose {
+        let ground = Pose { x: self.x, y: self.y, z: self.z - self.h / 2.0, yaw: self.yaw, ..Default::default() };
+        ground.compose(mount)
+    }
 }
 
 /// A rigid pose `[x, y, z, roll, pitch, yaw]` (extrinsic Z-Y-X: R = Rz(yaw) Ry(pitch) Rx(roll)).

@@ -1,10 +1,14 @@
 //! Frames of a generated dataset (`tacood generate`, conventions.md "Dataset layout") as
-//! single-agent samples: the ego's points, its observed boxes (training targets of a local
-//! head) and the aligned boxes (what detections are scored against).
+//! single-agent samples in the ego sensor frame at `t_aligned`: the ego's points moved there
+//! with the sensor pose at each point's own firing time (ego-motion compensation, streamlts.md
+//! step 1; object motion stays), its observed boxes (training targets of a local head) and the
+//! aligned boxes (what detections are scored against). Sensor poses come from the folder's
+//! trajectories.csv through THE interpolation rule.
 
 use crate::eval::GtObject;
 use crate::heads::targets::LabeledBox;
 use sim::frames::FrameRecord;
+use sim::trajectory::{TrajectoryError, TrajectoryStore};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -19,10 +23,13 @@ pub enum DatasetError {
     NoEgo { path: PathBuf, frame: i64, ego: String },
     #[error("{0}: no frames (expected a scenario folder holding a non-empty frames.jsonl)")]
     Empty(PathBuf),
+    #[error("{path} frame {frame}: cannot pose the ego sensor at a point's time: {source}")]
+    Pose { path: PathBuf, frame: i64, source: TrajectoryError },
 }
 
-/// One sample: points `[x, y, z, intensity]` in the ego sensor frame (each at its firing time),
-/// the ego's observed boxes with at least one point, and every aligned box except the ego's own.
+/// One sample, all in the ego sensor frame at `t_aligned`: points `[x, y, z, intensity]`
+/// (ego-motion compensated), the ego's observed boxes with at least one point (at their
+/// observation times), and every aligned box except the ego's own.
 #[derive(Debug, Clone)]
 pub struct FrameSample {
     pub points: Vec<[f32; 4]>,
@@ -32,20 +39,25 @@ pub struct FrameSample {
 
 /// The frames of some scenario folders, in folder then frame order.
 pub struct FrameDataset {
-    frames: Vec<(PathBuf, FrameRecord)>,
+    /// (index into `dirs`, record).
+    frames: Vec<(usize, FrameRecord)>,
+    dirs: Vec<(PathBuf, TrajectoryStore)>,
 }
 
 impl FrameDataset {
     pub fn open(scenario_dirs: &[PathBuf]) -> Result<Self, DatasetError> {
         let mut frames = Vec::new();
+        let mut dirs = Vec::new();
         for dir in scenario_dirs {
             let records = sim::export::read_frames(dir).map_err(DatasetError::Frames)?;
             if records.is_empty() {
                 return Err(DatasetError::Empty(dir.clone()));
             }
-            frames.extend(records.into_iter().map(|r| (dir.clone(), r)));
+            let store = sim::export::read_trajectories_csv(&dir.join("trajectories.csv")).map_err(DatasetError::Frames)?;
+            frames.extend(records.into_iter().map(|r| (dirs.len(), r)));
+            dirs.push((dir.clone(), store));
         }
-        Ok(FrameDataset { frames })
+        Ok(FrameDataset { frames, dirs })
     }
 
     pub fn len(&self) -> usize {
@@ -57,7 +69,8 @@ impl FrameDataset {
     }
 
     pub fn load(&self, index: usize) -> Result<FrameSample, DatasetError> {
-        let (dir, rec) = &self.frames[index];
+        let (di, rec) = &self.frames[index];
+        let (dir, store) = &self.dirs[*di];
         let ego = rec.agents.iter().find(|a| a.id == rec.ego).ok_or_else(|| DatasetError::NoEgo {
             path: dir.join("frames.jsonl"),
             frame: rec.frame,
@@ -66,9 +79,31 @@ impl FrameDataset {
         let pcd = dir.join(&ego.pcd);
         let bytes = std::fs::read(&pcd).map_err(|source| DatasetError::Io { path: pcd.clone(), source })?;
         let pts = sim::dataset::pcd::decode(&bytes).map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
-        let points = pts.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect();
-        // World velocities into the sensor frame by the sensor's yaw at the end of its scan.
-        let (s, c) = (-ego.sensor_pose_end.yaw).sin_cos();
+        // Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned. Points
+        // of one column share a time, so the pose is computed once per column.
+        let to_aligned = rec.ego_pose_aligned.isometry().inverse();
+        let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;
+        let mut points = Vec::with_capacity(pts.len());
+        for p in &pts {
+            let iso = match cached {
+                Some((t, iso)) if t == p.t => iso,
+                _ => {
+                    let pose = ego.sensor_pose_at(store, p.t).map_err(|source| DatasetError::Pose {
+                        path: dir.join("trajectories.csv"),
+                        frame: rec.frame,
+                        source,
+                    })?;
+                    let iso = to_aligned * pose.isometry();
+                    cached = Some((p.t, iso));
+                    iso
+                }
+            };
+            let q = iso * nalgebra::Point3::new(f64::from(p.xyz[0]), f64::from(p.xyz[1]), f64::from(p.xyz[2]));
+            points.push([q.x as f32, q.y as f32, q.z as f32, p.intensity]);
+        }
+        // Observed world boxes and velocities into the same frame.
+        let frame = rec.ego_pose_aligned;
+        let (s, c) = (-frame.yaw).sin_cos();
         let observed = rec
             .objects
             .iter()
@@ -76,7 +111,7 @@ impl FrameDataset {
             .flat_map(|o| o.observed.iter().filter(|ob| ob.agent == rec.ego && ob.num_points > 0))
             .map(|ob| {
                 let [vx, vy] = ob.velocity;
-                LabeledBox { bbox: ob.box_sensor, velocity: [c * vx - s * vy, s * vx + c * vy] }
+                LabeledBox { bbox: ob.bbox.in_frame(&frame), velocity: [c * vx - s * vy, s * vx + c * vy] }
             })
             .collect();
         let aligned = rec
@@ -90,8 +125,8 @@ impl FrameDataset {
 
     /// The scenario folder and frame number of sample `index`.
     pub fn source(&self, index: usize) -> (&Path, i64) {
-        let (dir, rec) = &self.frames[index];
-        (dir, rec.frame)
+        let (di, rec) = &self.frames[index];
+        (&self.dirs[*di].0, rec.frame)
     }
 }
 
@@ -100,8 +135,8 @@ mod tests {
     use super::*;
     use sim::lidar::scan::Point;
 
-    /// One frame: the ego (cav1 on object 2, yawed +90 degrees) saw car 4 with 2 points; car 5
-    /// was seen by nobody; a PCD of three points.
+    /// One frame: the ego (cav1 on object 2, yawed +90 degrees, driving +y at 5 m/s) saw car 4
+    /// with 2 points; car 5 was seen by nobody; a PCD of three points fired at 0.95 s.
     fn write_scenario(dir: &Path) {
         use std::f64::consts::FRAC_PI_2;
         let line = serde_json::json!({
@@ -133,6 +168,13 @@ mod tests {
             ]
         });
         std::fs::write(dir.join("frames.jsonl"), format!("{line}\n")).unwrap();
+        let mut csv = String::from("t,id,class,x,y,z,yaw,l,w,h,speed\n");
+        for k in 0..=4 {
+            let t = 0.9 + 0.05 * k as f64;
+            csv += &format!("{t:.3},1,car,50.0,0.0,0.75,0.0,4.5,1.8,1.5,0.0\n");
+            csv += &format!("{t:.3},2,car,0.0,{:.4},0.75,1.570796,4.6,1.85,1.5,5.0\n", 5.0 * (t - 1.0));
+        }
+        std::fs::write(dir.join("trajectories.csv"), csv).unwrap();
         std::fs::create_dir_all(dir.join("cav1")).unwrap();
         let p = |x: f32, object| Point { xyz: [x, 0.0, -1.0], intensity: 0.5, t: 0.95, ring: 3, object };
         let pcd = sim::dataset::pcd::encode(&[p(7.7, 4), p(7.8, 4), p(3.0, 0)]);
@@ -147,7 +189,9 @@ mod tests {
         assert_eq!((ds.len(), ds.source(0).1), (1, 7));
         let f = ds.load(0).unwrap();
         assert_eq!(f.points.len(), 3);
-        assert_eq!(f.points[0], [7.7, 0.0, -1.0, 0.5]);
+        // Fired 50 ms before t_aligned, 0.25 m further back along +y: 0.25 m nearer now.
+        let [x, y, z, i] = f.points[0];
+        assert!((x - 7.45).abs() < 1e-4 && y.abs() < 1e-4 && (z + 1.0).abs() < 1e-4 && i == 0.5, "{:?}", f.points[0]);
         // Only car 4 has ego points; its world velocity (0, 3) is (3, 0) in the +90-degree sensor frame.
         assert_eq!(f.observed.len(), 1);
         assert_eq!(f.observed[0].bbox.x, 9.9);
@@ -155,6 +199,15 @@ mod tests {
         // Scoring sees every non-ego object at the aligned time, seen or not.
         assert_eq!(f.aligned.len(), 2);
         assert_eq!((f.aligned[0].bbox.x, f.aligned[1].speed), (10.0, 4.0));
+    }
+
+    #[test]
+    fn a_missing_trajectories_file_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        write_scenario(dir.path());
+        std::fs::remove_file(dir.path().join("trajectories.csv")).unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()]).err().unwrap();
+        assert!(e.to_string().contains("trajectories.csv"), "{e}");
     }
 
     #[test]

@@ -1,17 +1,19 @@
-//! Files written from the simulation: the atomic write every writer uses, `trajectories.csv`,
+//! Files written from the simulation: the atomic write every writer uses, `trajectories.csv`
+//! (written and read back in `trajectories`),
 //! and the compatibility exports of a native dataset (`opv2v`, `cosense3d`, through the one
 //! CARLA frame conversion in `carla`).
 
 pub mod carla;
 pub mod cosense3d;
 pub mod opv2v;
+mod trajectories;
 #[cfg(test)]
 mod tests;
 
 use crate::frames::FrameRecord;
-use crate::trajectory::TrajectoryStore;
 use std::path::PathBuf;
-use std::fmt::Write as _;
+
+pub use trajectories::{read_trajectories_csv, trajectories_csv, write_trajectories_csv};
 use std::io::Write as _;
 use std::path::Path;
 
@@ -71,35 +73,6 @@ pub fn read_frames(data: &Path) -> Result<Vec<FrameRecord>, ExportError> {
                 .map_err(|e| ExportError::Format { path: path.clone(), message: format!("line {}: {e}", i + 1) })
         })
         .collect()
-}
-
-/// `trajectories.csv` as conventions.md defines it: `t,id,class,x,y,z,yaw,l,w,h,speed`,
-/// one row per object per step, (x, y, z) the box centre; rows ordered by time, then id.
-pub fn trajectories_csv(store: &TrajectoryStore) -> String {
-    let mut rows: Vec<(f64, u32, usize)> = Vec::new();
-    for tr in &store.tracks {
-        for (i, s) in tr.samples.iter().enumerate() {
-            rows.push((s.t, tr.info.id, i));
-        }
-    }
-    rows.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut out = String::from("t,id,class,x,y,z,yaw,l,w,h,speed\n");
-    for (_, id, i) in rows {
-        let tr = &store.tracks[id as usize - 1];
-        let s = &tr.samples[i];
-        let inf = &tr.info;
-        writeln!(
-            out,
-            "{:.3},{},{},{:.4},{:.4},{:.4},{:.6},{:.3},{:.3},{:.3},{:.4}",
-            s.t, id, inf.class.as_str(), s.x, s.y, s.z, s.yaw, inf.length, inf.width, inf.height, s.speed
-        )
-        .unwrap();
-    }
-    out
-}
-
-pub fn write_trajectories_csv(store: &TrajectoryStore, path: &Path) -> std::io::Result<()> {
-    atomic_write(path, trajectories_csv(store).as_bytes())
 }
 
 #[cfg(test)]

@@ -79,6 +79,17 @@ pub struct ScanStats {
     pub observations: BTreeMap<ObjectId, Observation>,
 }
 
+impl AgentRecord {
+    /// The sensor's world pose at time `t` (a CAV's from its carrier's trajectory, e.g. the store
+    /// read back from the dataset's trajectories.csv; an RSU's is its mount).
+    pub fn sensor_pose_at(&self, store: &TrajectoryStore, t: f64) -> Result<Pose, crate::trajectory::TrajectoryError> {
+        match self.carrier {
+            Some(id) => Ok(store.state_at(id, t)?.bbox.carried_pose(&self.mount)),
+            None => Ok(self.mount),
+        }
+    }
+}
+
 impl ScanStats {
     pub fn of(points: &[Point]) -> ScanStats {
         ScanStats { num_points: points.len(), observations: crate::lidar::scan::observations(points) }
