@@ -18,7 +18,8 @@ pub mod train;
 pub mod detector;
 /// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
 pub mod sparse;
-/// Layers with backward that candle-nn lacks: batch/layer norm, LeakyReLU, softmax, attention, seeded init.
+/// Layers with backward that candle-nn lacks or runs slowly: batch/layer norm, LeakyReLU, softmax,
+/// attention, linear, seeded init.
 pub mod nn;
 /// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
 pub mod backbone;

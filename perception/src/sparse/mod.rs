@@ -1,7 +1,8 @@
 //! Sparse tensors and sparse convolution on candle.
 //!
 //! - `coords`: occupied cells and their keys in a frame's hierarchy (stride, 3-D or BEV).
-//! - `maps/`: kernel maps, one file per conv kind; `cache`: maps built once per frame and shared.
+//! - `maps/`: kernel maps, one file per conv kind, and their pairs bucketed by row block
+//!   (`maps/buckets`); `cache`: maps built once per frame and shared.
 //! - `tensor`: `SparseTensor` = features + cached coordinate set.
 //! - `conv_op`: the fused gather-GEMM-scatter op with its backward; `conv`: the `SparseConv` layer.
 //! - `voxelize`: points -> voxels and the point-MLP input features; `scatter_mean`: per-voxel mean.
