@@ -4,7 +4,7 @@
 //! GEMM pass over row blocks. Weights are created by candle-nn (same names `weight`/`bias`, same
 //! initialisation), so checkpoints are unchanged.
 
-use super::matmul::gemm;
+use super::matmul::{gemm, transpose};
 use candle_core::{CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use candle_nn::{Module, VarBuilder};
 use rayon::prelude::*;
@@ -71,17 +71,6 @@ const ROWS: usize = 256;
 fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
     let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("linear needs contiguous inputs"))?;
     Ok(&s.as_slice::<T>()?[a..b])
-}
-
-/// `[rows, cols]` row-major -> `[cols, rows]` row-major.
-fn transpose<T: WithDType>(a: &[T], rows: usize, cols: usize) -> Vec<T> {
-    let mut t = vec![T::zero(); a.len()];
-    for (r, row) in a.chunks_exact(cols).enumerate() {
-        for (c, &v) in row.iter().enumerate() {
-            t[c * rows + r] = v;
-        }
-    }
-    t
 }
 
 fn forward<T: WithDType>(x: &[T], w: &[T], b: Option<&[T]>, n: usize, i: usize, o: usize) -> Vec<T> {

@@ -49,3 +49,15 @@ pub(crate) fn gemm<T: WithDType>(
         )
     }
 }
+
+/// `[rows, cols]` row-major -> `[cols, rows]` row-major (gemm runs at half speed on a
+/// column-major right-hand side, so the fused ops transpose small operands once instead).
+pub(crate) fn transpose<T: WithDType>(a: &[T], rows: usize, cols: usize) -> Vec<T> {
+    let mut t = vec![T::zero(); a.len()];
+    for (r, row) in a.chunks_exact(cols).enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            t[c * rows + r] = v;
+        }
+    }
+    t
+}

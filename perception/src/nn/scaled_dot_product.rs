@@ -3,7 +3,7 @@
 //! instead of storing the `[Lq, Lk]` probabilities (candle-nn's `sdpa` has no backward).
 
 use super::fast_exp::FastExp;
-use super::matmul::gemm;
+use super::matmul::{gemm, transpose};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -130,17 +130,6 @@ impl Sdpa {
             });
         (dq, dk, dv)
     }
-}
-
-/// `[rows, cols]` row-major -> `[cols, rows]` row-major.
-fn transpose<T: WithDType>(a: &[T], rows: usize, cols: usize) -> Vec<T> {
-    let mut t = vec![T::zero(); a.len()];
-    for (r, row) in a.chunks_exact(cols).enumerate() {
-        for (c, &v) in row.iter().enumerate() {
-            t[c * rows + r] = v;
-        }
-    }
-    t
 }
 
 impl CustomOp3 for Sdpa {

@@ -6,6 +6,7 @@
 //! Results are bit-identical whatever the thread count.
 
 use super::maps::KernelMap;
+use crate::nn::matmul::transpose;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -228,15 +229,8 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
     let volume = map.volume();
     let ksize = cin * cout;
     let identity = (0..volume).find(|&k| map.is_identity(k));
-    // W_k^T row-major (gemm runs at half speed on a column-major rhs here).
-    let mut wt = vec![T::zero(); volume * ksize];
-    for k in 0..volume {
-        for (a, row) in w[k * ksize..(k + 1) * ksize].chunks_exact(cout).enumerate() {
-            for (b, &v) in row.iter().enumerate() {
-                wt[k * ksize + b * cin + a] = v;
-            }
-        }
-    }
+    // W_k^T row-major, `[K, cout, cin]`.
+    let wt: Vec<T> = w.chunks_exact(ksize.max(1)).flat_map(|wk| transpose(wk, cin, cout)).collect();
     let n_blocks = bk.n_blocks();
     let max_tasks = (PARTIAL_BUDGET / (volume * ksize).max(1)).clamp(2, 32);
     let per_task = n_blocks.div_ceil(max_tasks).max(1);
