@@ -5,7 +5,6 @@ use super::rng;
 use super::scan::Point;
 use crate::trajectory::ObjectId;
 use crate::world::Surface;
-use rand::Rng;
 
 /// The first surface along a ray.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,26 +20,100 @@ pub struct Hit {
 /// Attenuation length of the intensity model (m).
 const INTENSITY_FALLOFF: f64 = 200.0;
 
-/// Turn a beam's hit into a point; `dir` is the beam's unit direction in the sensor frame.
-/// The stream's consumption does not depend on the hit (two u32 per beam), so two
-/// casters that agree on geometry agree on noise.
-pub fn measure(spec: &SensorSpec, ring: usize, dir: [f64; 3], t: f64, hit: Option<Hit>, rng: &mut impl Rng) -> Option<Point> {
-    // 32-bit uniforms in (0, 1): ample resolution for a dropout test and noise to 6 sigma.
-    let unit = |x: u32| (x as f64 + 0.5) * (1.0 / 4_294_967_296.0);
-    let drop = unit(rng.random::<u32>());
-    let u = unit(rng.random::<u32>());
-    let h = hit?;
-    if h.range < spec.min_range || h.range > spec.max_range || drop < spec.dropout {
-        return None;
+/// One sensor's measurement model, with its dropout rate as a threshold on 32 random bits.
+#[derive(Debug, Clone, Copy)]
+pub struct Measurement {
+    min_range: f64,
+    max_range: f64,
+    range_noise: f64,
+    /// A ray is lost when the low 32 bits of its draw are below this (0 ..= 2^32).
+    drop_below: u64,
+}
+
+impl Measurement {
+    pub fn new(spec: &SensorSpec) -> Measurement {
+        // The least x with unit(x) >= dropout: exactly `unit(x) < dropout` as an integer test.
+        let p = spec.dropout;
+        let unit = |x: u64| (x as f64 + 0.5) * (1.0 / 4_294_967_296.0);
+        let mut x = ((p * 4_294_967_296.0 - 0.5).ceil().max(0.0) as u64).min(1 << 32);
+        while x > 0 && unit(x - 1) >= p {
+            x -= 1;
+        }
+        while x < 1 << 32 && unit(x) < p {
+            x += 1;
+        }
+        Measurement { min_range: spec.min_range, max_range: spec.max_range, range_noise: spec.range_noise, drop_below: x }
     }
-    let noise = if spec.range_noise > 0.0 { spec.range_noise * rng::normal_from(u) } else { 0.0 };
-    let r = (h.range + noise).max(0.0);
-    let intensity = h.surface.reflectivity() * h.cos_incidence.clamp(0.0, 1.0) * (-h.range / INTENSITY_FALLOFF).exp();
-    Some(Point {
-        xyz: [(r * dir[0]) as f32, (r * dir[1]) as f32, (r * dir[2]) as f32],
-        intensity: intensity as f32,
-        t,
-        ring: ring as u16,
-        object: h.object,
-    })
+
+    /// Turn a beam's hit into a point; `dir` is the beam's unit direction in the sensor frame and
+    /// `bits` the ray's draw (`rng::RayDraws::bits`): low half dropout, high half noise. The
+    /// draws belong to the ray, not to an order of consumption, so two casters that agree on
+    /// geometry agree on noise.
+    #[inline]
+    pub fn point(&self, ring: usize, dir: [f64; 3], t: f64, h: &Hit, bits: u64) -> Option<Point> {
+        if h.range < self.min_range || h.range > self.max_range || (bits & 0xFFFF_FFFF) < self.drop_below {
+            return None;
+        }
+        let noise = if self.range_noise > 0.0 { self.range_noise * rng::normal_from(rng::unit((bits >> 32) as u32)) } else { 0.0 };
+        let r = (h.range + noise).max(0.0);
+        Some(Point {
+            xyz: [(r * dir[0]) as f32, (r * dir[1]) as f32, (r * dir[2]) as f32],
+            intensity: intensity(h.surface, h.cos_incidence, h.range),
+            t,
+            ring: ring as u16,
+            object: h.object,
+        })
+    }
+}
+
+/// Reflectivity, times |cos| of the incidence angle, attenuated with range.
+#[inline]
+pub fn intensity(surface: Surface, cos_incidence: f64, range: f64) -> f32 {
+    (surface.reflectivity() * cos_incidence.clamp(0.0, 1.0) * (-range / INTENSITY_FALLOFF).exp()) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{SensorOverrides, SensorPreset};
+
+    fn model(dropout: f64, noise: f64) -> Measurement {
+        let o = SensorOverrides { dropout: Some(dropout), range_noise: Some(noise), ..Default::default() };
+        Measurement::new(&SensorSpec::preset(SensorPreset::Hdl64e).with_overrides(&o).unwrap())
+    }
+
+    #[test]
+    fn dropout_threshold_is_the_float_test() {
+        for p in [0.0, 1e-12, 0.1, 0.2, 0.5, 0.999_999_9, 1.0] {
+            let m = model(p, 0.0);
+            let unit = |x: u64| (x as f64 + 0.5) / 4_294_967_296.0;
+            assert!(m.drop_below == 0 || unit(m.drop_below - 1) < p, "{p}");
+            assert!(m.drop_below == 1 << 32 || unit(m.drop_below) >= p, "{p}");
+        }
+        assert_eq!(model(0.0, 0.0).drop_below, 0);
+        assert_eq!(model(1.0, 0.0).drop_below, 1 << 32);
+    }
+
+    /// Over many rays of one key: the configured dropout rate, and range noise of the
+    /// configured spread and no bias.
+    #[test]
+    fn noise_has_the_configured_spread_and_dropout_its_rate() {
+        let m = model(0.2, 0.05);
+        let draws = rng::RayDraws::new(3, rng::MEASUREMENT, 1, 17);
+        let hit = Hit { range: 30.0, object: 0, surface: Surface::Ground, cos_incidence: 0.5 };
+        let mut d = Vec::new();
+        let n = 2048 * 64;
+        for j in 0..2048 {
+            for r in 0..64 {
+                if let Some(p) = m.point(r, [1.0, 0.0, 0.0], 0.0, &hit, draws.bits(j, r)) {
+                    d.push(p.xyz[0] as f64 - 30.0);
+                }
+            }
+        }
+        let kept = d.len() as f64 / n as f64;
+        assert!((kept - 0.8).abs() < 0.005, "kept {kept}");
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+        assert!(mean.abs() < 0.001 && (sd - 0.05).abs() < 0.001, "mean {mean} sd {sd}");
+    }
 }

@@ -2,7 +2,7 @@
 //! through parry's shape queries (Cuboid, TriMesh, HalfSpace). Slow; the fast caster is
 //! cross-checked against it.
 
-use super::measure::{measure, Hit};
+use super::measure::{Hit, Measurement};
 use super::rig::SensorRig;
 use super::scan::{Point, Scan};
 use super::scene::to_local;
@@ -18,6 +18,8 @@ use parry3d::shape::{Cuboid, HalfSpace};
 pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, timing: Timing, seed: u64) -> Result<Scan, CastError> {
     let spec = &rig.spec;
     let mut points: Vec<Point> = Vec::new();
+    let measurement = Measurement::new(spec);
+    let draws = rng::RayDraws::new(seed, rng::MEASUREMENT, rig.index as u64, k);
     for j in 0..spec.azimuth_steps {
         let t_pose = pose_time(timing, rig, k, j);
         let pose = rig.pose_at(store, t_pose)?;
@@ -30,7 +32,6 @@ pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, tim
             }
         }
         let az = spec.column_azimuth(j);
-        let mut rng = rng::stream(seed, rng::MEASUREMENT, rig.index as u64, k, j as u64);
         for ring in 0..spec.channels() {
             let dir = pose.transform_point(spec.beam_direction(ring, az));
             let d = [dir[0] - origin[0], dir[1] - origin[1], dir[2] - origin[2]];
@@ -54,7 +55,7 @@ pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, tim
                             (h.time_of_impact > 0.0).then(|| (h.time_of_impact as f64, (n[0] * dl[0] + n[1] * dl[1] + n[2] * dl[2]).abs()))
                         })
                     }
-                    Shape::Mesh(m) => super::caster::mesh_hit(&m.mesh, b, o, dl, max),
+                    Shape::Mesh(m) => super::mesh_cast::mesh_hit(&m.mesh, b, o, dl, max),
                 };
                 if let Some((range, cos_incidence)) = hit {
                     if range < max {
@@ -62,7 +63,9 @@ pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, tim
                     }
                 }
             }
-            points.extend(measure(spec, ring, spec.beam_direction(ring, az), rig.column_time(k, j), best, &mut rng));
+            if let Some(h) = best {
+                points.extend(measurement.point(ring, spec.beam_direction(ring, az), rig.column_time(k, j), &h, draws.bits(j, ring)));
+            }
         }
     }
     Ok(Scan { agent: rig.agent.clone(), revolution: k, scan_start: rig.revolution_start(k), scan_end: rig.revolution_end(k), points })

@@ -1,5 +1,7 @@
-//! Deterministic random streams: one per (purpose, sensor, revolution, column), derived from
-//! the scenario seed, so results do not depend on thread scheduling or casting order.
+//! Deterministic random streams, derived from the scenario seed, so results do not depend on
+//! thread scheduling or casting order: ChaCha streams per (purpose, sensor, revolution, column)
+//! for set-up draws, and a counter-based generator for the per-ray measurement draws (one
+//! hash of (sensor, revolution, column, ring): no state, nothing to seed per column).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -13,6 +15,37 @@ fn splitmix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// The measurement draws of one sensor's revolution: `bits(column, ring)` is a 64-bit hash of
+/// the key and the ray (splitmix64's finaliser over a Weyl sequence indexed by the ray), so
+/// any ray's draws can be made in any order, on any thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RayDraws {
+    key: u64,
+}
+
+impl RayDraws {
+    pub fn new(seed: u64, purpose: u64, sensor: u64, revolution: i64) -> RayDraws {
+        let mut h = splitmix(seed);
+        for v in [purpose, sensor, revolution as u64] {
+            h = splitmix(h ^ v);
+        }
+        RayDraws { key: h }
+    }
+
+    /// Rings are u16 (the point format), so (column, ring) -> column * 2^16 + ring is one-to-one.
+    #[inline]
+    pub fn bits(&self, column: u32, ring: usize) -> u64 {
+        let n = ((column as u64) << 16) | ring as u64;
+        splitmix(self.key.wrapping_add(n.wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+    }
+}
+
+/// A 32-bit draw as a uniform in (0, 1): ample resolution for a dropout test and noise to 6 sigma.
+#[inline]
+pub fn unit(x: u32) -> f64 {
+    (x as f64 + 0.5) * (1.0 / 4_294_967_296.0)
 }
 
 pub fn stream(seed: u64, purpose: u64, sensor: u64, revolution: i64, column: u64) -> ChaCha8Rng {
@@ -47,6 +80,54 @@ pub fn normal_from(p: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ray_draws_are_reproducible_and_keyed() {
+        let a = RayDraws::new(7, MEASUREMENT, 2, 40);
+        assert_eq!(a, RayDraws::new(7, MEASUREMENT, 2, 40));
+        assert_eq!(a.bits(1000, 33), RayDraws::new(7, MEASUREMENT, 2, 40).bits(1000, 33));
+        // Any change of seed, sensor, revolution, column or ring changes the draw.
+        let others = [RayDraws::new(8, MEASUREMENT, 2, 40), RayDraws::new(7, MEASUREMENT, 3, 40), RayDraws::new(7, MEASUREMENT, 2, 41)];
+        for o in others {
+            assert_ne!(o.bits(1000, 33), a.bits(1000, 33));
+        }
+        assert_ne!(a.bits(1001, 33), a.bits(1000, 33));
+        assert_ne!(a.bits(1000, 34), a.bits(1000, 33));
+    }
+
+    /// Neighbouring rays and neighbouring keys give independent-looking bits: every output bit
+    /// is set about half the time, and the bits of adjacent rays (and of adjacent revolutions)
+    /// agree about half the time.
+    #[test]
+    fn ray_draws_look_independent() {
+        let (a, b) = (RayDraws::new(1, MEASUREMENT, 0, 5), RayDraws::new(1, MEASUREMENT, 0, 6));
+        let n = 2048 * 64;
+        let mut ones = [0u32; 64];
+        let (mut same_ring, mut same_rev) = (0u64, 0u64);
+        for j in 0..2048u32 {
+            for r in 0..64usize {
+                let x = a.bits(j, r);
+                for (k, o) in ones.iter_mut().enumerate() {
+                    *o += ((x >> k) & 1) as u32;
+                }
+                same_ring += (!(x ^ a.bits(j, r + 1))).count_ones() as u64;
+                same_rev += (!(x ^ b.bits(j, r))).count_ones() as u64;
+            }
+        }
+        for (k, o) in ones.iter().enumerate() {
+            let f = *o as f64 / n as f64;
+            assert!((f - 0.5).abs() < 0.006, "bit {k} set in {f}");
+        }
+        for s in [same_ring, same_rev] {
+            let f = s as f64 / (64.0 * n as f64);
+            assert!((f - 0.5).abs() < 0.002, "{f}");
+        }
+        // Uniforms from either half are uniform: mean 1/2, variance 1/12.
+        let us: Vec<f64> = (0..n as u32).flat_map(|i| { let x = a.bits(i / 64, (i % 64) as usize); [unit(x as u32), unit((x >> 32) as u32)] }).collect();
+        let mean = us.iter().sum::<f64>() / us.len() as f64;
+        let var = us.iter().map(|u| (u - mean).powi(2)).sum::<f64>() / us.len() as f64;
+        assert!((mean - 0.5).abs() < 0.003 && (var - 1.0 / 12.0).abs() < 0.001, "{mean} {var}");
+    }
 
     #[test]
     fn normal_draws_have_unit_moments_and_known_quantiles() {
