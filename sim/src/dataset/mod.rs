@@ -97,6 +97,8 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
     bar.set_message("lidar");
     let mut summary = Summary { dir: dir.clone(), frames: 0, points: 0, revolutions_cast: 0, revolutions_resumed: 0, rays: 0, cast_seconds: 0.0 };
     let mut lines = String::new();
+    // The previous frame's point buffers, reused by this frame's casts (no fresh pages).
+    let mut spare: Vec<Vec<lidar::scan::Point>> = Vec::new();
     for plan in &plans {
         let mut stats = Vec::new();
         let mut clouds = Vec::new();
@@ -109,7 +111,7 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
                 pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?
             } else {
                 let started = std::time::Instant::now();
-                let scan = lidar::cast(world, store, rig, c.revolution, sc.lidar.timing, sc.seed)?;
+                let scan = lidar::cast_into(world, store, rig, c.revolution, sc.lidar.timing, sc.seed, spare.pop().unwrap_or_default())?;
                 summary.cast_seconds += started.elapsed().as_secs_f64();
                 summary.revolutions_cast += 1;
                 summary.rays += rig.spec.azimuth_steps as u64 * rig.spec.channels() as u64;
@@ -127,6 +129,7 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
         lines.push_str(&serde_json::to_string(&record).expect("frame record serialises"));
         lines.push('\n');
         summary.frames += 1;
+        spare.extend(clouds);
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -76,7 +76,17 @@ impl BenchScene {
 
     /// One revolution of every rig.
     pub fn cast_all(&self, timing: Timing) -> Result<Vec<Scan>, BenchError> {
-        Ok(self.rigs.iter().map(|r| super::cast(&self.world, &self.store, r, self.revolution, timing, 0)).collect::<Result<_, _>>()?)
+        self.recast_all(timing, Vec::new())
+    }
+
+    /// `cast_all` into the point buffers of `previous` scans (as a pipeline that hands its
+    /// finished scans back would): their memory is reused, no fresh pages are faulted in.
+    pub fn recast_all(&self, timing: Timing, previous: Vec<Scan>) -> Result<Vec<Scan>, BenchError> {
+        let mut spare = previous.into_iter().map(|s| s.points);
+        self.rigs
+            .iter()
+            .map(|r| Ok(super::cast_into(&self.world, &self.store, r, self.revolution, timing, 0, spare.next().unwrap_or_default())?))
+            .collect()
     }
 
     /// The frozen instant for an external caster: `triangles.bin` (f32 x,y,z of 3 vertices per
@@ -209,14 +219,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 impl BenchScene {
     /// Median rays/s over `reps` casts of every rig (after one warm-up), on `threads` threads.
+    /// Each cast reuses the point buffers of the one before (as `generate` does).
     pub fn rays_per_second(&self, timing: Timing, threads: usize, reps: usize) -> Result<f64, BenchError> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| BenchError::Scene(e.to_string()))?;
         pool.install(|| {
-            self.cast_all(timing)?;
+            let mut scans = self.cast_all(timing)?;
             let mut secs = Vec::new();
             for _ in 0..reps.max(1) {
                 let t = std::time::Instant::now();
-                std::hint::black_box(self.cast_all(timing)?);
+                scans = std::hint::black_box(self.recast_all(timing, scans)?);
                 secs.push(t.elapsed().as_secs_f64());
             }
             Ok(self.rays() as f64 / median(secs))

@@ -7,16 +7,15 @@
 //! beams that enter a meshed object's box are cast against its mesh.
 
 use super::column::{Best, Column, Rings};
-use super::mesh_cast::{mesh_hit, scaled_hit, slice_mesh, Entering, SLICE_MIN_BEAMS};
+use super::mesh_cast::{column_mesh, triangle_incidence, Beam, Stamps, NO_TRIANGLE};
 use super::scene::{to_local_sc, RevolutionScene, Target};
 use crate::world::Shape;
-use parry3d::query::Ray;
 
 /// Per-task buffers for the mesh tests.
 #[derive(Default)]
 pub struct MeshScratch {
-    entering: Vec<Entering>,
-    rays: Vec<Ray>,
+    beams: Vec<Beam>,
+    stamps: Stamps,
 }
 
 /// `h` = the column's horizontal direction (unit).
@@ -122,30 +121,19 @@ fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c
         }
         return;
     };
-    let entering = &mut mesh.entering;
-    entering.clear();
+    let beams = &mut mesh.beams;
+    beams.clear();
     for f in faces.iter().flatten() {
         for i in f.lo..f.hi {
             let (range, _) = f.kind.range_cos(rings, i);
             if range < best.range[i] {
-                let d = [rings.cos[i] * hl[0], rings.cos[i] * hl[1], rings.sin[i]];
-                entering.push(Entering { ring: i, d, tan: rings.tan[i], max: best.range[i], hit: None });
+                beams.push(Beam { ring: i, tan: rings.tan[i], cos: rings.cos[i], sin: rings.sin[i], best: best.range[i], triangle: NO_TRIANGLE });
             }
         }
     }
-    if entering.len() < SLICE_MIN_BEAMS {
-        for e in entering.iter() {
-            if let Some((range, cos)) = mesh_hit(&m.mesh, b, ol, e.d, e.max) {
-                best.set(e.ring, range, index, cos);
-            }
-        }
-        return;
-    }
-    slice_mesh(&m.mesh, b, ol, hl, entering, &mut mesh.rays);
-    for e in entering.iter() {
-        if let Some(hit) = e.hit {
-            let (range, cos) = scaled_hit(b, e.d, &hit);
-            best.set(e.ring, range, index, cos);
-        }
+    column_mesh(&m.index, b, ol, hl, s0, s1, beams, &mut mesh.stamps);
+    for e in beams.iter().filter(|e| e.triangle != NO_TRIANGLE) {
+        let cos = triangle_incidence(&m.index, e.triangle, b, [e.cos * hl[0], e.cos * hl[1], e.sin]);
+        best.set(e.ring, e.best, index, cos);
     }
 }

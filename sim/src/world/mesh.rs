@@ -1,6 +1,7 @@
 //! Vehicle and pedestrian meshes from the eclipse-sumo wheel (`sumo/data/3D/*.obj`), each
 //! normalised once into the unit box so one shared `TriMesh` serves every object of any size.
 
+use super::mesh_index::MeshIndex;
 use parry3d::math::Vector;
 use parry3d::shape::TriMesh;
 use std::path::Path;
@@ -12,6 +13,8 @@ pub struct MeshModel {
     pub name: String,
     pub mesh: TriMesh,
     pub triangles: usize,
+    /// The same triangles by footprint, for the column caster.
+    pub index: MeshIndex,
 }
 
 impl std::fmt::Debug for MeshModel {
@@ -95,7 +98,8 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
     let triangles = tris.len();
     let mesh = TriMesh::new(unit, tris).map_err(|e| MeshError::Invalid { file: file.into(), message: format!("{e:?}") })?;
     let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(MeshModel { name, mesh, triangles })
+    let index = MeshIndex::new(&mesh);
+    Ok(MeshModel { name, mesh, triangles, index })
 }
 
 /// The wheel's model for a SUMO vClass, or None where no model fits (a box is used).

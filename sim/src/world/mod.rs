@@ -3,6 +3,7 @@
 
 pub mod buildings;
 pub mod mesh;
+pub mod mesh_index;
 pub mod net;
 
 use crate::geometry::Box3;
