@@ -8,7 +8,7 @@
 //! random draw, straight into the scan's buffer (`output`).
 
 use super::column::{Best, Column, Rings, GROUND, NO_HIT};
-use super::measure::{Hit, Measurement};
+use super::measure::{diffuse, intensity, Measurement};
 use super::output::Ordered;
 use super::rig::SensorRig;
 use super::scan::{Point, Scan};
@@ -16,6 +16,7 @@ use super::scene::RevolutionScene;
 use super::upright::MeshScratch;
 use super::{pose_time, rng, tilted, upright, CastError};
 use crate::scenario::Timing;
+use crate::trajectory::ObjectId;
 use crate::world::Surface;
 use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -43,6 +44,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
         rings: &rings,
         measurement: Measurement::new(spec),
         draws: rng::RayDraws::new(seed, rng::MEASUREMENT, rig.index as u64, k),
+        looks: Looks::new(scene),
     };
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
@@ -51,7 +53,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| {
-                let mut scratch = Scratch { best: Best::new(n), mesh: MeshScratch::default() };
+                let mut scratch = Scratch { best: Best::new(n), mesh: MeshScratch::default(), finish: Finish::new(n) };
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
                     if c >= tasks {
@@ -99,12 +101,47 @@ struct Revolution<'a> {
     rings: &'a Rings,
     measurement: Measurement,
     draws: rng::RayDraws,
+    looks: Looks,
+}
+
+/// Object id and reflectivity by what a beam hit, at `hit.wrapping_add(2)`: `GROUND`, `NO_HIT`,
+/// then the targets.
+struct Looks {
+    object: Vec<ObjectId>,
+    reflectivity: Vec<f64>,
+}
+
+impl Looks {
+    fn new(scene: &RevolutionScene) -> Looks {
+        let mut object = vec![0, 0];
+        let mut reflectivity = vec![Surface::Ground.reflectivity(), 0.0];
+        for t in &scene.targets {
+            object.push(t.id);
+            reflectivity.push(t.surface.reflectivity());
+        }
+        Looks { object, reflectivity }
+    }
+}
+
+/// Per-beam values of the measurement passes.
+struct Finish {
+    keep: Vec<bool>,
+    range: Vec<f64>,
+    diffuse: Vec<f64>,
+    object: Vec<ObjectId>,
+}
+
+impl Finish {
+    fn new(n: usize) -> Finish {
+        Finish { keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], object: vec![0; n] }
+    }
 }
 
 /// Per-worker buffers.
 struct Scratch {
     best: Best,
     mesh: MeshScratch,
+    finish: Finish,
 }
 
 fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
@@ -118,17 +155,16 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
     let u = f.rotate([ca, sa, 0.0]);
     let v = [f.rot[0][2], f.rot[1][2], f.rot[2][2]];
     let best = &mut scratch.best;
-    best.reset(spec.max_range);
 
-    let gz = scene.world.ground_z;
+    // The ground plane, every beam at once (no branch: the loop vectorises).
+    let (gz, max_range) = (scene.world.ground_z, spec.max_range);
     for i in 0..rings.len() {
         let dz = rings.cos[i] * u[2] + rings.sin[i] * v[2];
-        if dz < 0.0 {
-            let range = (gz - o[2]) / dz;
-            if range >= 0.0 && range < best.range[i] {
-                best.set(i, range, GROUND, -dz);
-            }
-        }
+        let range = (gz - o[2]) / dz;
+        let hit = (dz < 0.0) & (range >= 0.0) & (range < max_range);
+        best.range[i] = if hit { range } else { max_range };
+        best.target[i] = if hit { GROUND } else { NO_HIT };
+        best.cos[i] = -dz;
     }
 
     let column = Column { o, u, v, t_pose, max_range: spec.max_range };
@@ -139,21 +175,38 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
         tilted::cast(scene, rings, &spec.elevations, &column, best);
     }
 
-    let dst = &mut w.region[w.len..w.len + rings.len()];
-    let mut m = 0;
-    for i in 0..rings.len() {
-        let target = best.target[i];
-        if target == NO_HIT {
-            continue;
-        }
-        let (object, surface) = if target == GROUND { (0, Surface::Ground) } else { let t = &scene.targets[target as usize]; (t.id, t.surface) };
-        let hit = Hit { range: best.range[i], object, surface, cos_incidence: best.cos[i] };
-        let dir = [rings.cos[i] * ca, rings.cos[i] * sa, rings.sin[i]];
-        if let Some(p) = rev.measurement.point(i, dir, t_fire, &hit, rev.draws.bits(j, i)) {
-            dst[m].write(p);
-            m += 1;
-        }
-    }
-    w.len += m;
+    finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.region[w.len..w.len + rings.len()], &mut w.len);
     Ok(())
+}
+
+/// Each beam's hit to a point, as `Measurement::point` does it, in two passes over the beams:
+/// the ray's draw, dropout, noise and what was hit; then the points, with the range
+/// attenuation, written branch-free one after the other (a lost beam's slot is overwritten).
+fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+    let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
+    let n = rings.len();
+    let per_beam = best.range.iter().zip(&best.target).zip(&best.cos).zip(f.keep.iter_mut().zip(f.range.iter_mut()).zip(f.diffuse.iter_mut().zip(f.object.iter_mut())));
+    for (i, (((range, target), cos), ((keep, noisy), (dif, object)))) in per_beam.enumerate() {
+        let bits = rev.draws.bits(j, i);
+        let hit = target.wrapping_add(2) as usize;
+        *keep = (*target != NO_HIT) & m.keeps(*range, bits);
+        *noisy = m.noisy_range(*range, m.noise_draw(bits));
+        *dif = diffuse(looks.reflectivity[hit], *cos);
+        *object = looks.object[hit];
+    }
+    let dst = &mut dst[..n];
+    let mut k = 0;
+    for i in 0..n {
+        let r = f.range[i];
+        let c = rings.cos[i];
+        dst[k.min(n - 1)].write(Point {
+            xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * rings.sin[i]) as f32],
+            intensity: intensity(f.diffuse[i], best.range[i]),
+            t,
+            ring: i as u16,
+            object: f.object[i],
+        });
+        k += f.keep[i] as usize;
+    }
+    *len += k;
 }

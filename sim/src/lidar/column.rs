@@ -67,11 +67,6 @@ impl Best {
         Best { range: vec![0.0; n], target: vec![NO_HIT; n], cos: vec![0.0; n] }
     }
 
-    pub fn reset(&mut self, max_range: f64) {
-        self.range.fill(max_range);
-        self.target.fill(NO_HIT);
-    }
-
     #[inline]
     pub fn set(&mut self, i: usize, range: f64, target: u32, cos: f64) {
         self.range[i] = range;

@@ -17,8 +17,8 @@ pub struct Hit {
     pub cos_incidence: f64,
 }
 
-/// Attenuation length of the intensity model (m).
-const INTENSITY_FALLOFF: f64 = 200.0;
+/// Attenuation of the intensity model per metre of range (an attenuation length of 200 m).
+const INTENSITY_FALLOFF: f64 = 1.0 / 200.0;
 
 /// One sensor's measurement model, with its dropout rate as a threshold on 32 random bits.
 #[derive(Debug, Clone, Copy)]
@@ -28,6 +28,7 @@ pub struct Measurement {
     range_noise: f64,
     /// A ray is lost when the low 32 bits of its draw are below this (0 ..= 2^32).
     drop_below: u64,
+    normal: rng::FastNormal,
 }
 
 impl Measurement {
@@ -42,7 +43,7 @@ impl Measurement {
         while x < 1 << 32 && unit(x) < p {
             x += 1;
         }
-        Measurement { min_range: spec.min_range, max_range: spec.max_range, range_noise: spec.range_noise, drop_below: x }
+        Measurement { min_range: spec.min_range, max_range: spec.max_range, range_noise: spec.range_noise, drop_below: x, normal: rng::FastNormal::default() }
     }
 
     /// Turn a beam's hit into a point; `dir` is the beam's unit direction in the sensor frame and
@@ -51,25 +52,70 @@ impl Measurement {
     /// geometry agree on noise.
     #[inline]
     pub fn point(&self, ring: usize, dir: [f64; 3], t: f64, h: &Hit, bits: u64) -> Option<Point> {
-        if h.range < self.min_range || h.range > self.max_range || (bits & 0xFFFF_FFFF) < self.drop_below {
+        if !self.keeps(h.range, bits) {
             return None;
         }
-        let noise = if self.range_noise > 0.0 { self.range_noise * rng::normal_from(rng::unit((bits >> 32) as u32)) } else { 0.0 };
-        let r = (h.range + noise).max(0.0);
+        let r = self.noisy_range(h.range, self.noise_draw(bits));
         Some(Point {
             xyz: [(r * dir[0]) as f32, (r * dir[1]) as f32, (r * dir[2]) as f32],
-            intensity: intensity(h.surface, h.cos_incidence, h.range),
+            intensity: intensity(diffuse(h.surface.reflectivity(), h.cos_incidence), h.range),
             t,
             ring: ring as u16,
             object: h.object,
         })
     }
+
+    /// Whether a hit at `range` returns (range limits, then the ray's dropout draw).
+    #[inline]
+    pub fn keeps(&self, range: f64, bits: u64) -> bool {
+        (range >= self.min_range) & (range <= self.max_range) & ((bits & 0xFFFF_FFFF) >= self.drop_below)
+    }
+
+    /// The ray's standard normal draw (from the high half of its bits).
+    #[inline]
+    pub fn noise_draw(&self, bits: u64) -> f64 {
+        self.normal.draw((bits >> 32) as u32)
+    }
+
+    /// The measured range, given the ray's standard normal draw `z`.
+    #[inline]
+    pub fn noisy_range(&self, range: f64, z: f64) -> f64 {
+        let noise = if self.range_noise > 0.0 { self.range_noise * z } else { 0.0 };
+        (range + noise).max(0.0)
+    }
 }
 
-/// Reflectivity, times |cos| of the incidence angle, attenuated with range.
+/// The diffuse part of the intensity: reflectivity times |cos| of the incidence angle.
 #[inline]
-pub fn intensity(surface: Surface, cos_incidence: f64, range: f64) -> f32 {
-    (surface.reflectivity() * cos_incidence.clamp(0.0, 1.0) * (-range / INTENSITY_FALLOFF).exp()) as f32
+pub fn diffuse(reflectivity: f64, cos_incidence: f64) -> f64 {
+    reflectivity * cos_incidence.clamp(0.0, 1.0)
+}
+
+/// The intensity: the diffuse part attenuated with range.
+#[inline]
+pub fn intensity(diffuse: f64, range: f64) -> f32 {
+    (diffuse * exp_neg(-range * INTENSITY_FALLOFF)) as f32
+}
+
+/// e^x for x <= 0 (inputs below -700 give e^-700), to f32 precision and better: 2^k e^r with
+/// |r| <= ln 2 / 2 and a degree-8 Taylor polynomial (relative error below 1e-9), evaluated in
+/// Estrin's scheme for short dependency chains. Arithmetic only, so loops over it vectorise.
+#[inline]
+pub fn exp_neg(x: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // Adding 1.5 * 2^52 rounds to an integer held in the low mantissa bits.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let x = x.max(-700.0);
+    let t = x * std::f64::consts::LOG2_E + SHIFT;
+    let k = t - SHIFT;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let (r2, r4) = (r * r, r * r * r * r);
+    let lo = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0));
+    let hi = (1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5_040.0));
+    let p = lo + r4 * (hi + r4 * (1.0 / 40_320.0));
+    // 2^k from k's low bits: (k + 1023) << 52 is the exponent field.
+    p * f64::from_bits(t.to_bits().wrapping_add(1023) << 52)
 }
 
 #[cfg(test)]
@@ -80,6 +126,17 @@ mod tests {
     fn model(dropout: f64, noise: f64) -> Measurement {
         let o = SensorOverrides { dropout: Some(dropout), range_noise: Some(noise), ..Default::default() };
         Measurement::new(&SensorSpec::preset(SensorPreset::Hdl64e).with_overrides(&o).unwrap())
+    }
+
+    #[test]
+    fn exp_neg_is_exp() {
+        for k in 0..=20_000 {
+            let x = -(k as f64) * 0.035;
+            let (a, b) = (exp_neg(x), x.exp());
+            assert!((a - b).abs() <= 1e-9 * b, "{x}: {a} vs {b}");
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert!(exp_neg(-1e6) > 0.0 && exp_neg(-1e6) == exp_neg(-700.0));
     }
 
     #[test]

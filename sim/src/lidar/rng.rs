@@ -60,20 +60,91 @@ pub fn stream(seed: u64, purpose: u64, sensor: u64, revolution: i64, column: u64
 /// approximation, relative error below 1.2e-9). One draw per normal, and no transcendental
 /// function outside the 5 % tails.
 pub fn normal_from(p: f64) -> f64 {
+    if in_tail(p) {
+        normal_tail(p)
+    } else {
+        normal_central(p)
+    }
+}
+
+const NORMAL_LOW: f64 = 0.02425;
+
+/// Bins of the inverse-CDF table: the top bits of a 32-bit draw pick one.
+const TABLE_BITS: u32 = 12;
+const TABLE_BINS: usize = 1 << TABLE_BITS;
+/// Bins this near either end (p below 16/4096: 0.8 % of draws) take `normal_from` itself: the
+/// inverse CDF curves too fast there for linear interpolation.
+const TABLE_EDGE: usize = 16;
+
+/// The inverse normal CDF at the bin edges k / 4096 (f32: ample for a noise draw).
+fn normal_table() -> &'static [f32; TABLE_BINS + 1] {
+    static TABLE: std::sync::OnceLock<Box<[f32; TABLE_BINS + 1]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = Box::new([0.0f32; TABLE_BINS + 1]);
+        for (k, v) in t.iter_mut().enumerate().take(TABLE_BINS).skip(1) {
+            *v = normal_from(k as f64 / TABLE_BINS as f64) as f32;
+        }
+        t
+    })
+}
+
+/// A standard normal from a 32-bit draw, fast: the inverse normal CDF at `unit(x)`, linearly
+/// interpolated in a table of 4096 bins (within 2e-4 of `normal_from(unit(x))`), and
+/// `normal_from` itself in the outermost bins.
+#[derive(Clone, Copy)]
+pub struct FastNormal {
+    table: &'static [f32; TABLE_BINS + 1],
+}
+
+impl std::fmt::Debug for FastNormal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("FastNormal")
+    }
+}
+
+impl Default for FastNormal {
+    fn default() -> Self {
+        FastNormal { table: normal_table() }
+    }
+}
+
+impl FastNormal {
+    #[inline]
+    pub fn draw(&self, x: u32) -> f64 {
+        let k = (x >> (32 - TABLE_BITS)) as usize;
+        if !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&k) {
+            return normal_from(unit(x));
+        }
+        let frac = ((x & ((1 << (32 - TABLE_BITS)) - 1)) as f64 + 0.5) * (1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
+        let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
+        a + frac * (b - a)
+    }
+}
+
+/// Whether `normal_from(p)` takes the tail formula.
+#[inline]
+pub fn in_tail(p: f64) -> bool {
+    p < NORMAL_LOW || p > 1.0 - NORMAL_LOW
+}
+
+/// `normal_from` for p outside the tails: pure arithmetic, no branch.
+#[inline]
+pub fn normal_central(p: f64) -> f64 {
     const A: [f64; 6] = [-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02, 1.38357751867269e+02, -3.066479806614716e+01, 2.506628277459239e+00];
     const B: [f64; 5] = [-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02, 6.680131188771972e+01, -1.328068155288572e+01];
+    let q = p - 0.5;
+    let r = q * q;
+    (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+}
+
+fn normal_tail(p: f64) -> f64 {
     const C: [f64; 6] = [-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00, -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00];
     const D: [f64; 4] = [7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00];
-    const LOW: f64 = 0.02425;
     let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
-    if p < LOW {
+    if p < NORMAL_LOW {
         tail((-2.0 * p.ln()).sqrt())
-    } else if p > 1.0 - LOW {
-        -tail((-2.0 * (1.0 - p).ln()).sqrt())
     } else {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
     }
 }
 
@@ -127,6 +198,26 @@ mod tests {
         let mean = us.iter().sum::<f64>() / us.len() as f64;
         let var = us.iter().map(|u| (u - mean).powi(2)).sum::<f64>() / us.len() as f64;
         assert!((mean - 0.5).abs() < 0.003 && (var - 1.0 / 12.0).abs() < 0.001, "{mean} {var}");
+    }
+
+    #[test]
+    fn fast_normal_is_the_inverse_cdf() {
+        let f = FastNormal::default();
+        let mut worst = 0.0f64;
+        for k in 0..2_000_000u64 {
+            let x = (k * 2147 + k / 3) as u32;
+            worst = worst.max((f.draw(x) - normal_from(unit(x))).abs());
+        }
+        assert!(worst < 2e-4, "{worst}");
+        assert_eq!(f.draw(0), normal_from(unit(0)));
+        assert_eq!(f.draw(u32::MAX), normal_from(unit(u32::MAX)));
+        let d = RayDraws::new(4, MEASUREMENT, 0, 0);
+        let n = 400_000;
+        let xs: Vec<f64> = (0..n).map(|i| f.draw((d.bits(i / 64, (i % 64) as usize) >> 32) as u32)).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let beyond2 = xs.iter().filter(|x| x.abs() > 2.0).count() as f64 / n as f64;
+        assert!(mean.abs() < 0.006 && (var - 1.0).abs() < 0.006 && (beyond2 - 0.0455).abs() < 0.002, "{mean} {var} {beyond2}");
     }
 
     #[test]
