@@ -127,13 +127,14 @@ impl Looks {
 struct Finish {
     keep: Vec<bool>,
     range: Vec<f64>,
-    diffuse: Vec<f64>,
+    diffuse: Vec<f32>,
+    intensity: Vec<f32>,
     object: Vec<ObjectId>,
 }
 
 impl Finish {
     fn new(n: usize) -> Finish {
-        Finish { keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], object: vec![0; n] }
+        Finish { keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
     }
 }
 
@@ -179,20 +180,34 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
     Ok(())
 }
 
-/// Each beam's hit to a point, as `Measurement::point` does it, in two passes over the beams:
-/// the ray's draw, dropout, noise and what was hit; then the points, with the range
-/// attenuation, written branch-free one after the other (a lost beam's slot is overwritten).
+/// Each beam's hit to a point, as `Measurement::point` does it, in passes over the beams:
+/// what was hit, with the ray's draw (dropout and noise) where the model has any; the range
+/// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
+/// branch-free one after the other (a lost beam's slot is overwritten).
 fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let per_beam = best.range.iter().zip(&best.target).zip(&best.cos).zip(f.keep.iter_mut().zip(f.range.iter_mut()).zip(f.diffuse.iter_mut().zip(f.object.iter_mut())));
-    for (i, (((range, target), cos), ((keep, noisy), (dif, object)))) in per_beam.enumerate() {
-        let bits = rev.draws.bits(j, i);
-        let hit = target.wrapping_add(2) as usize;
-        *keep = (*target != NO_HIT) & m.keeps(*range, bits);
-        *noisy = m.noisy_range(*range, m.noise_draw(bits));
-        *dif = diffuse(looks.reflectivity[hit], *cos);
-        *object = looks.object[hit];
+    if m.draws() {
+        for (i, (((range, target), cos), ((keep, noisy), (dif, object)))) in per_beam.enumerate() {
+            let bits = rev.draws.bits(j, i);
+            let hit = target.wrapping_add(2) as usize;
+            *keep = (*target != NO_HIT) & m.keeps(*range, bits);
+            *noisy = m.noisy_range(*range, m.noise_draw(bits));
+            *dif = diffuse(looks.reflectivity[hit], *cos);
+            *object = looks.object[hit];
+        }
+    } else {
+        for (((range, target), cos), ((keep, noisy), (dif, object))) in per_beam {
+            let hit = target.wrapping_add(2) as usize;
+            *keep = (*target != NO_HIT) & m.keeps(*range, 0xFFFF_FFFF);
+            *noisy = m.noisy_range(*range, 0.0);
+            *dif = diffuse(looks.reflectivity[hit], *cos);
+            *object = looks.object[hit];
+        }
+    }
+    for ((v, dif), range) in f.intensity.iter_mut().zip(&f.diffuse).zip(&best.range) {
+        *v = intensity(*dif, *range as f32);
     }
     let dst = &mut dst[..n];
     let mut k = 0;
@@ -201,7 +216,7 @@ fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: 
         let c = rings.cos[i];
         dst[k.min(n - 1)].write(Point {
             xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * rings.sin[i]) as f32],
-            intensity: intensity(f.diffuse[i], best.range[i]),
+            intensity: f.intensity[i],
             t,
             ring: i as u16,
             object: f.object[i],

@@ -18,7 +18,7 @@ pub struct Hit {
 }
 
 /// Attenuation of the intensity model per metre of range (an attenuation length of 200 m).
-const INTENSITY_FALLOFF: f64 = 1.0 / 200.0;
+const INTENSITY_FALLOFF: f32 = 1.0 / 200.0;
 
 /// One sensor's measurement model, with its dropout rate as a threshold on 32 random bits.
 #[derive(Debug, Clone, Copy)]
@@ -58,7 +58,7 @@ impl Measurement {
         let r = self.noisy_range(h.range, self.noise_draw(bits));
         Some(Point {
             xyz: [(r * dir[0]) as f32, (r * dir[1]) as f32, (r * dir[2]) as f32],
-            intensity: intensity(diffuse(h.surface.reflectivity(), h.cos_incidence), h.range),
+            intensity: intensity(diffuse(h.surface.reflectivity(), h.cos_incidence), h.range as f32),
             t,
             ring: ring as u16,
             object: h.object,
@@ -69,6 +69,12 @@ impl Measurement {
     #[inline]
     pub fn keeps(&self, range: f64, bits: u64) -> bool {
         (range >= self.min_range) & (range <= self.max_range) & ((bits & 0xFFFF_FFFF) >= self.drop_below)
+    }
+
+    /// Whether any ray's draw matters (noise or dropout): else a hit in range always returns,
+    /// at its exact range, and no draw need be made.
+    pub fn draws(&self) -> bool {
+        self.range_noise > 0.0 || self.drop_below > 0
     }
 
     /// The ray's standard normal draw (from the high half of its bits).
@@ -87,35 +93,33 @@ impl Measurement {
 
 /// The diffuse part of the intensity: reflectivity times |cos| of the incidence angle.
 #[inline]
-pub fn diffuse(reflectivity: f64, cos_incidence: f64) -> f64 {
-    reflectivity * cos_incidence.clamp(0.0, 1.0)
+pub fn diffuse(reflectivity: f64, cos_incidence: f64) -> f32 {
+    (reflectivity * cos_incidence.clamp(0.0, 1.0)) as f32
 }
 
-/// The intensity: the diffuse part attenuated with range.
+/// The intensity: the diffuse part attenuated with range (in f32, the point's precision).
 #[inline]
-pub fn intensity(diffuse: f64, range: f64) -> f32 {
-    (diffuse * exp_neg(-range * INTENSITY_FALLOFF)) as f32
+pub fn intensity(diffuse: f32, range: f32) -> f32 {
+    diffuse * exp_neg(-range * INTENSITY_FALLOFF)
 }
 
-/// e^x for x <= 0 (inputs below -700 give e^-700), to f32 precision and better: 2^k e^r with
-/// |r| <= ln 2 / 2 and a degree-8 Taylor polynomial (relative error below 1e-9), evaluated in
-/// Estrin's scheme for short dependency chains. Arithmetic only, so loops over it vectorise.
+/// e^x for x <= 0 in f32 (inputs below -87 give e^-87): 2^k e^r with |r| <= ln 2 / 2 and a
+/// degree-6 Taylor polynomial (relative error near f32's rounding). Arithmetic only, so loops
+/// over it vectorise.
 #[inline]
-pub fn exp_neg(x: f64) -> f64 {
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // Adding 1.5 * 2^52 rounds to an integer held in the low mantissa bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let x = x.max(-700.0);
-    let t = x * std::f64::consts::LOG2_E + SHIFT;
+pub fn exp_neg(x: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
+    const SHIFT: f32 = 12_582_912.0;
+    let x = x.max(-87.0);
+    let t = x * std::f32::consts::LOG2_E + SHIFT;
     let k = t - SHIFT;
     let r = (x - k * LN2_HI) - k * LN2_LO;
-    let (r2, r4) = (r * r, r * r * r * r);
-    let lo = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0));
-    let hi = (1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0 + r * (1.0 / 5_040.0));
-    let p = lo + r4 * (hi + r4 * (1.0 / 40_320.0));
-    // 2^k from k's low bits: (k + 1023) << 52 is the exponent field.
-    p * f64::from_bits(t.to_bits().wrapping_add(1023) << 52)
+    let r2 = r * r;
+    let p = ((1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0))) + (r2 * r2) * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0));
+    // 2^k from k's low bits: (k + 127) << 23 is the exponent field.
+    p * f32::from_bits(t.to_bits().wrapping_add(127) << 23)
 }
 
 #[cfg(test)]
@@ -131,12 +135,12 @@ mod tests {
     #[test]
     fn exp_neg_is_exp() {
         for k in 0..=20_000 {
-            let x = -(k as f64) * 0.035;
-            let (a, b) = (exp_neg(x), x.exp());
-            assert!((a - b).abs() <= 1e-9 * b, "{x}: {a} vs {b}");
+            let x = -(k as f32) * 0.004;
+            let (a, b) = (exp_neg(x) as f64, (x as f64).exp());
+            assert!((a - b).abs() <= 5e-7 * b, "{x}: {a} vs {b}");
         }
         assert_eq!(exp_neg(0.0), 1.0);
-        assert!(exp_neg(-1e6) > 0.0 && exp_neg(-1e6) == exp_neg(-700.0));
+        assert!(exp_neg(-1e6) > 0.0 && exp_neg(-1e6) == exp_neg(-87.0));
     }
 
     #[test]
