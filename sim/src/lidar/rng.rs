@@ -1,5 +1,7 @@
-//! Deterministic random streams: one per (purpose, sensor, revolution, column), derived from
-//! the scenario seed, so results do not depend on thread scheduling or casting order.
+//! Deterministic random streams, derived from the scenario seed, so results do not depend on
+//! thread scheduling or casting order: ChaCha streams per (purpose, sensor, revolution, column)
+//! for set-up draws, and a counter-based generator for the per-ray measurement draws (one
+//! hash of (sensor, revolution, column, ring): no state, nothing to seed per column).
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -15,6 +17,37 @@ fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The measurement draws of one sensor's revolution: `bits(column, ring)` is a 64-bit hash of
+/// the key and the ray (splitmix64's finaliser over a Weyl sequence indexed by the ray), so
+/// any ray's draws can be made in any order, on any thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RayDraws {
+    key: u64,
+}
+
+impl RayDraws {
+    pub fn new(seed: u64, purpose: u64, sensor: u64, revolution: i64) -> RayDraws {
+        let mut h = splitmix(seed);
+        for v in [purpose, sensor, revolution as u64] {
+            h = splitmix(h ^ v);
+        }
+        RayDraws { key: h }
+    }
+
+    /// Rings are u16 (the point format), so (column, ring) -> column * 2^16 + ring is one-to-one.
+    #[inline]
+    pub fn bits(&self, column: u32, ring: usize) -> u64 {
+        let n = ((column as u64) << 16) | ring as u64;
+        splitmix(self.key.wrapping_add(n.wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+    }
+}
+
+/// A 32-bit draw as a uniform in (0, 1): ample resolution for a dropout test and noise to 6 sigma.
+#[inline]
+pub fn unit(x: u32) -> f64 {
+    (x as f64 + 0.5) * (1.0 / 4_294_967_296.0)
+}
+
 pub fn stream(seed: u64, purpose: u64, sensor: u64, revolution: i64, column: u64) -> ChaCha8Rng {
     let mut h = splitmix(seed);
     for v in [purpose, sensor, revolution as u64, column] {
@@ -27,26 +60,165 @@ pub fn stream(seed: u64, purpose: u64, sensor: u64, revolution: i64, column: u64
 /// approximation, relative error below 1.2e-9). One draw per normal, and no transcendental
 /// function outside the 5 % tails.
 pub fn normal_from(p: f64) -> f64 {
+    if in_tail(p) {
+        normal_tail(p)
+    } else {
+        normal_central(p)
+    }
+}
+
+const NORMAL_LOW: f64 = 0.02425;
+
+/// Bins of the inverse-CDF table: the top bits of a 32-bit draw pick one.
+const TABLE_BITS: u32 = 12;
+const TABLE_BINS: usize = 1 << TABLE_BITS;
+/// Bins this near either end (p below 16/4096: 0.8 % of draws) take `normal_from` itself: the
+/// inverse CDF curves too fast there for linear interpolation.
+const TABLE_EDGE: usize = 16;
+
+/// The inverse normal CDF at the bin edges k / 4096 (f32: ample for a noise draw).
+fn normal_table() -> &'static [f32; TABLE_BINS + 1] {
+    static TABLE: std::sync::OnceLock<Box<[f32; TABLE_BINS + 1]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = Box::new([0.0f32; TABLE_BINS + 1]);
+        for (k, v) in t.iter_mut().enumerate().take(TABLE_BINS).skip(1) {
+            *v = normal_from(k as f64 / TABLE_BINS as f64) as f32;
+        }
+        t
+    })
+}
+
+/// A standard normal from a 32-bit draw, fast: the inverse normal CDF at `unit(x)`, linearly
+/// interpolated in a table of 4096 bins (within 2e-4 of `normal_from(unit(x))`), and
+/// `normal_from` itself in the outermost bins.
+#[derive(Clone, Copy)]
+pub struct FastNormal {
+    table: &'static [f32; TABLE_BINS + 1],
+}
+
+impl std::fmt::Debug for FastNormal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("FastNormal")
+    }
+}
+
+impl Default for FastNormal {
+    fn default() -> Self {
+        FastNormal { table: normal_table() }
+    }
+}
+
+impl FastNormal {
+    #[inline]
+    pub fn draw(&self, x: u32) -> f64 {
+        let k = (x >> (32 - TABLE_BITS)) as usize;
+        if !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&k) {
+            return normal_from(unit(x));
+        }
+        let frac = ((x & ((1 << (32 - TABLE_BITS)) - 1)) as f64 + 0.5) * (1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
+        let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
+        a + frac * (b - a)
+    }
+}
+
+/// Whether `normal_from(p)` takes the tail formula.
+#[inline]
+pub fn in_tail(p: f64) -> bool {
+    p < NORMAL_LOW || p > 1.0 - NORMAL_LOW
+}
+
+/// `normal_from` for p outside the tails: pure arithmetic, no branch.
+#[inline]
+pub fn normal_central(p: f64) -> f64 {
     const A: [f64; 6] = [-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02, 1.38357751867269e+02, -3.066479806614716e+01, 2.506628277459239e+00];
     const B: [f64; 5] = [-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02, 6.680131188771972e+01, -1.328068155288572e+01];
+    let q = p - 0.5;
+    let r = q * q;
+    (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+}
+
+fn normal_tail(p: f64) -> f64 {
     const C: [f64; 6] = [-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00, -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00];
     const D: [f64; 4] = [7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00];
-    const LOW: f64 = 0.02425;
     let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
-    if p < LOW {
+    if p < NORMAL_LOW {
         tail((-2.0 * p.ln()).sqrt())
-    } else if p > 1.0 - LOW {
-        -tail((-2.0 * (1.0 - p).ln()).sqrt())
     } else {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ray_draws_are_reproducible_and_keyed() {
+        let a = RayDraws::new(7, MEASUREMENT, 2, 40);
+        assert_eq!(a, RayDraws::new(7, MEASUREMENT, 2, 40));
+        assert_eq!(a.bits(1000, 33), RayDraws::new(7, MEASUREMENT, 2, 40).bits(1000, 33));
+        // Any change of seed, sensor, revolution, column or ring changes the draw.
+        let others = [RayDraws::new(8, MEASUREMENT, 2, 40), RayDraws::new(7, MEASUREMENT, 3, 40), RayDraws::new(7, MEASUREMENT, 2, 41)];
+        for o in others {
+            assert_ne!(o.bits(1000, 33), a.bits(1000, 33));
+        }
+        assert_ne!(a.bits(1001, 33), a.bits(1000, 33));
+        assert_ne!(a.bits(1000, 34), a.bits(1000, 33));
+    }
+
+    /// Neighbouring rays and neighbouring keys give independent-looking bits: every output bit
+    /// is set about half the time, and the bits of adjacent rays (and of adjacent revolutions)
+    /// agree about half the time.
+    #[test]
+    fn ray_draws_look_independent() {
+        let (a, b) = (RayDraws::new(1, MEASUREMENT, 0, 5), RayDraws::new(1, MEASUREMENT, 0, 6));
+        let n = 2048 * 64;
+        let mut ones = [0u32; 64];
+        let (mut same_ring, mut same_rev) = (0u64, 0u64);
+        for j in 0..2048u32 {
+            for r in 0..64usize {
+                let x = a.bits(j, r);
+                for (k, o) in ones.iter_mut().enumerate() {
+                    *o += ((x >> k) & 1) as u32;
+                }
+                same_ring += (!(x ^ a.bits(j, r + 1))).count_ones() as u64;
+                same_rev += (!(x ^ b.bits(j, r))).count_ones() as u64;
+            }
+        }
+        for (k, o) in ones.iter().enumerate() {
+            let f = *o as f64 / n as f64;
+            assert!((f - 0.5).abs() < 0.006, "bit {k} set in {f}");
+        }
+        for s in [same_ring, same_rev] {
+            let f = s as f64 / (64.0 * n as f64);
+            assert!((f - 0.5).abs() < 0.002, "{f}");
+        }
+        // Uniforms from either half are uniform: mean 1/2, variance 1/12.
+        let us: Vec<f64> = (0..n as u32).flat_map(|i| { let x = a.bits(i / 64, (i % 64) as usize); [unit(x as u32), unit((x >> 32) as u32)] }).collect();
+        let mean = us.iter().sum::<f64>() / us.len() as f64;
+        let var = us.iter().map(|u| (u - mean).powi(2)).sum::<f64>() / us.len() as f64;
+        assert!((mean - 0.5).abs() < 0.003 && (var - 1.0 / 12.0).abs() < 0.001, "{mean} {var}");
+    }
+
+    #[test]
+    fn fast_normal_is_the_inverse_cdf() {
+        let f = FastNormal::default();
+        let mut worst = 0.0f64;
+        for k in 0..2_000_000u64 {
+            let x = (k * 2147 + k / 3) as u32;
+            worst = worst.max((f.draw(x) - normal_from(unit(x))).abs());
+        }
+        assert!(worst < 2e-4, "{worst}");
+        assert_eq!(f.draw(0), normal_from(unit(0)));
+        assert_eq!(f.draw(u32::MAX), normal_from(unit(u32::MAX)));
+        let d = RayDraws::new(4, MEASUREMENT, 0, 0);
+        let n = 400_000;
+        let xs: Vec<f64> = (0..n).map(|i| f.draw((d.bits(i / 64, (i % 64) as usize) >> 32) as u32)).collect();
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let beyond2 = xs.iter().filter(|x| x.abs() > 2.0).count() as f64 / n as f64;
+        assert!(mean.abs() < 0.006 && (var - 1.0).abs() < 0.006 && (beyond2 - 0.0455).abs() < 0.002, "{mean} {var} {beyond2}");
+    }
 
     #[test]
     fn normal_draws_have_unit_moments_and_known_quantiles() {
