@@ -230,13 +230,16 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
         m(r.exact_single), m(r.exact_all), m(r.frozen_single), m(r.frozen_all), r.open3d_version, m(r.open3d_single), m(r.open3d_all),
         t = a.threads,
     );
-    let ratio = r.frozen_all / r.open3d_all;
+    // The goal is stated for the exact per-column posing (with noise and dropout); the frozen
+    // instant is the like-for-like comparison of the casting alone.
+    let ratio = r.exact_all / r.open3d_all;
+    let frozen_ratio = r.frozen_all / r.open3d_all;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let report = format!(
         "# LiDAR ray casting benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- scene: {LIDAR_SCENARIO} at t = {LIDAR_INSTANT} s, \
          {} HDL-64E (64 x 2048 rays each, {} rays a revolution set), SUMO meshes, {} triangles in the frozen instant; \
          median of {} runs after a warm-up; Open3D's BVH build ({:.2} s, all sensors) not counted\n\
-         - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n- load average at start (the machine is shared): {}\n\n{table}\nspeedup_vs_open3d={ratio:.2}\n",
+         - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n- load average at start (the machine is shared): {}\n\n{table}\nfrozen instant against Open3D: {frozen_ratio:.2}x; exact (the figure below): {ratio:.2}x\n\nspeedup_vs_open3d={ratio:.2}\n",
         machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, 100.0 * r.agreement, load,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_lidar.md"));
