@@ -6,9 +6,14 @@
 pub trait FastExp: Copy + num_traits::Float {
     fn fast_exp(self) -> Self;
 
-    /// `row = softmax(row)` in place (max-shifted, so large scores do not overflow).
+    /// `row = softmax(row)` in place (max-shifted, so large scores do not overflow). A row
+    /// whose every score is -inf (all keys masked) becomes all zeros, not NaN.
     fn softmax_row(row: &mut [Self]) {
         let m = row.iter().fold(Self::neg_infinity(), |a, &b| a.max(b));
+        if m == Self::neg_infinity() {
+            row.iter_mut().for_each(|s| *s = Self::zero());
+            return;
+        }
         let inv = Self::one() / exp_shifted_sum_generic(row, m);
         row.iter_mut().for_each(|s| *s = *s * inv);
     }
@@ -64,6 +69,10 @@ unsafe fn softmax_row_avx2(row: &mut [f32]) {
 #[inline(always)]
 fn softmax_row_generic(row: &mut [f32]) {
     let m = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+    if m == f32::NEG_INFINITY {
+        row.fill(0.0);
+        return;
+    }
     let inv = 1.0 / exp_shifted_sum_generic(row, m);
     row.iter_mut().for_each(|s| *s *= inv);
 }
@@ -111,7 +120,12 @@ mod avx512 {
                 m = _mm512_max_ps(m, _mm512_loadu_ps(ptr.add(i)));
             }
             m = _mm512_max_ps(m, _mm512_mask_loadu_ps(_mm512_set1_ps(f32::NEG_INFINITY), tail, ptr.add(full)));
-            let m = _mm512_set1_ps(_mm512_reduce_max_ps(m));
+            let m = _mm512_reduce_max_ps(m);
+            if m == f32::NEG_INFINITY {
+                row.fill(0.0);
+                return;
+            }
+            let m = _mm512_set1_ps(m);
             let mut s = _mm512_setzero_ps();
             for i in (0..full).step_by(16) {
                 let e = exp16(_mm512_sub_ps(_mm512_loadu_ps(ptr.add(i)), m));
@@ -145,6 +159,17 @@ mod tests {
         assert!(worst < 1e-6, "max relative error {worst}");
         assert!(f32::NEG_INFINITY.fast_exp() < 1e-37);
         assert_eq!(0.0f32.fast_exp(), 1.0);
+    }
+
+    #[test]
+    fn a_fully_masked_row_is_zero_not_nan() {
+        for n in [3usize, 16, 40] {
+            let mut a = vec![f32::NEG_INFINITY; n];
+            let mut b = vec![f64::NEG_INFINITY; n];
+            f32::softmax_row(&mut a);
+            f64::softmax_row(&mut b);
+            assert!(a.iter().all(|&v| v == 0.0) && b.iter().all(|&v| v == 0.0), "{a:?} {b:?}");
+        }
     }
 
     #[test]
