@@ -44,8 +44,35 @@ fn generate_writes_the_dataset_renders_and_refuses_a_rerun() {
     for f in ["scenario.yaml", "trajectories.csv"] {
         assert!(d.join(f).is_file());
     }
+    loader_points_lie_on_their_objects_in_the_aligned_ego_frame(&d);
     let again = tacood(&args);
     assert_eq!(again.status.code(), Some(2));
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("already holds a complete dataset"), "{err}");
+}
+
+/// The detector's data loader moves each point into the ego sensor frame at `t_aligned` with the
+/// sensor pose at the point's own time (ego-motion compensation; object motion stays): a point on
+/// object k then lies on k's box at the point's time, expressed in that frame. Poses come from
+/// the dataset's own trajectories.csv.
+fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
+    let ds = perception::train::dataset::FrameDataset::open(&[d.to_path_buf()]).unwrap();
+    let store = sim::export::read_trajectories_csv(&d.join("trajectories.csv")).unwrap();
+    let recs = sim::export::read_frames(d).unwrap();
+    assert_eq!(ds.len(), recs.len());
+    for (i, rec) in recs.iter().enumerate() {
+        let sample = ds.load(i).unwrap();
+        let ego = rec.agents.iter().find(|a| a.id == rec.ego).unwrap();
+        let raw = sim::dataset::pcd::decode(&std::fs::read(d.join(&ego.pcd)).unwrap()).unwrap();
+        assert_eq!(raw.len(), sample.points.len());
+        let (mut on, mut n) = (0usize, 0usize);
+        for (p, q) in raw.iter().zip(&sample.points).filter(|(p, _)| p.object != 0) {
+            let b = store.state_at(p.object, p.t).unwrap().bbox.in_frame(&rec.ego_pose_aligned);
+            n += 1;
+            // 10 cm: five standard deviations of the HDL-64E's 2 cm range noise.
+            on += usize::from(b.contains([f64::from(q[0]), f64::from(q[1]), f64::from(q[2])], 0.10));
+        }
+        assert!(n > 100, "frame {}: only {n} object points", rec.frame);
+        assert!(on as f64 >= 0.999 * n as f64, "frame {}: {on} of {n} object points on their boxes", rec.frame);
+    }
 }
