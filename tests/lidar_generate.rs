@@ -56,7 +56,7 @@ fn generate_writes_the_dataset_renders_and_refuses_a_rerun() {
 /// object k then lies on k's box at the point's time, expressed in that frame. Poses come from
 /// the dataset's own trajectories.csv.
 fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
-    let ds = perception::train::dataset::FrameDataset::open(&[d.to_path_buf()]).unwrap();
+    let ds = perception::train::dataset::FrameDataset::open(&[d.to_path_buf()], perception::train::dataset::EgoMotion::Compensate).unwrap();
     let store = sim::export::read_trajectories_csv(&d.join("trajectories.csv")).unwrap();
     let recs = sim::export::read_frames(d).unwrap();
     assert_eq!(ds.len(), recs.len());

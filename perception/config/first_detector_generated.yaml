@@ -37,6 +37,7 @@ data:
   train: [out/first_detector/train/intersection, out/first_detector/train/t-junction, out/first_detector/train/roundabout]
   val: [out/first_detector/val/intersection]
   augment: true
+  ego_motion: compensate      # or none: points as fired, labels in the sensor frame (ablation)
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1

@@ -37,8 +37,14 @@ pub enum DataConfig {
         val: Vec<PathBuf>,
         #[serde(default = "yes")]
         augment: bool,
+        /// `compensate` (default, streamlts.md step 1) or `none` (points as fired, labels in the
+        /// sensor frame at their observation times: the ablation).
+        #[serde(default)]
+        ego_motion: EgoMotion,
     },
 }
+
+pub use crate::train::dataset::EgoMotion;
 
 impl DataConfig {
     pub fn augment(&self) -> bool {

@@ -27,8 +27,8 @@ impl Frames {
     pub fn open(cfg: &DataConfig) -> Result<Self, DatasetError> {
         Ok(match cfg {
             DataConfig::Synthetic { scenes, .. } => Frames::Synthetic(scenes.clone()),
-            DataConfig::Generated { train, val, .. } => {
-                Frames::Generated { train: FrameDataset::open(train)?, val: FrameDataset::open(val)? }
+            DataConfig::Generated { train, val, ego_motion, .. } => {
+                Frames::Generated { train: FrameDataset::open(train, *ego_motion)?, val: FrameDataset::open(val, *ego_motion)? }
             }
         })
     }

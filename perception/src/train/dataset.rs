@@ -37,15 +37,29 @@ pub struct FrameSample {
     pub aligned: Vec<GtObject>,
 }
 
+/// What the loader does about the ego's motion during a sweep.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EgoMotion {
+    /// Points and labels into the ego sensor frame at `t_aligned` (each point with the sensor
+    /// pose at its own time).
+    #[default]
+    Compensate,
+    /// Points as fired (sensor frame at each point's time), labels in the sensor frame at their
+    /// observation times: the distorted input of a model that ignores point time.
+    None,
+}
+
 /// The frames of some scenario folders, in folder then frame order.
 pub struct FrameDataset {
+    ego_motion: EgoMotion,
     /// (index into `dirs`, record).
     frames: Vec<(usize, FrameRecord)>,
     dirs: Vec<(PathBuf, TrajectoryStore)>,
 }
 
 impl FrameDataset {
-    pub fn open(scenario_dirs: &[PathBuf]) -> Result<Self, DatasetError> {
+    pub fn open(scenario_dirs: &[PathBuf], ego_motion: EgoMotion) -> Result<Self, DatasetError> {
         let mut frames = Vec::new();
         let mut dirs = Vec::new();
         for dir in scenario_dirs {
@@ -57,7 +71,7 @@ impl FrameDataset {
             frames.extend(records.into_iter().map(|r| (dirs.len(), r)));
             dirs.push((dir.clone(), store));
         }
-        Ok(FrameDataset { frames, dirs })
+        Ok(FrameDataset { ego_motion, frames, dirs })
     }
 
     pub fn len(&self) -> usize {
@@ -79,28 +93,12 @@ impl FrameDataset {
         let pcd = dir.join(&ego.pcd);
         let bytes = std::fs::read(&pcd).map_err(|source| DatasetError::Io { path: pcd.clone(), source })?;
         let pts = sim::dataset::pcd::decode(&bytes).map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
-        // Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned. Points
-        // of one column share a time, so the pose is computed once per column.
-        let to_aligned = rec.ego_pose_aligned.isometry().inverse();
-        let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;
-        let mut points = Vec::with_capacity(pts.len());
-        for p in &pts {
-            let iso = match cached {
-                Some((t, iso)) if t == p.t => iso,
-                _ => {
-                    let pose = ego.sensor_pose_at(store, p.t).map_err(|source| DatasetError::Pose {
-                        path: dir.join("trajectories.csv"),
-                        frame: rec.frame,
-                        source,
-                    })?;
-                    let iso = to_aligned * pose.isometry();
-                    cached = Some((p.t, iso));
-                    iso
-                }
-            };
-            let q = iso * nalgebra::Point3::new(f64::from(p.xyz[0]), f64::from(p.xyz[1]), f64::from(p.xyz[2]));
-            points.push([q.x as f32, q.y as f32, q.z as f32, p.intensity]);
-        }
+        let compensate = self.ego_motion == EgoMotion::Compensate;
+        let points = if compensate {
+            compensated(dir, rec, ego, store, &pts)?
+        } else {
+            pts.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect()
+        };
         // Observed world boxes and velocities into the same frame.
         let frame = rec.ego_pose_aligned;
         let (s, c) = (-frame.yaw).sin_cos();
@@ -111,7 +109,8 @@ impl FrameDataset {
             .flat_map(|o| o.observed.iter().filter(|ob| ob.agent == rec.ego && ob.num_points > 0))
             .map(|ob| {
                 let [vx, vy] = ob.velocity;
-                LabeledBox { bbox: ob.bbox.in_frame(&frame), velocity: [c * vx - s * vy, s * vx + c * vy] }
+                let bbox = if compensate { ob.bbox.in_frame(&frame) } else { ob.box_sensor };
+                LabeledBox { bbox, velocity: [c * vx - s * vy, s * vx + c * vy] }
             })
             .collect();
         let aligned = rec
@@ -128,6 +127,38 @@ impl FrameDataset {
         let (di, rec) = &self.frames[index];
         (&self.dirs[*di].0, rec.frame)
     }
+}
+
+/// Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned. Points of
+/// one column share a time, so the pose is computed once per column.
+fn compensated(
+    dir: &Path,
+    rec: &FrameRecord,
+    ego: &sim::frames::AgentRecord,
+    store: &TrajectoryStore,
+    pts: &[sim::lidar::scan::Point],
+) -> Result<Vec<[f32; 4]>, DatasetError> {
+    let to_aligned = rec.ego_pose_aligned.isometry().inverse();
+    let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;
+    let mut points = Vec::with_capacity(pts.len());
+    for p in pts {
+        let iso = match cached {
+            Some((t, iso)) if t == p.t => iso,
+            _ => {
+                let pose = ego.sensor_pose_at(store, p.t).map_err(|source| DatasetError::Pose {
+                    path: dir.join("trajectories.csv"),
+                    frame: rec.frame,
+                    source,
+                })?;
+                let iso = to_aligned * pose.isometry();
+                cached = Some((p.t, iso));
+                iso
+            }
+        };
+        let q = iso * nalgebra::Point3::new(f64::from(p.xyz[0]), f64::from(p.xyz[1]), f64::from(p.xyz[2]));
+        points.push([q.x as f32, q.y as f32, q.z as f32, p.intensity]);
+    }
+    Ok(points)
 }
 
 #[cfg(test)]
@@ -185,13 +216,16 @@ mod tests {
     fn reads_ego_points_observed_and_aligned_boxes() {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
-        let ds = FrameDataset::open(&[dir.path().to_path_buf()]).unwrap();
+        let ds = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).unwrap();
         assert_eq!((ds.len(), ds.source(0).1), (1, 7));
         let f = ds.load(0).unwrap();
         assert_eq!(f.points.len(), 3);
         // Fired 50 ms before t_aligned, 0.25 m further back along +y: 0.25 m nearer now.
         let [x, y, z, i] = f.points[0];
         assert!((x - 7.45).abs() < 1e-4 && y.abs() < 1e-4 && (z + 1.0).abs() < 1e-4 && i == 0.5, "{:?}", f.points[0]);
+        // Without compensation the point stays as fired.
+        let raw = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::None).unwrap().load(0).unwrap();
+        assert_eq!(raw.points[0], [7.7, 0.0, -1.0, 0.5]);
         // Only car 4 has ego points; its world velocity (0, 3) is (3, 0) in the +90-degree sensor frame.
         assert_eq!(f.observed.len(), 1);
         assert_eq!(f.observed[0].bbox.x, 9.9);
@@ -206,14 +240,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
         std::fs::remove_file(dir.path().join("trajectories.csv")).unwrap();
-        let e = FrameDataset::open(&[dir.path().to_path_buf()]).err().unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
         assert!(e.to_string().contains("trajectories.csv"), "{e}");
     }
 
     #[test]
     fn a_folder_without_frames_names_the_file() {
         let dir = tempfile::tempdir().unwrap();
-        let e = FrameDataset::open(&[dir.path().to_path_buf()]).err().unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
         assert!(e.to_string().contains("frames.jsonl"), "{e}");
     }
 }
