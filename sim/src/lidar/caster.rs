@@ -5,7 +5,7 @@
 //! Per column: the sensor's frame at the column's instant, the ground plane in closed form,
 //! then the targets: `upright` for a vertical column plane (the usual mount), `tilted`
 //! otherwise; then each beam's nearest hit becomes a point (`measure`) with the ray's own
-//! random draw, straight into the scan's buffer (`output`).
+//! random draw, into the worker's buffer, and each task's points into the scan's (`output`).
 
 use super::column::{Best, Column, Rings, GROUND, NO_HIT};
 use super::measure::{diffuse, intensity, Measurement};
@@ -18,7 +18,6 @@ use super::{pose_time, rng, tilted, upright, CastError};
 use crate::scenario::Timing;
 use crate::trajectory::ObjectId;
 use crate::world::Surface;
-use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
@@ -54,13 +53,14 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
         for _ in 0..workers {
             s.spawn(|_| {
                 let mut scratch = Scratch { best: Best::new(n), mesh: MeshScratch::default(), finish: Finish::new(n) };
+                let blank = Point { xyz: [0.0; 3], intensity: 0.0, t: 0.0, ring: 0, object: 0 };
+                let mut points = vec![blank; COLUMNS_PER_TASK as usize * n];
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
                     if c >= tasks {
                         break;
                     }
-                    // SAFETY: task c is handed out once, to this worker, which finishes it below.
-                    let mut w = Writer { region: unsafe { out.region(c) }, len: 0 };
+                    let mut w = Writer { points: &mut points, len: 0 };
                     if !stop.load(Ordering::Relaxed) {
                         let j0 = c as u32 * COLUMNS_PER_TASK;
                         for j in j0..(j0 + COLUMNS_PER_TASK).min(spec.azimuth_steps) {
@@ -72,7 +72,8 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
                             }
                         }
                     }
-                    out.finish(c, w.len);
+                    let len = w.len;
+                    out.submit(c, &points[..len]);
                 }
             });
         }
@@ -86,9 +87,9 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     Ok(Scan { agent: rig.agent.clone(), revolution: k, scan_start: rig.revolution_start(k), scan_end: rig.revolution_end(k), points: buffer })
 }
 
-/// A task's region of the output and how much of it holds points.
+/// A task's points (in the worker's own buffer, hot in cache) and how many there are so far.
 struct Writer<'a> {
-    region: &'a mut [MaybeUninit<Point>],
+    points: &'a mut [Point],
     len: usize,
 }
 
@@ -176,7 +177,7 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
         tilted::cast(scene, rings, &spec.elevations, &column, best);
     }
 
-    finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.region[w.len..w.len + rings.len()], &mut w.len);
+    finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + rings.len()], &mut w.len);
     Ok(())
 }
 
@@ -184,7 +185,7 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
 /// what was hit, with the ray's draw (dropout and noise) where the model has any; the range
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
-fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [Point], len: &mut usize) {
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let per_beam = best.range.iter().zip(&best.target).zip(&best.cos).zip(f.keep.iter_mut().zip(f.range.iter_mut()).zip(f.diffuse.iter_mut().zip(f.object.iter_mut())));
@@ -214,14 +215,50 @@ fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: 
     for i in 0..n {
         let r = f.range[i];
         let c = rings.cos[i];
-        dst[k.min(n - 1)].write(Point {
+        dst[k.min(n - 1)] = Point {
             xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * rings.sin[i]) as f32],
             intensity: f.intensity[i],
             t,
             ring: i as u16,
             object: f.object[i],
-        });
+        };
         k += f.keep[i] as usize;
     }
     *len += k;
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::geometry::{Box3, Pose};
+    use crate::lidar::preset::SensorSpec;
+    use crate::lidar::rig::{Mounting, SensorRig};
+    use crate::scenario::{AgentKind, SensorPreset, Timing};
+    use crate::trajectory::TrajectoryStore;
+    use crate::world::{StaticBlock, Surface, World};
+
+    /// Tasks finish in whatever order the threads take them, and the point buffer is reused
+    /// with stale contents: the scan is the same point for point (each task's points go
+    /// straight to their place, or to the task's own slots and are moved later).
+    #[test]
+    fn scan_does_not_depend_on_threads_or_a_reused_buffer() {
+        let mut world = World::flat(0.0);
+        for (x, y, h) in [(-12.0, 8.0, 6.0), (15.0, 3.0, 10.0), (2.0, -14.0, 4.0), (3.0, 4.0, 1.5)] {
+            world.statics.push(StaticBlock { bbox: Box3 { x, y, z: h / 2.0, l: 4.0, w: 3.0, h, yaw: 0.2 }, surface: Surface::Building });
+        }
+        let store = TrajectoryStore::new(0.05);
+        let spec = SensorSpec::preset(SensorPreset::Hdl64e);
+        let rig = SensorRig { agent: "rsu".into(), kind: AgentKind::Rsu, index: 0, spec, mount: Pose::default(), mounting: Mounting::Fixed(Pose { z: 2.5, ..Default::default() }), phase: 0.0 };
+        let cast = |threads: usize, buffer: Vec<crate::lidar::scan::Point>| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| crate::lidar::cast_into(&world, &store, &rig, 3, Timing::Exact, 11, buffer).unwrap())
+        };
+        let one = cast(1, Vec::new());
+        assert!(one.points.len() > 50_000 && one.points.len() < 64 * rig.spec.azimuth_steps as usize);
+        for threads in [2, 3, 7] {
+            assert_eq!(cast(threads, Vec::new()), one, "{threads} threads");
+            // A buffer full of stale points (this scan's, reversed).
+            let stale = cast(threads, Vec::new()).points.into_iter().rev().collect();
+            assert_eq!(cast(threads, stale), one, "{threads} threads, reused buffer");
+        }
+    }
 }
