@@ -22,11 +22,13 @@ pub struct Beam {
 
 pub const NO_TRIANGLE: u32 = u32::MAX;
 
-/// Which triangles one query has met (a triangle may be listed in several cells).
+/// Which triangles one query has met (a triangle may be listed in several cells), and the
+/// query's beams' tans, contiguous (for the branch-free counts in `cut_triangle`).
 #[derive(Default)]
 pub struct Stamps {
     marks: Vec<u32>,
     now: u32,
+    tans: Vec<f64>,
 }
 
 impl Stamps {
@@ -65,6 +67,8 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         return;
     }
     stamps.begin(index.tris.len());
+    stamps.tans.clear();
+    stamps.tans.extend(beams.iter().map(|b| b.tan));
     let s = [b.l, b.w, b.h];
     // The trace in unit space: q + t e, t = horizontal distance.
     let q = [ol[0] / s[0], ol[1] / s[1]];
@@ -123,7 +127,7 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         let (ulo, uhi) = ((zlo - slack + ol[2]) / s[2], (zhi + slack + ol[2]) / s[2]);
         for item in index.cell_items(cell[0] as usize, cell[1] as usize) {
             if item.z[1] >= ulo && item.z[0] <= uhi && stamps.first_visit(item.tri) {
-                cut_triangle(index, item.tri, s, ol, hl, nl, beams);
+                cut_triangle(index, item.tri, s, ol, hl, nl, &stamps.tans, beams);
             }
         }
         t_enter = t_next[a];
@@ -140,7 +144,8 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
 
 /// Triangle `t` against the beams, if the column plane cuts it.
 #[inline]
-fn cut_triangle(index: &MeshIndex, t: u32, s: [f64; 3], ol: [f64; 3], hl: [f64; 3], nl: [f64; 2], beams: &mut [Beam]) {
+#[allow(clippy::too_many_arguments)]
+fn cut_triangle(index: &MeshIndex, t: u32, s: [f64; 3], ol: [f64; 3], hl: [f64; 3], nl: [f64; 2], tans: &[f64], beams: &mut [Beam]) {
     // Each vertex: signed distance to the plane, horizontal distance along it, height.
     let tri = &index.tris[t as usize];
     let mut p = [[0.0f64; 3]; 3];
@@ -169,8 +174,7 @@ fn cut_triangle(index: &MeshIndex, t: u32, s: [f64; 3], ol: [f64; 3], hl: [f64; 
         let (ta, tc) = (a[1] / a[0], c[1] / c[0]);
         let (lo, hi) = (ta.min(tc), ta.max(tc));
         let slack = 1e-9 * (1.0 + hi.abs().max(lo.abs()));
-        let first = beams.partition_point(|b| b.tan < lo - slack);
-        (first, first + beams[first..].partition_point(|b| b.tan <= hi + slack))
+        below(tans, lo - slack, hi + slack)
     } else {
         (0, beams.len())
     };
@@ -188,6 +192,19 @@ fn cut_triangle(index: &MeshIndex, t: u32, s: [f64; 3], ol: [f64; 3], hl: [f64; 
             beam.triangle = t;
         }
     }
+}
+
+/// For ascending `tans` and `lo <= hi`: the number of tans below `lo` and the number at most
+/// `hi`, i.e. `partition_point(|t| t < lo)` and `partition_point(|t| t <= hi)`, counted
+/// branch-free (a few beams: cheaper than two binary searches' dependent loads).
+#[inline]
+fn below(tans: &[f64], lo: f64, hi: f64) -> (usize, usize) {
+    let (mut a, mut b) = (0usize, 0usize);
+    for t in tans {
+        a += (*t < lo) as usize;
+        b += (*t <= hi) as usize;
+    }
+    (a, b)
 }
 
 /// |cos| of the incidence of a beam (local direction `d`) on triangle `t` of a mesh scaled to `b`.
@@ -247,6 +264,19 @@ mod tests {
             }
         }
         s
+    }
+
+    #[test]
+    fn counts_are_the_partition_points() {
+        let tans = [-0.4, -0.2, -0.2, -0.1, 0.0, 0.0, 0.05, 0.3];
+        for lo in [-1.0, -0.4, -0.3, -0.2, -0.15, 0.0, 0.01, 0.3, 0.5] {
+            for hi in [-0.4, -0.2, -0.1, 0.0, 0.04, 0.3, 1.0] {
+                if lo <= hi {
+                    assert_eq!(below(&tans, lo, hi), (tans.partition_point(|t| *t < lo), tans.partition_point(|t| *t <= hi)), "{lo} {hi}");
+                }
+            }
+        }
+        assert_eq!(below(&[], 0.0, 1.0), (0, 0));
     }
 
     /// The column walk finds, beam for beam, the hit of parry's per-ray mesh search: same
