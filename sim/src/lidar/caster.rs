@@ -158,15 +158,18 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
     let v = [f.rot[0][2], f.rot[1][2], f.rot[2][2]];
     let best = &mut scratch.best;
 
-    // The ground plane, every beam at once (no branch: the loop vectorises).
+    // The ground plane, every beam at once (zipped slices, no bounds checks and no branch:
+    // the loop vectorises).
     let (gz, max_range) = (scene.world.ground_z, spec.max_range);
-    for i in 0..rings.len() {
-        let dz = rings.cos[i] * u[2] + rings.sin[i] * v[2];
-        let range = (gz - o[2]) / dz;
-        let hit = (dz < 0.0) & (range >= 0.0) & (range < max_range);
-        best.range[i] = if hit { range } else { max_range };
-        best.target[i] = if hit { GROUND } else { NO_HIT };
-        best.cos[i] = -dz;
+    let n = rings.len();
+    let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.cos[..n].iter().zip(&rings.sin[..n]));
+    for (((range, target), cos), (rc, rs)) in per_beam {
+        let dz = rc * u[2] + rs * v[2];
+        let r = (gz - o[2]) / dz;
+        let hit = (dz < 0.0) & (r >= 0.0) & (r < max_range);
+        *range = if hit { r } else { max_range };
+        *target = if hit { GROUND } else { NO_HIT };
+        *cos = -dz;
     }
 
     let column = Column { o, u, v, t_pose, max_range: spec.max_range };
@@ -211,18 +214,20 @@ fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: 
         *v = intensity(*dif, *range as f32);
     }
     let dst = &mut dst[..n];
+    // Every per-beam slice cut to n: no bounds checks in the loop.
+    let (range, cos, sin, inten, object, keep) = (&f.range[..n], &rings.cos[..n], &rings.sin[..n], &f.intensity[..n], &f.object[..n], &f.keep[..n]);
     let mut k = 0;
     for i in 0..n {
-        let r = f.range[i];
-        let c = rings.cos[i];
+        let r = range[i];
+        let c = cos[i];
         dst[k.min(n - 1)] = Point {
-            xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * rings.sin[i]) as f32],
-            intensity: f.intensity[i],
+            xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * sin[i]) as f32],
+            intensity: inten[i],
             t,
             ring: i as u16,
-            object: f.object[i],
+            object: object[i],
         };
-        k += f.keep[i] as usize;
+        k += keep[i] as usize;
     }
     *len += k;
 }
