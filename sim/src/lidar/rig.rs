@@ -95,11 +95,7 @@ impl SensorRig {
     pub fn pose_at(&self, store: &TrajectoryStore, t: f64) -> Result<Pose, TrajectoryError> {
         match self.mounting {
             Mounting::Fixed(p) => Ok(p),
-            Mounting::Carrier(id) => {
-                let b = store.state_at(id, t)?.bbox;
-                let ground = Pose { x: b.x, y: b.y, z: b.z - b.h / 2.0, yaw: b.yaw, ..Default::default() };
-                Ok(ground.compose(&self.mount))
-            }
+            Mounting::Carrier(id) => Ok(store.state_at(id, t)?.bbox.carried_pose(&self.mount)),
         }
     }
 
