@@ -133,7 +133,7 @@ impl PythonEnv {
     }
 
     fn create(root: &Path) -> Result<PythonEnv, PythonEnvError> {
-        let python = std::env::var("TACOOD_PYTHON").unwrap_or_else(|_| "python3".into());
+        let python = std::env::var("TACOOD_PYTHON").ok().filter(|p| !p.is_empty()).unwrap_or_else(|| "python3".into());
         if !venv_python(root).is_file() {
             eprintln!("tacood: creating the Python environment {} (first use only)", root.display());
             let status = Command::new(&python)
@@ -160,9 +160,9 @@ impl PythonEnv {
     }
 }
 
-/// `$TACOOD_PYTHON_ENV`, else `<workspace>/.venv`.
+/// `$TACOOD_PYTHON_ENV` (when set and not empty), else `<workspace>/.venv`.
 pub fn default_location() -> PathBuf {
-    match std::env::var_os("TACOOD_PYTHON_ENV") {
+    match std::env::var_os("TACOOD_PYTHON_ENV").filter(|p| !p.is_empty()) {
         Some(p) => PathBuf::from(p),
         None => Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("sim/ has a parent").join(".venv"),
     }
