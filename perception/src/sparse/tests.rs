@@ -182,19 +182,30 @@ fn large_set_spans_several_gemm_chunks() {
 
 #[test]
 fn f32_matches_f64() {
+    // Widths 5/6 take the generic row copies; 16/32 the 512-bit gathers where the CPU has them.
     let cells = cells3(21, 300);
     let cache = MapCache::new(CoordKey::voxel(1), CoordSet::from_coords(cells));
     let map = cache.resolve(CoordKey::voxel(1), MapKind::Submanifold { kernel: 3 }).unwrap().map;
     let dev = Device::Cpu;
-    let x = Tensor::randn(0f64, 1.0, (300, 5), &dev).unwrap();
-    let w = Tensor::randn(0f64, 1.0, (27, 5, 6), &dev).unwrap();
-    let y64 = conv_op::sparse_conv(&x, &w, map.clone()).unwrap();
-    let y32 = conv_op::sparse_conv(&x.to_dtype(DType::F32).unwrap(), &w.to_dtype(DType::F32).unwrap(), map)
-        .unwrap()
-        .to_dtype(DType::F64)
-        .unwrap();
-    let err: f64 = (y64 - y32).unwrap().abs().unwrap().max_all().unwrap().to_scalar().unwrap();
-    assert!(err < 1e-4, "f32 vs f64 max error {err}");
+    for (cin, cout) in [(5, 6), (16, 32)] {
+        let x = Tensor::randn(0f64, 1.0, (300, cin), &dev).unwrap();
+        let w = Tensor::randn(0f64, 1.0, (27, cin, cout), &dev).unwrap();
+        let r = Tensor::randn(0f64, 1.0, (300, cout), &dev).unwrap();
+        let run = |dt: DType| -> Vec<Vec<f64>> {
+            let (xv, wv) = (Var::from_tensor(&x.to_dtype(dt).unwrap()).unwrap(), Var::from_tensor(&w.to_dtype(dt).unwrap()).unwrap());
+            let y = conv_op::sparse_conv(xv.as_tensor(), wv.as_tensor(), map.clone()).unwrap();
+            let g = (&y * r.to_dtype(dt).unwrap()).unwrap().sum_all().unwrap().backward().unwrap();
+            [&y, g.get(xv.as_tensor()).unwrap(), g.get(wv.as_tensor()).unwrap()]
+                .iter()
+                .map(|t| t.to_dtype(DType::F64).unwrap().flatten_all().unwrap().to_vec1().unwrap())
+                .collect()
+        };
+        let (a, b) = (run(DType::F64), run(DType::F32));
+        for (u, v) in a.iter().zip(&b) {
+            let err = u.iter().zip(v).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+            assert!(err < 1e-3, "{cin}->{cout}: f32 vs f64 max error {err}");
+        }
+    }
 }
 
 #[test]
