@@ -10,7 +10,8 @@
 //! - `frames`: which revolutions make a frame, and its ground truth.
 //! - `dataset`: the native dataset writer (PCD, frames.jsonl), resumable.
 //! - `render`: bird's-eye-view PNGs of a frame.
-//! - `export`: atomic writes, trajectories.csv, and the OPV2V / CoSense3D exports.
+//! - `export`: atomic writes, trajectories.csv (written and read back), and the OPV2V / CoSense3D
+//!   exports.
 
 pub mod dataset;
 pub mod export;
