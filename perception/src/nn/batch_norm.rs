@@ -7,6 +7,10 @@ use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, Var, Wit
 use candle_nn::{Init, VarBuilder};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
+use crate::nn::cpu::{slice, with_slices};
+
+/// The op's name in errors.
+const OP: &str = "batch-norm";
 
 #[derive(Debug, Clone)]
 pub struct BatchNorm {
@@ -67,10 +71,6 @@ type MeanVar = (Vec<f64>, Vec<f64>);
 /// Rows per parallel block; partial sums are added in block order (deterministic).
 const ROWS: usize = 2048;
 
-fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("batch-norm needs contiguous input"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 /// Per-channel sums of `f(row)` over all rows, in f64, in a fixed order.
 fn channel_sums<T: WithDType>(x: &[T], c: usize, f: impl Fn(&[T], &mut [f64]) + Sync) -> Vec<f64> {
@@ -169,15 +169,6 @@ fn backward<T: WithDType>(x: &[T], w: &[T], dy: &[T], c: usize, eps: f64) -> (Ve
     (dx, sgx.iter().map(|&v| T::from_f64(v)).collect(), sg.iter().map(|&v| T::from_f64(v)).collect())
 }
 
-fn cpu_slices<T: WithDType, R>(ts: [&Tensor; 3], f: impl FnOnce(&[T], &[T], &[T]) -> R) -> Result<R> {
-    let [a, b, c] = ts.map(|t| t.storage_and_layout());
-    match (&*a.0, &*b.0, &*c.0) {
-        (candle_core::Storage::Cpu(sa), candle_core::Storage::Cpu(sb), candle_core::Storage::Cpu(sc)) => {
-            Ok(f(slice(sa, a.1)?, slice(sb, b.1)?, slice(sc, c.1)?))
-        }
-        _ => candle_core::bail!("batch-norm runs on the CPU only"),
-    }
-}
 
 impl CustomOp3 for BatchNormTrain {
     fn name(&self) -> &'static str {
@@ -192,11 +183,11 @@ impl CustomOp3 for BatchNormTrain {
         let c = dims[1];
         let (out, mean, var) = match (s1, s2, s3) {
             (CpuStorage::F32(_), CpuStorage::F32(_), CpuStorage::F32(_)) => {
-                let (y, m, v) = forward::<f32>(slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?, c, self.eps);
+                let (y, m, v) = forward::<f32>(slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?, c, self.eps);
                 (CpuStorage::F32(y), m, v)
             }
             (CpuStorage::F64(_), CpuStorage::F64(_), CpuStorage::F64(_)) => {
-                let (y, m, v) = forward::<f64>(slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?, c, self.eps);
+                let (y, m, v) = forward::<f64>(slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?, c, self.eps);
                 (CpuStorage::F64(y), m, v)
             }
             _ => candle_core::bail!("batch-norm supports f32 and f64 of one dtype"),
@@ -211,7 +202,7 @@ impl CustomOp3 for BatchNormTrain {
         let dev = x.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dx, dw, db) = cpu_slices::<$t, _>([x, w, &dy], |x, w, dy| backward(x, w, dy, c, self.eps))?;
+                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(x, w, dy, c, self.eps))?;
                 (Tensor::from_vec(dx, x.shape(), dev)?, Tensor::from_vec(dw, c, dev)?, Tensor::from_vec(db, b.shape(), dev)?)
             }};
         }

@@ -1,6 +1,10 @@
 //! LeakyReLU as one op (candle-nn's is five ops, each a pass over the tensor).
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
+use crate::nn::cpu::slice;
+
+/// The op's name in errors.
+const OP: &str = "leaky-relu";
 
 /// `x` where positive, `slope * x` elsewhere.
 pub fn leaky_relu(x: &Tensor, slope: f64) -> Result<Tensor> {
@@ -10,10 +14,6 @@ pub fn leaky_relu(x: &Tensor, slope: f64) -> Result<Tensor> {
 struct LeakyRelu(f64);
 struct LeakyReluGrad(f64);
 
-fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("leaky-relu needs contiguous input"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 fn fwd<T: WithDType>(x: &[T], slope: f64) -> Vec<T> {
     let s = T::from_f64(slope);
@@ -32,8 +32,8 @@ impl CustomOp1 for LeakyRelu {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let out = match s {
-            CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(s, l)?, self.0)),
-            CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(s, l)?, self.0)),
+            CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(OP, s, l)?, self.0)),
+            CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(OP, s, l)?, self.0)),
             _ => candle_core::bail!("leaky-relu supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
         };
         Ok((out, l.shape().clone()))
@@ -51,8 +51,8 @@ impl CustomOp2 for LeakyReluGrad {
 
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
         let out = match (s1, s2) {
-            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(grad(slice::<f32>(s1, l1)?, slice(s2, l2)?, self.0)),
-            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(grad(slice::<f64>(s1, l1)?, slice(s2, l2)?, self.0)),
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(grad(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0)),
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(grad(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0)),
             _ => candle_core::bail!("leaky-relu backward supports f32 and f64"),
         };
         Ok((out, l1.shape().clone()))

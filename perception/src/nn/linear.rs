@@ -8,6 +8,10 @@ use super::matmul::{gemm, transpose};
 use candle_core::{CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use candle_nn::{Module, VarBuilder};
 use rayon::prelude::*;
+use crate::nn::cpu::{slice, with_slices};
+
+/// The op's name in errors.
+const OP: &str = "linear";
 
 /// A fully connected layer over the last dim; weight `[out, in]`, optional bias `[out]`.
 #[derive(Debug, Clone)]
@@ -68,10 +72,6 @@ struct LinearOp;
 /// Rows per task: fixed by the sizes alone, so sums never depend on the thread count.
 const ROWS: usize = 256;
 
-fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("linear needs contiguous inputs"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 fn forward<T: WithDType>(x: &[T], w: &[T], b: Option<&[T]>, n: usize, i: usize, o: usize) -> Vec<T> {
     let wt = transpose(w, o, i);
@@ -133,12 +133,12 @@ impl LinearOp {
         }
         let y = match (x.0, w.0) {
             (CpuStorage::F32(_), CpuStorage::F32(_)) => {
-                let b = b.map(|(s, l)| slice::<f32>(s, l)).transpose()?;
-                CpuStorage::F32(forward(slice(x.0, x.1)?, slice(w.0, w.1)?, b, n, i, o))
+                let b = b.map(|(s, l)| slice::<f32>(OP, s, l)).transpose()?;
+                CpuStorage::F32(forward(slice(OP, x.0, x.1)?, slice(OP, w.0, w.1)?, b, n, i, o))
             }
             (CpuStorage::F64(_), CpuStorage::F64(_)) => {
-                let b = b.map(|(s, l)| slice::<f64>(s, l)).transpose()?;
-                CpuStorage::F64(forward(slice(x.0, x.1)?, slice(w.0, w.1)?, b, n, i, o))
+                let b = b.map(|(s, l)| slice::<f64>(OP, s, l)).transpose()?;
+                CpuStorage::F64(forward(slice(OP, x.0, x.1)?, slice(OP, w.0, w.1)?, b, n, i, o))
             }
             _ => candle_core::bail!("linear supports f32 and f64 of one dtype"),
         };
@@ -148,16 +148,10 @@ impl LinearOp {
     fn bwd(&self, x: &Tensor, w: &Tensor, dy: &Tensor) -> Result<(Tensor, Tensor, Tensor)> {
         let (n, i, o) = Self::dims(x.dims(), w.dims())?;
         let dy = dy.contiguous()?;
-        let guards = [x, w, &dy].map(|t| t.storage_and_layout());
-        let cpu = |k: usize| match &*guards[k].0 {
-            candle_core::Storage::Cpu(s) => Ok((s, guards[k].1)),
-            _ => Err(candle_core::Error::msg("linear runs on the CPU only")),
-        };
-        let (sx, sw, sg) = (cpu(0)?, cpu(1)?, cpu(2)?);
         let dev = x.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dx, dw, db) = backward::<$t>(slice(sx.0, sx.1)?, slice(sw.0, sw.1)?, slice(sg.0, sg.1)?, n, i, o);
+                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward::<$t>(x, w, dy, n, i, o))?;
                 (Tensor::from_vec(dx, (n, i), dev)?, Tensor::from_vec(dw, (o, i), dev)?, Tensor::from_vec(db, o, dev)?)
             }};
         }

@@ -7,10 +7,12 @@
 //! - `leaky_relu`, `softmax`: fused element/row ops with hand-written backward.
 //! - `scaled_dot_product`: fused blockwise attention with a recomputing backward; `attention`:
 //!   multi-head attention with projections on top of it.
-//! - `matmul`, `fast_exp`: the raw GEMM and the vectorised exp the fused ops share.
+//! - `matmul`, `fast_exp`, `cpu`: the raw GEMM, the vectorised exp and the tensor-to-slice
+//!   access the fused ops share.
 
 pub mod attention;
 pub mod batch_norm;
+pub(crate) mod cpu;
 pub(crate) mod fast_exp;
 pub mod layer_norm;
 pub mod leaky_relu;

@@ -7,6 +7,10 @@ use super::matmul::{gemm, transpose};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
+use crate::nn::cpu::{slice, with_slices};
+
+/// The op's name in errors.
+const OP: &str = "attention";
 
 /// Query rows per block.
 const BLOCK: usize = 64;
@@ -41,10 +45,6 @@ struct Dims {
     d: usize,
 }
 
-fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("attention needs contiguous inputs"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 impl Sdpa {
     fn dims(&self, q: &[usize], k: &[usize], v: &[usize]) -> Result<Dims> {
@@ -141,10 +141,10 @@ impl CustomOp3 for Sdpa {
         let dm = self.dims(l1.dims(), l2.dims(), l3.dims())?;
         let out = match (s1, s2, s3) {
             (CpuStorage::F32(_), CpuStorage::F32(_), CpuStorage::F32(_)) => {
-                CpuStorage::F32(self.forward::<f32>(dm, slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?))
+                CpuStorage::F32(self.forward::<f32>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?))
             }
             (CpuStorage::F64(_), CpuStorage::F64(_), CpuStorage::F64(_)) => {
-                CpuStorage::F64(self.forward::<f64>(dm, slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?))
+                CpuStorage::F64(self.forward::<f64>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?))
             }
             _ => candle_core::bail!("attention supports f32 and f64 of one dtype"),
         };
@@ -154,16 +154,10 @@ impl CustomOp3 for Sdpa {
     fn bwd(&self, q: &Tensor, k: &Tensor, v: &Tensor, _res: &Tensor, g: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let dm = self.dims(q.dims(), k.dims(), v.dims())?;
         let g = g.contiguous()?;
-        let guards = [q, k, v, &g].map(|t| t.storage_and_layout());
-        let cpu = |i: usize| match &*guards[i].0 {
-            candle_core::Storage::Cpu(s) => Ok((s, guards[i].1)),
-            _ => Err(candle_core::Error::msg("attention runs on the CPU only")),
-        };
-        let (sq, sk, sv, sg) = (cpu(0)?, cpu(1)?, cpu(2)?, cpu(3)?);
         let dev = q.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dq, dk, dv) = self.backward::<$t>(dm, slice(sq.0, sq.1)?, slice(sk.0, sk.1)?, slice(sv.0, sv.1)?, slice(sg.0, sg.1)?);
+                let (dq, dk, dv) = with_slices::<$t, _, 4>(OP, [q, k, v, &g], |[q, k, v, g]| self.backward::<$t>(dm, q, k, v, g))?;
                 (Tensor::from_vec(dq, q.shape(), dev)?, Tensor::from_vec(dk, k.shape(), dev)?, Tensor::from_vec(dv, v.shape(), dev)?)
             }};
         }

@@ -3,6 +3,10 @@
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
 use super::fast_exp::FastExp;
 use rayon::prelude::*;
+use crate::nn::cpu::slice;
+
+/// The op's name in errors.
+const OP: &str = "softmax";
 
 /// `exp(x - max) / sum exp(x - max)` along the last dim.
 pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
@@ -12,10 +16,6 @@ pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
 struct Softmax;
 struct SoftmaxGrad;
 
-fn slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("softmax needs contiguous input"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 fn fwd<T: WithDType + num_traits::Float + FastExp>(x: &[T], n: usize) -> Vec<T> {
     let mut y = vec![T::zero(); x.len()];
@@ -46,8 +46,8 @@ impl CustomOp1 for Softmax {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let n = l.dims().last().copied().unwrap_or(1).max(1);
         let out = match s {
-            CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(s, l)?, n)),
-            CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(s, l)?, n)),
+            CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(OP, s, l)?, n)),
+            CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(OP, s, l)?, n)),
             _ => candle_core::bail!("softmax supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
         };
         Ok((out, l.shape().clone()))
@@ -66,8 +66,8 @@ impl CustomOp2 for SoftmaxGrad {
     fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
         let n = l1.dims().last().copied().unwrap_or(1).max(1);
         let out = match (s1, s2) {
-            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(bwd(slice::<f32>(s1, l1)?, slice(s2, l2)?, n)),
-            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(bwd(slice::<f64>(s1, l1)?, slice(s2, l2)?, n)),
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(bwd(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, n)),
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(bwd(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, n)),
             _ => candle_core::bail!("softmax backward supports f32 and f64"),
         };
         Ok((out, l1.shape().clone()))

@@ -10,6 +10,10 @@ use crate::nn::matmul::transpose;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
+use crate::nn::cpu::{slice, with_slices};
+
+/// The op's name in errors.
+const OP: &str = "sparse-conv";
 
 /// Element types the kernels run on (f32 for training, f64 for gradient checks).
 pub(crate) trait Elem: WithDType + Send + Sync {
@@ -53,12 +57,6 @@ impl SparseConvOp {
     }
 }
 
-fn contiguous_slice<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [T]> {
-    let (a, b) = l
-        .contiguous_offsets()
-        .ok_or_else(|| candle_core::Error::msg("sparse-conv needs contiguous inputs"))?;
-    Ok(&s.as_slice::<T>()?[a..b])
-}
 
 impl CustomOp2 for SparseConvOp {
     fn name(&self) -> &'static str {
@@ -71,15 +69,15 @@ impl CustomOp2 for SparseConvOp {
         let out = match (s1, s2) {
             (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(forward::<f32>(
                 &self.map,
-                contiguous_slice(s1, l1)?,
-                contiguous_slice(s2, l2)?,
+                slice(OP, s1, l1)?,
+                slice(OP, s2, l2)?,
                 cin,
                 cout,
             )),
             (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(forward::<f64>(
                 &self.map,
-                contiguous_slice(s1, l1)?,
-                contiguous_slice(s2, l2)?,
+                slice(OP, s1, l1)?,
+                slice(OP, s2, l2)?,
                 cin,
                 cout,
             )),
@@ -93,11 +91,11 @@ impl CustomOp2 for SparseConvOp {
         let dy = dy.contiguous()?;
         let (dx, dw) = match x.dtype() {
             DType::F32 => {
-                let (dx, dw) = with_slices::<f32, _>(x, w, &dy, |x, w, dy| backward(&self.map, x, w, dy, cin, cout))?;
+                let (dx, dw) = with_slices::<f32, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(&self.map, x, w, dy, cin, cout))?;
                 (Tensor::from_vec(dx, x.shape(), x.device())?, Tensor::from_vec(dw, w.shape(), w.device())?)
             }
             DType::F64 => {
-                let (dx, dw) = with_slices::<f64, _>(x, w, &dy, |x, w, dy| backward(&self.map, x, w, dy, cin, cout))?;
+                let (dx, dw) = with_slices::<f64, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(&self.map, x, w, dy, cin, cout))?;
                 (Tensor::from_vec(dx, x.shape(), x.device())?, Tensor::from_vec(dw, w.shape(), w.device())?)
             }
             d => candle_core::bail!("sparse-conv backward supports f32 and f64, got {d:?}"),
@@ -106,17 +104,6 @@ impl CustomOp2 for SparseConvOp {
     }
 }
 
-fn with_slices<T: WithDType, R>(a: &Tensor, b: &Tensor, c: &Tensor, f: impl FnOnce(&[T], &[T], &[T]) -> R) -> Result<R> {
-    let (sa, la) = a.storage_and_layout();
-    let (sb, lb) = b.storage_and_layout();
-    let (sc, lc) = c.storage_and_layout();
-    match (&*sa, &*sb, &*sc) {
-        (candle_core::Storage::Cpu(sa), candle_core::Storage::Cpu(sb), candle_core::Storage::Cpu(sc)) => {
-            Ok(f(contiguous_slice(sa, la)?, contiguous_slice(sb, lb)?, contiguous_slice(sc, lc)?))
-        }
-        _ => candle_core::bail!("sparse-conv runs on the CPU only"),
-    }
-}
 
 fn gather<T: Elem>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     T::gather(src, width, rows, dst)
