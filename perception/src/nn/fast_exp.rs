@@ -9,13 +9,7 @@ pub trait FastExp: Copy + num_traits::Float {
     /// `row = softmax(row)` in place (max-shifted, so large scores do not overflow). A row
     /// whose every score is -inf (all keys masked) becomes all zeros, not NaN.
     fn softmax_row(row: &mut [Self]) {
-        let m = row.iter().fold(Self::neg_infinity(), |a, &b| a.max(b));
-        if m == Self::neg_infinity() {
-            row.iter_mut().for_each(|s| *s = Self::zero());
-            return;
-        }
-        let inv = Self::one() / exp_shifted_sum_generic(row, m);
-        row.iter_mut().for_each(|s| *s = *s * inv);
+        softmax_row_generic(row)
     }
 }
 
@@ -67,14 +61,14 @@ unsafe fn softmax_row_avx2(row: &mut [f32]) {
 }
 
 #[inline(always)]
-fn softmax_row_generic(row: &mut [f32]) {
-    let m = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-    if m == f32::NEG_INFINITY {
-        row.fill(0.0);
+fn softmax_row_generic<T: FastExp>(row: &mut [T]) {
+    let m = row.iter().fold(T::neg_infinity(), |a, &b| a.max(b));
+    if m == T::neg_infinity() {
+        row.fill(T::zero());
         return;
     }
-    let inv = 1.0 / exp_shifted_sum_generic(row, m);
-    row.iter_mut().for_each(|s| *s *= inv);
+    let inv = T::one() / exp_shifted_sum_generic(row, m);
+    row.iter_mut().for_each(|s| *s = *s * inv);
 }
 
 /// `row[i] = exp(row[i] - max)` and returns the sum.
