@@ -95,7 +95,10 @@ impl FrameDataset {
         let pts = sim::dataset::pcd::decode(&bytes).map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
         let compensate = self.ego_motion == EgoMotion::Compensate;
         let points = if compensate {
-            compensated(dir, rec, ego, store, &pts)?
+            // Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned.
+            let xyz = sim::lidar::undistort::points_in_frame(&pts, |t| ego.sensor_pose_at(store, t), Some(&rec.ego_pose_aligned))
+                .map_err(|source| DatasetError::Pose { path: dir.join("trajectories.csv"), frame: rec.frame, source })?;
+            xyz.iter().zip(&pts).map(|(q, p)| [q[0] as f32, q[1] as f32, q[2] as f32, p.intensity]).collect()
         } else {
             pts.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect()
         };
@@ -127,38 +130,6 @@ impl FrameDataset {
         let (di, rec) = &self.frames[index];
         (&self.dirs[*di].0, rec.frame)
     }
-}
-
-/// Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned. Points of
-/// one column share a time, so the pose is computed once per column.
-fn compensated(
-    dir: &Path,
-    rec: &FrameRecord,
-    ego: &sim::frames::AgentRecord,
-    store: &TrajectoryStore,
-    pts: &[sim::lidar::scan::Point],
-) -> Result<Vec<[f32; 4]>, DatasetError> {
-    let to_aligned = rec.ego_pose_aligned.isometry().inverse();
-    let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;
-    let mut points = Vec::with_capacity(pts.len());
-    for p in pts {
-        let iso = match cached {
-            Some((t, iso)) if t == p.t => iso,
-            _ => {
-                let pose = ego.sensor_pose_at(store, p.t).map_err(|source| DatasetError::Pose {
-                    path: dir.join("trajectories.csv"),
-                    frame: rec.frame,
-                    source,
-                })?;
-                let iso = to_aligned * pose.isometry();
-                cached = Some((p.t, iso));
-                iso
-            }
-        };
-        let q = iso * nalgebra::Point3::new(f64::from(p.xyz[0]), f64::from(p.xyz[1]), f64::from(p.xyz[2]));
-        points.push([q.x as f32, q.y as f32, q.z as f32, p.intensity]);
-    }
-    Ok(points)
 }
 
 #[cfg(test)]

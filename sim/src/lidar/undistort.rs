@@ -1,11 +1,20 @@
-//! Undoing motion distortion: each point to the world with the sensor pose at its own time.
+//! Undoing motion distortion: each point moved with the sensor pose at its own time, into the
+//! world or into any other frame (e.g. the ego sensor frame at `t_aligned`).
 
 use super::rig::SensorRig;
 use super::scan::Point;
+use crate::geometry::Pose;
 use crate::trajectory::{TrajectoryError, TrajectoryStore};
 
 /// World coordinates of `points` (sensor frame at their own firing times).
 pub fn points_to_world(points: &[Point], rig: &SensorRig, store: &TrajectoryStore) -> Result<Vec<[f64; 3]>, TrajectoryError> {
+    points_in_frame(points, |t| rig.pose_at(store, t), None)
+}
+
+/// Coordinates of `points` in `frame` (a world pose; the world itself when `None`), each point
+/// moved with `sensor_pose_at(its time)`.
+pub fn points_in_frame<E>(points: &[Point], sensor_pose_at: impl Fn(f64) -> Result<Pose, E>, frame: Option<&Pose>) -> Result<Vec<[f64; 3]>, E> {
+    let to_frame = frame.map_or_else(nalgebra::Isometry3::identity, |f| f.isometry().inverse());
     let mut out = Vec::with_capacity(points.len());
     let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;
     for p in points {
@@ -13,7 +22,7 @@ pub fn points_to_world(points: &[Point], rig: &SensorRig, store: &TrajectoryStor
         let iso = match cached {
             Some((t, iso)) if t == p.t => iso,
             _ => {
-                let iso = rig.pose_at(store, p.t)?.isometry();
+                let iso = to_frame * sensor_pose_at(p.t)?.isometry();
                 cached = Some((p.t, iso));
                 iso
             }
