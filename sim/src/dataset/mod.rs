@@ -13,6 +13,7 @@ use crate::lidar::{self, rig::SensorRig};
 use crate::scenario::Scenario;
 use crate::trajectory::TrajectoryStore;
 use crate::world::World;
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -100,27 +101,43 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
     // The previous frame's point buffers, reused by this frame's casts (no fresh pages).
     let mut spare: Vec<Vec<lidar::scan::Point>> = Vec::new();
     for plan in &plans {
+        // The frame's revolutions, one per agent, cast side by side (each also splits its
+        // columns over idle threads); a revolution already on disk is read back instead.
+        let paths: Vec<PathBuf> = plan.contributions.iter().map(|c| dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame))).collect();
+        let jobs: Vec<(&frames::Contribution, &PathBuf, Vec<lidar::scan::Point>)> =
+            plan.contributions.iter().zip(&paths).map(|(c, p)| (c, p, if p.is_file() { Vec::new() } else { spare.pop().unwrap_or_default() })).collect();
+        let started = std::time::Instant::now();
+        let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = jobs
+            .into_par_iter()
+            .map(|(c, path, buffer)| {
+                if path.is_file() {
+                    let bytes = std::fs::read(path).map_err(io(path))?;
+                    let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
+                    return Ok((points, false));
+                }
+                let scan = lidar::cast_into(world, store, &rigs[c.rig], c.revolution, sc.lidar.timing, sc.seed, buffer)?;
+                atomic_write(path, &pcd::encode(&scan.points)).map_err(io(path))?;
+                Ok((scan.points, true))
+            })
+            .collect();
         let mut stats = Vec::new();
         let mut clouds = Vec::new();
-        for c in &plan.contributions {
-            let rig = &rigs[c.rig];
-            let path = dir.join(frames::truth::pcd_path(&rig.agent, plan.frame));
-            let points = if path.is_file() {
-                summary.revolutions_resumed += 1;
-                let bytes = std::fs::read(&path).map_err(io(&path))?;
-                pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?
-            } else {
-                let started = std::time::Instant::now();
-                let scan = lidar::cast_into(world, store, rig, c.revolution, sc.lidar.timing, sc.seed, spare.pop().unwrap_or_default())?;
-                summary.cast_seconds += started.elapsed().as_secs_f64();
+        let mut cast_any = false;
+        for (c, r) in plan.contributions.iter().zip(done) {
+            let (points, cast) = r?;
+            if cast {
+                cast_any = true;
                 summary.revolutions_cast += 1;
-                summary.rays += rig.spec.azimuth_steps as u64 * rig.spec.channels() as u64;
-                atomic_write(&path, &pcd::encode(&scan.points)).map_err(io(&path))?;
-                scan.points
-            };
+                summary.rays += rigs[c.rig].spec.azimuth_steps as u64 * rigs[c.rig].spec.channels() as u64;
+            } else {
+                summary.revolutions_resumed += 1;
+            }
             summary.points += points.len();
             stats.push(ScanStats::of(&points));
             clouds.push(points);
+        }
+        if cast_any {
+            summary.cast_seconds += started.elapsed().as_secs_f64();
         }
         let record = frames::ground_truth(&rigs, store, plan, &stats)?;
         if opts.render {

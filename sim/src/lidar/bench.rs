@@ -82,10 +82,13 @@ impl BenchScene {
     /// `cast_all` into the point buffers of `previous` scans (as a pipeline that hands its
     /// finished scans back would): their memory is reused, no fresh pages are faulted in.
     pub fn recast_all(&self, timing: Timing, previous: Vec<Scan>) -> Result<Vec<Scan>, BenchError> {
-        let mut spare = previous.into_iter().map(|s| s.points);
+        use rayon::prelude::*;
+        let mut spare: Vec<Vec<super::scan::Point>> = previous.into_iter().map(|s| s.points).collect();
+        spare.resize_with(self.rigs.len(), Vec::new);
         self.rigs
-            .iter()
-            .map(|r| Ok(super::cast_into(&self.world, &self.store, r, self.revolution, timing, 0, spare.next().unwrap_or_default())?))
+            .par_iter()
+            .zip(spare)
+            .map(|(r, buffer)| Ok(super::cast_into(&self.world, &self.store, r, self.revolution, timing, 0, buffer)?))
             .collect()
     }
 

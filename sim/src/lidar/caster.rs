@@ -9,7 +9,7 @@
 
 use super::column::{Best, Column, Rings, GROUND, NO_HIT};
 use super::measure::{diffuse, intensity, Measurement};
-use super::output::Ordered;
+use super::output::{Destination, Ordered};
 use super::rig::SensorRig;
 use super::scan::{Point, Scan};
 use super::scene::RevolutionScene;
@@ -19,6 +19,7 @@ use crate::scenario::Timing;
 use crate::trajectory::ObjectId;
 use crate::world::Surface;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::mem::MaybeUninit;
 use std::sync::Mutex;
 
 /// Columns per task: small enough to balance two threads and keep a task's points in cache
@@ -53,14 +54,14 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
         for _ in 0..workers {
             s.spawn(|_| {
                 let mut scratch = Scratch { best: Best::new(n), mesh: MeshScratch::default(), finish: Finish::new(n) };
-                let blank = Point { xyz: [0.0; 3], intensity: 0.0, t: 0.0, ring: 0, object: 0 };
-                let mut points = vec![blank; COLUMNS_PER_TASK as usize * n];
+                let mut own = vec![MaybeUninit::<Point>::uninit(); COLUMNS_PER_TASK as usize * n];
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
                     if c >= tasks {
                         break;
                     }
-                    let mut w = Writer { points: &mut points, len: 0 };
+                    let dest = out.claim(c);
+                    let mut w = Writer { points: &mut own, len: 0 };
                     if !stop.load(Ordering::Relaxed) {
                         let j0 = c as u32 * COLUMNS_PER_TASK;
                         for j in j0..(j0 + COLUMNS_PER_TASK).min(spec.azimuth_steps) {
@@ -73,7 +74,14 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
                         }
                     }
                     let len = w.len;
-                    out.submit(c, &points[..len]);
+                    if let Destination::Direct(d) = dest {
+                        // SAFETY: `finish` initialised the first len slots.
+                        super::output::stream(&mut d[..len], unsafe { std::slice::from_raw_parts(own.as_ptr() as *const Point, len) });
+                        out.submit_direct(c, len);
+                    } else {
+                        // SAFETY: `finish` initialised the first len slots.
+                        out.submit(c, unsafe { std::slice::from_raw_parts(own.as_ptr() as *const Point, len) });
+                    }
                 }
             });
         }
@@ -87,9 +95,10 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     Ok(Scan { agent: rig.agent.clone(), revolution: k, scan_start: rig.revolution_start(k), scan_end: rig.revolution_end(k), points: buffer })
 }
 
-/// A task's points (in the worker's own buffer, hot in cache) and how many there are so far.
+/// Where a task's points go (straight into the scan, or the worker's own buffer, hot in
+/// cache) and how many there are so far (the first `len` slots are initialised).
 struct Writer<'a> {
-    points: &'a mut [Point],
+    points: &'a mut [MaybeUninit<Point>],
     len: usize,
 }
 
@@ -188,7 +197,7 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
 /// what was hit, with the ray's draw (dropout and noise) where the model has any; the range
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
-fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [Point], len: &mut usize) {
+fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let per_beam = best.range.iter().zip(&best.target).zip(&best.cos).zip(f.keep.iter_mut().zip(f.range.iter_mut()).zip(f.diffuse.iter_mut().zip(f.object.iter_mut())));
@@ -220,13 +229,13 @@ fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: 
     for i in 0..n {
         let r = range[i];
         let c = cos[i];
-        dst[k.min(n - 1)] = Point {
+        dst[k.min(n - 1)].write(Point {
             xyz: [(r * (c * ca)) as f32, (r * (c * sa)) as f32, (r * sin[i]) as f32],
             intensity: inten[i],
             t,
             ring: i as u16,
             object: object[i],
-        };
+        });
         k += keep[i] as usize;
     }
     *len += k;

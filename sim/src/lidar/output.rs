@@ -1,11 +1,14 @@
 //! A scan's points, written once where they belong by tasks that finish in any order.
 //!
 //! Task `c` owns the slots `[c * per_task, (c + 1) * per_task)` of the buffer (its points never
-//! outnumber its rays). A task's worker writes its points into a small buffer of its own and
-//! submits them: if tasks `0..c` are all moved they are copied straight after those of task
-//! c - 1, else to the start of task c's slots, and as soon as tasks `0..=c` have all finished
-//! they are moved down to follow those of task c - 1, while still in cache: in task order, so
-//! a move only ever lands on slots of tasks already moved, never on slots a task still owns.
+//! outnumber its rays). A task that starts when tasks `0..c` are all moved (always so on one
+//! thread, or when each thread casts a scan of its own) writes its points straight to their
+//! final place, right after those of task c - 1: the `per_task` slots from there lie in moved
+//! tasks' and its own. Any other task's worker writes into a small buffer of its own and
+//! submits it: copied straight after task c - 1's points if those are all moved by then, else
+//! to the start of task c's slots, and as soon as tasks `0..=c` have all finished they are
+//! moved down to follow those of task c - 1, while still in cache: in task order, so a move
+//! only ever lands on slots of tasks already moved, never on slots a task still owns.
 
 use super::scan::Point;
 use std::mem::MaybeUninit;
@@ -29,6 +32,15 @@ struct State {
     /// Tasks `0..next` are moved; their points fill `[0, len)`.
     next: usize,
     len: usize,
+    /// The task writing straight into `[len, len + per_task)`, if any (it is task `next`).
+    direct: Option<usize>,
+}
+
+/// Where a task writes its points: straight into the scan (`Ordered::claim` said so), or into
+/// its worker's own buffer, submitted when done.
+pub enum Destination<'a> {
+    Direct(&'a mut [MaybeUninit<Point>]),
+    Own,
 }
 
 impl Ordered {
@@ -37,7 +49,35 @@ impl Ordered {
         buffer.clear();
         buffer.reserve(tasks * per_task);
         let base = buffer.spare_capacity_mut().as_mut_ptr();
-        Ordered { base, per_task, tasks, state: Mutex::new(State { done: vec![None; tasks], next: 0, len: 0 }) }
+        Ordered { base, per_task, tasks, state: Mutex::new(State { done: vec![None; tasks], next: 0, len: 0, direct: None }) }
+    }
+
+    /// Where task c (not yet submitted) writes: straight into the scan when tasks `0..c` are
+    /// all moved, then it must be finished with `submit_direct`; else into its own buffer,
+    /// finished with `submit`.
+    pub fn claim(&self, c: usize) -> Destination<'_> {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        assert!(c < self.tasks && s.done[c].is_none() && c >= s.next && s.direct.is_none_or(|d| d != c), "task {c} claimed after it finished");
+        if s.next != c {
+            return Destination::Own;
+        }
+        s.direct = Some(c);
+        // SAFETY: [len, len + per_task) lies in the capacity (len <= c * per_task) and holds
+        // only slots of moved tasks and of task c; `next` stays at c until c submits, so no
+        // move lands there meanwhile, and every other running task c' > c writes only its own
+        // slots, from (c + 1) * per_task >= len + per_task.
+        Destination::Direct(unsafe { std::slice::from_raw_parts_mut(self.base.add(s.len), self.per_task) })
+    }
+
+    /// Task c, which `claim` sent straight into the scan, wrote its first `n` slots.
+    pub fn submit_direct(&self, c: usize, n: usize) {
+        assert!(n <= self.per_task);
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        assert!(s.direct == Some(c) && s.next == c, "task {c} was not claimed for direct writes");
+        s.direct = None;
+        s.len += n;
+        s.next += 1;
+        self.move_finished(&mut s);
     }
 
     /// Task c's points, written by its worker into a buffer of its own (hot in cache, so the
@@ -48,7 +88,7 @@ impl Ordered {
         assert!(c < self.tasks && points.len() <= self.per_task);
         let n = points.len();
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        assert!(s.done[c].is_none() && c >= s.next, "task {c} submitted twice");
+        assert!(s.done[c].is_none() && c >= s.next && s.direct != Some(c), "task {c} submitted twice");
         let at = if s.next == c { s.len } else { c * self.per_task };
         // SAFETY: [at, at + n) lies in the capacity and holds only slots of moved tasks and of
         // task c (at <= c * per_task, n <= per_task): no other task writes there, and no
@@ -60,6 +100,11 @@ impl Ordered {
         } else {
             s.done[c] = Some(n);
         }
+        self.move_finished(&mut s);
+    }
+
+    /// Move the finished tasks that follow the moved ones down into place, in task order.
+    fn move_finished(&self, s: &mut State) {
         while s.next < self.tasks {
             let Some(n) = s.done[s.next] else { break };
             let from = s.next * self.per_task;
@@ -79,6 +124,32 @@ impl Ordered {
         let s = self.state.lock().unwrap_or_else(|e| e.into_inner());
         assert_eq!(s.next, self.tasks, "every task finishes before the points are read");
         s.len
+    }
+}
+
+/// `dst = src` with non-temporal stores where the CPU has them (x86-64: SSE2): the scan's
+/// lines are written whole, without first being read into the cache.
+pub fn stream(dst: &mut [MaybeUninit<Point>], src: &[Point]) {
+    assert_eq!(dst.len(), src.len());
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_sfence, _mm_stream_si128};
+        const _: () = assert!(std::mem::size_of::<Point>() == 32);
+        if (dst.as_ptr() as usize) % 16 == 0 {
+            let (d, s) = (dst.as_mut_ptr() as *mut __m128i, src.as_ptr() as *const __m128i);
+            // SAFETY: both ranges hold 2 * len 16-byte blocks, dst is 16-byte aligned; SSE2 is
+            // part of x86-64.
+            unsafe {
+                for i in 0..2 * src.len() {
+                    _mm_stream_si128(d.add(i), _mm_loadu_si128(s.add(i)));
+                }
+                _mm_sfence();
+            }
+            return;
+        }
+    }
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.write(*s);
     }
 }
 
@@ -110,6 +181,42 @@ mod tests {
         assert_eq!(submit_in(&(0..tasks).rev().collect::<Vec<_>>(), tasks, per, count), want);
         let full: Vec<(f32, f32)> = (0..tasks).flat_map(|c| (0..per).map(move |k| (c as f32, k as f32))).collect();
         assert_eq!(submit_in(&[1, 0, 3, 2, 5, 4, 8, 7, 6], tasks, per, |_| per), full);
+    }
+
+    /// Tasks that start with all before them moved write straight into the scan, the others
+    /// into their own buffers; interleaved as two threads would, the points still come out in
+    /// task order, and a direct task's slots are never touched by the others.
+    #[test]
+    fn direct_and_buffered_tasks_interleave_in_order() {
+        let (tasks, per) = (6, 4);
+        let count = |c: usize| [4, 1, 0, 3, 4, 2][c];
+        let pts = |c: usize| (0..count(c)).map(|k| Point { xyz: [c as f32, k as f32, 0.0], intensity: 0.0, t: 0.0, ring: 0, object: 0 }).collect::<Vec<_>>();
+        let mut buf = Vec::new();
+        let out = Ordered::new(&mut buf, tasks, per);
+        // Task 0 starts direct; task 1 starts while 0 runs (buffered) and finishes first.
+        let Destination::Direct(d0) = out.claim(0) else { panic!("task 0 is first") };
+        let Destination::Own = out.claim(1) else { panic!("task 1 starts while 0 runs") };
+        out.submit(1, &pts(1));
+        stream(&mut d0[..count(0)], &pts(0));
+        out.submit_direct(0, count(0));
+        // Task 2 starts with 0 and 1 moved: direct (and empty); then 3 direct; 4 buffered
+        // while 3 runs; 5 buffered, submitted before 4.
+        let Destination::Direct(_) = out.claim(2) else { panic!("tasks 0 and 1 are moved") };
+        out.submit_direct(2, 0);
+        let Destination::Direct(d3) = out.claim(3) else { panic!("task 3 follows moved tasks") };
+        let Destination::Own = out.claim(4) else { panic!("task 4 starts while 3 runs") };
+        let Destination::Own = out.claim(5) else { panic!("task 5 starts while 3 runs") };
+        out.submit(5, &pts(5));
+        for (d, p) in d3.iter_mut().zip(pts(3)) {
+            d.write(p);
+        }
+        out.submit_direct(3, count(3));
+        out.submit(4, &pts(4));
+        let len = out.len();
+        unsafe { buf.set_len(len) };
+        let got: Vec<(f32, f32)> = buf.iter().map(|p| (p.xyz[0], p.xyz[1])).collect();
+        let want: Vec<(f32, f32)> = (0..tasks).flat_map(|c| (0..count(c)).map(move |k| (c as f32, k as f32))).collect();
+        assert_eq!(got, want);
     }
 
     #[test]
