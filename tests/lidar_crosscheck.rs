@@ -55,3 +55,24 @@ fn fast_caster_matches_reference_on_boxes() {
 fn fast_caster_matches_reference_on_meshes_and_sectors() {
     compare(&world_with_mesh(), Timing::Sectors(8));
 }
+
+/// Every instruction-set variant of the caster this CPU runs gives the same scan, bit for bit
+/// (meshes, moving traffic, noise and dropout on).
+#[test]
+fn every_instruction_set_variant_casts_the_same_bits() {
+    use sim::lidar::caster::{cast_with, Isa};
+    let store = store_of(&busy_objects(), 10.0);
+    let world = world_with_mesh();
+    let o = SensorOverrides { azimuth_steps: Some(900), dropout: Some(0.1), range_noise: Some(0.02), ..Default::default() };
+    let rigs = [cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02), rsu(1, spec(SensorPreset::Os128, o), [-9.0, 9.0, 0.0], 0.03)];
+    let isas = Isa::available();
+    eprintln!("variants on this CPU: {isas:?}");
+    for rig in &rigs {
+        let scene = sim::lidar::scene::RevolutionScene::new(&world, &store, rig, 4);
+        let scans: Vec<_> = isas.iter().map(|&isa| cast_with(isa, &scene, rig, 4, Timing::Exact, 3, Vec::new()).unwrap()).collect();
+        assert!(scans[0].points.iter().filter(|p| p.object != 0).count() > 100, "{}: few object points", rig.agent);
+        for (isa, s) in isas.iter().zip(&scans) {
+            assert!(s == &scans[0], "{}: {isa:?} differs from {:?}", rig.agent, isas[0]);
+        }
+    }
+}

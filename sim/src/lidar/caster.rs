@@ -30,13 +30,20 @@ const COLUMNS_PER_TASK: u32 = 16;
 const UPRIGHT: f64 = 1e-12;
 
 /// Cast revolution `k` into `buffer` (its old contents are dropped, its capacity reused).
-pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64, mut buffer: Vec<Point>) -> Result<Scan, CastError> {
+pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64, buffer: Vec<Point>) -> Result<Scan, CastError> {
+    cast_with(Isa::best(), scene, rig, k, timing, seed, buffer)
+}
+
+/// `cast` with the variant compiled for `isa` (which the CPU must run: see `Isa::available`).
+pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64, mut buffer: Vec<Point>) -> Result<Scan, CastError> {
+    assert!(Isa::available().contains(&isa), "{isa:?} is not available on this CPU");
     let spec = &rig.spec;
     let rings = Rings::new(&spec.elevations);
     let n = rings.len();
     let tasks = spec.azimuth_steps.div_ceil(COLUMNS_PER_TASK) as usize;
     let out = Ordered::new(&mut buffer, tasks, COLUMNS_PER_TASK as usize * n);
     let rev = Revolution {
+        column: isa.column_fn(),
         scene,
         rig,
         k,
@@ -53,7 +60,7 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| {
-                let mut scratch = Scratch { best: Best::new(n), mesh: MeshScratch::default(), finish: Finish::new(n) };
+                let mut scratch = Scratch { best: Best::new(n), stage: vec![MaybeUninit::uninit(); n], mesh: MeshScratch::default(), finish: Finish::new(n) };
                 let mut own = vec![MaybeUninit::<Point>::uninit(); COLUMNS_PER_TASK as usize * n];
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
@@ -61,11 +68,15 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
                         break;
                     }
                     let dest = out.claim(c);
-                    let mut w = Writer { points: &mut own, len: 0 };
+                    let direct = matches!(dest, Destination::Direct(_));
+                    let mut w = match dest {
+                        Destination::Direct(d) => Writer { points: d, len: 0, stream: true },
+                        Destination::Own => Writer { points: &mut own, len: 0, stream: false },
+                    };
                     if !stop.load(Ordering::Relaxed) {
                         let j0 = c as u32 * COLUMNS_PER_TASK;
                         for j in j0..(j0 + COLUMNS_PER_TASK).min(spec.azimuth_steps) {
-                            if let Err(e) = cast_column(&rev, j, &mut scratch, &mut w) {
+                            if let Err(e) = (rev.column)(&rev, j, &mut scratch, &mut w) {
                                 stop.store(true, Ordering::Relaxed);
                                 failure.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert(e);
                                 w.len = 0;
@@ -74,9 +85,8 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
                         }
                     }
                     let len = w.len;
-                    if let Destination::Direct(d) = dest {
-                        // SAFETY: `finish` initialised the first len slots.
-                        super::output::stream(&mut d[..len], unsafe { std::slice::from_raw_parts(own.as_ptr() as *const Point, len) });
+                    if direct {
+                        super::output::fence();
                         out.submit_direct(c, len);
                     } else {
                         // SAFETY: `finish` initialised the first len slots.
@@ -100,10 +110,14 @@ pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, se
 struct Writer<'a> {
     points: &'a mut [MaybeUninit<Point>],
     len: usize,
+    /// Straight into the scan: each column's points are staged in cache, then streamed.
+    stream: bool,
 }
 
 /// What every column of one revolution shares.
 struct Revolution<'a> {
+    /// `cast_column` compiled for the CPU's instruction set.
+    column: ColumnFn,
     scene: &'a RevolutionScene<'a>,
     rig: &'a SensorRig,
     k: i64,
@@ -135,6 +149,8 @@ impl Looks {
 
 /// Per-beam values of the measurement passes.
 struct Finish {
+    bits: Vec<u64>,
+    z: Vec<f64>,
     keep: Vec<bool>,
     range: Vec<f64>,
     diffuse: Vec<f32>,
@@ -144,17 +160,73 @@ struct Finish {
 
 impl Finish {
     fn new(n: usize) -> Finish {
-        Finish { keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
+        Finish { bits: vec![0; n], z: vec![0.0; n], keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
     }
 }
 
 /// Per-worker buffers.
 struct Scratch {
     best: Best,
+    /// One column's points, before they are streamed into the scan.
+    stage: Vec<MaybeUninit<Point>>,
     mesh: MeshScratch,
     finish: Finish,
 }
 
+type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), CastError>;
+
+/// Instruction sets `cast_column` is compiled for (chosen at run time). The hot path is
+/// inlined into each, so its loops can use the wider vectors; Rust never fuses a multiply and
+/// an add on its own, so every variant computes the same bits (tested). (An AVX-512 variant
+/// measured no faster than AVX2 here.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// x86-64 baseline (SSE2), or any other architecture.
+    Base,
+    /// x86-64-v3: AVX2, FMA, BMI.
+    V3,
+}
+
+impl Isa {
+    /// The widest this CPU runs.
+    pub fn best() -> Isa {
+        Isa::available().last().copied().unwrap_or(Isa::Base)
+    }
+
+    /// Every variant this CPU runs, narrowest first.
+    pub fn available() -> Vec<Isa> {
+        let mut v = vec![Isa::Base];
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt") {
+                v.push(Isa::V3);
+            }
+        }
+        v
+    }
+
+    fn column_fn(self) -> ColumnFn {
+        match self {
+            Isa::Base => cast_column,
+            #[cfg(target_arch = "x86_64")]
+            Isa::V3 => |r, j, s, w| {
+                // SAFETY: `available` only lists V3 where the CPU has its features.
+                unsafe { cast_column_v3(r, j, s, w) }
+            },
+            #[cfg(not(target_arch = "x86_64"))]
+            Isa::V3 => cast_column,
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+unsafe fn cast_column_v3(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+    cast_column(rev, j, scratch, w)
+}
+
+#[inline(always)]
 fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
     let Revolution { scene, rig, k, timing, rings, .. } = *rev;
     let spec = &rig.spec;
@@ -189,7 +261,17 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
         tilted::cast(scene, rings, &spec.elevations, &column, best);
     }
 
-    finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + rings.len()], &mut w.len);
+    let n = rings.len();
+    if w.stream {
+        let stage = &mut scratch.stage[..n];
+        let mut k = 0;
+        finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, stage, &mut k);
+        // SAFETY: `finish` initialised the first k staged slots.
+        super::output::stream(&mut w.points[w.len..w.len + k], unsafe { std::slice::from_raw_parts(stage.as_ptr() as *const Point, k) });
+        w.len += k;
+    } else {
+        finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + n], &mut w.len);
+    }
     Ok(())
 }
 
@@ -197,27 +279,35 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
 /// what was hit, with the ray's draw (dropout and noise) where the model has any; the range
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
+#[inline(always)]
 fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
-    let per_beam = best.range.iter().zip(&best.target).zip(&best.cos).zip(f.keep.iter_mut().zip(f.range.iter_mut()).zip(f.diffuse.iter_mut().zip(f.object.iter_mut())));
+    // The rays' draws (dropout in the low half, noise in the high), each pass one loop over
+    // the beams; no draw where the model takes none (all 1s: never dropped, no noise).
+    let (bits, z) = (&mut f.bits[..n], &mut f.z[..n]);
     if m.draws() {
-        for (i, (((range, target), cos), ((keep, noisy), (dif, object)))) in per_beam.enumerate() {
-            let bits = rev.draws.bits(j, i);
-            let hit = target.wrapping_add(2) as usize;
-            *keep = (*target != NO_HIT) & m.keeps(*range, bits);
-            *noisy = m.noisy_range(*range, m.noise_draw(bits));
-            *dif = diffuse(looks.reflectivity[hit], *cos);
-            *object = looks.object[hit];
-        }
+        rev.draws.fill(j, bits);
     } else {
-        for (((range, target), cos), ((keep, noisy), (dif, object))) in per_beam {
-            let hit = target.wrapping_add(2) as usize;
-            *keep = (*target != NO_HIT) & m.keeps(*range, 0xFFFF_FFFF);
-            *noisy = m.noisy_range(*range, 0.0);
-            *dif = diffuse(looks.reflectivity[hit], *cos);
-            *object = looks.object[hit];
-        }
+        bits.fill(u64::MAX);
+    }
+    if m.has_noise() {
+        m.normal().draw_high(bits, z);
+    } else {
+        z.fill(0.0);
+    }
+    // What was hit (index clamped into the tables: no bounds check, so the loop vectorises;
+    // every index is in range already).
+    let (refl, obj) = (&looks.reflectivity[..], &looks.object[..]);
+    let last = refl.len().min(obj.len()) - 1;
+    let per_beam = best.range[..n].iter().zip(&best.target[..n]).zip(&best.cos[..n]).zip(bits.iter().zip(z.iter()));
+    let out = f.keep[..n].iter_mut().zip(f.range[..n].iter_mut()).zip(f.diffuse[..n].iter_mut().zip(f.object[..n].iter_mut()));
+    for ((((range, target), cos), (bits, z)), ((keep, noisy), (dif, object))) in per_beam.zip(out) {
+        let hit = (target.wrapping_add(2) as usize).min(last);
+        *keep = (*target != NO_HIT) & m.keeps(*range, *bits);
+        *noisy = m.noisy_range(*range, *z);
+        *dif = diffuse(refl[hit], *cos);
+        *object = obj[hit];
     }
     for ((v, dif), range) in f.intensity.iter_mut().zip(&f.diffuse).zip(&best.range) {
         *v = intensity(*dif, *range as f32);

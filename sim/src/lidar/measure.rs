@@ -77,6 +77,16 @@ impl Measurement {
         self.range_noise > 0.0 || self.drop_below > 0
     }
 
+    /// Whether the model adds range noise.
+    pub fn has_noise(&self) -> bool {
+        self.range_noise > 0.0
+    }
+
+    /// The standard normal draws' generator (`noise_draw` for many rays at once).
+    pub fn normal(&self) -> &rng::FastNormal {
+        &self.normal
+    }
+
     /// The ray's standard normal draw (from the high half of its bits).
     #[inline]
     pub fn noise_draw(&self, bits: u64) -> f64 {

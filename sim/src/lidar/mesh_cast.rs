@@ -1,10 +1,11 @@
 //! Rays against a vehicle mesh: a shared unit-box model scaled to the object's box. Any ray
 //! goes through parry's mesh search (`mesh_hit`: the reference, and tilted columns); the beams
-//! of one vertical column that enter one box share one walk over the triangles the column
-//! plane cuts (`column_mesh`), each cut solved in the plane in closed form.
+//! of one vertical column that enter one box share one pass over the triangles the column
+//! plane can cut (the index's list for the plane's trace, `column_mesh`), each cut solved in
+//! the plane in closed form.
 
 use crate::geometry::Box3;
-use crate::world::mesh_index::MeshIndex;
+use crate::world::mesh_index::{MeshIndex, Trace};
 use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 
@@ -21,183 +22,179 @@ pub struct Beam {
 }
 
 pub const NO_TRIANGLE: u32 = u32::MAX;
+pub static RECORD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+#[derive(Clone)]
+pub struct Call { pub index: *const MeshIndex, pub b: Box3, pub ol: [f64; 3], pub hl: [f64; 3], pub s0: f64, pub s1: f64, pub beams: Vec<Beam> }
+unsafe impl Send for Call {}
+pub static CALLS: std::sync::Mutex<Vec<Call>> = std::sync::Mutex::new(Vec::new());
 
-/// Which triangles one query has met (a triangle may be listed in several cells), and the
-/// query's beams' tans, contiguous (for the branch-free counts in `cut_triangle`).
+
+/// Per-query buffers: the beams' tans, contiguous (for the branch-free counts in
+/// `cut_triangle`).
 #[derive(Default)]
-pub struct Stamps {
-    marks: Vec<u32>,
-    now: u32,
+pub struct Scratch {
     tans: Vec<f64>,
-}
-
-impl Stamps {
-    fn begin(&mut self, n: usize) {
-        if self.marks.len() < n {
-            self.marks.resize(n, 0);
-        }
-        self.now = self.now.wrapping_add(1);
-        if self.now == 0 {
-            self.marks.fill(0);
-            self.now = 1;
-        }
-    }
-
-    #[inline]
-    fn first_visit(&mut self, t: u32) -> bool {
-        let m = &mut self.marks[t as usize];
-        let first = *m != self.now;
-        *m = self.now;
-        first
-    }
 }
 
 /// Slack on a segment's parameter: a beam through the point two triangles share hits both.
 const SEGMENT_SLACK: f64 = 1e-9;
+/// Listings tested between two updates of how far the beams can still reach.
+const CHUNK: usize = 16;
 
 /// The beams (ascending tan) of one vertical column against a unit-box mesh scaled to `b`, in
 /// the column plane: `ol` is the optical centre and `hl` the column's (unit, horizontal)
 /// direction in the box frame, `[s0, s1]` the trace's horizontal span over the footprint.
-/// The trace's cells are walked nearest first; every triangle the plane cuts gives a segment
-/// in the plane (horizontal distance, height), and each beam, a ray in the plane, takes its
-/// nearest crossing. Stops once no beam can still find a nearer one.
+/// The index lists the triangles the plane can cut, in the order they begin along the trace;
+/// each listing that straddles the plane and spans the heights the beams still reach gives a
+/// segment in the plane (horizontal distance, height), and each beam, a ray in the plane,
+/// takes its nearest crossing (on an exact tie, the lower triangle index). Stops once the
+/// listings begin beyond where any beam can still find a nearer one.
 #[allow(clippy::too_many_arguments)]
-pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: f64, s1: f64, beams: &mut [Beam], stamps: &mut Stamps) {
+#[inline(always)]
+pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: f64, s1: f64, beams: &mut [Beam], scratch: &mut Scratch) {
+    if RECORD.load(std::sync::atomic::Ordering::Relaxed) { CALLS.lock().unwrap().push(Call { index, b: *b, ol, hl, s0, s1, beams: beams.to_vec() }); }
     if beams.is_empty() {
         return;
     }
-    stamps.begin(index.tris.len());
-    stamps.tans.clear();
-    stamps.tans.extend(beams.iter().map(|b| b.tan));
     let s = [b.l, b.w, b.h];
     // The trace in unit space: q + t e, t = horizontal distance.
     let q = [ol[0] / s[0], ol[1] / s[1]];
     let e = [hl[0] / s[0], hl[1] / s[1]];
-    let (mut ta, mut tb) = (s0.max(0.0), s1);
-    for a in 0..2 {
-        let (lo, hi) = (index.origin[a] - q[a], index.origin[a] + index.cells[a] as f64 * index.cell[a] - q[a]);
-        if e[a] == 0.0 {
-            if lo > 0.0 || hi < 0.0 {
-                return;
-            }
-        } else {
-            let (n, f) = if e[a] > 0.0 { (lo / e[a], hi / e[a]) } else { (hi / e[a], lo / e[a]) };
-            ta = ta.max(n);
-            tb = tb.min(f);
-        }
-    }
-    if ta > tb {
+    let Some(trace) = Trace::new(q, e) else { return };
+    let list = index.along(&trace);
+    if list.is_empty() {
         return;
     }
-    let cell_of = |a: usize, x: f64| (((x - index.origin[a]) / index.cell[a]).floor().max(0.0) as i64).min(index.cells[a] as i64 - 1);
-    let mut cell = [cell_of(0, q[0] + ta * e[0]), cell_of(1, q[1] + ta * e[1])];
-    let (mut step, mut t_next, mut t_delta) = ([0i64; 2], [f64::INFINITY; 2], [f64::INFINITY; 2]);
-    for a in 0..2 {
-        if e[a] > 0.0 {
-            step[a] = 1;
-            t_next[a] = (index.origin[a] + (cell[a] + 1) as f64 * index.cell[a] - q[a]) / e[a];
-            t_delta[a] = index.cell[a] / e[a];
-        } else if e[a] < 0.0 {
-            step[a] = -1;
-            t_next[a] = (index.origin[a] + cell[a] as f64 * index.cell[a] - q[a]) / e[a];
-            t_delta[a] = -index.cell[a] / e[a];
-        }
-    }
-    let nl = [-hl[1], hl[0]];
-    let mut t_enter = ta;
-    loop {
-        let a = if t_next[0] < t_next[1] { 0 } else { 1 };
-        let t_exit = t_next[a].min(tb);
-        // The heights (above the optical centre) the beams still in play reach in this cell:
-        // a beam whose best hit is nearer than the cell is done.
-        let (mut zlo, mut zhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    scratch.tans.clear();
+    scratch.tans.extend(beams.iter().map(|b| b.tan));
+    let ta = s0.max(0.0);
+    // Along the trace (unit space): the point at horizontal distance t lies at q_along + t e_len.
+    let (q_along, e_len) = (trace.dir[0] * q[0] + trace.dir[1] * q[1], e[0].hypot(e[1]));
+    let tris = &index.tris;
+    let mut pass = [Cut::default(); CHUNK];
+    let inv_len = 1.0 / e_len;
+    for chunk in list.chunks(CHUNK) {
+        // The chunk's triangles begin no nearer than `start` along the trace.
+        let start = hi(ta, (chunk[0].key as f64 - index.turn - q_along) * inv_len - 1e-9);
+        // How far (horizontally) the beams still in play can find a nearer surface, and the
+        // least and greatest tan among them: a beam whose best hit is nearer is done.
+        let (mut reach, mut tan_lo, mut tan_hi) = (f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for b in beams.iter() {
-            let reach = b.best * b.cos;
-            if reach >= t_enter {
-                let (z0, z1) = (t_enter * b.tan, reach.min(t_exit) * b.tan);
-                zlo = zlo.min(z0.min(z1));
-                zhi = zhi.max(z0.max(z1));
+            let r = lo(b.best * b.cos, s1);
+            if r >= start {
+                reach = hi(reach, r);
+                tan_lo = lo(tan_lo, b.tan);
+                tan_hi = hi(tan_hi, b.tan);
             }
         }
-        if zlo > zhi {
+        if !(reach >= start) {
             return;
         }
-        // The same in the unit space of the listings, with slack for rounding.
-        let slack = 1e-9 * (1.0 + zlo.abs().max(zhi.abs()));
-        let (ulo, uhi) = ((zlo - slack + ol[2]) / s[2], (zhi + slack + ol[2]) / s[2]);
-        for item in index.cell_items(cell[0] as usize, cell[1] as usize) {
-            if item.z[1] >= ulo && item.z[0] <= uhi && stamps.first_visit(item.tri) {
-                cut_triangle(index, item.tri, s, ol, hl, nl, &stamps.tans, beams);
-            }
+        // Branch-free: each vertex's signed distance to the plane (unit space: the plane's
+        // metric distance times a positive constant), horizontal distance along it (exact for
+        // the points of the plane, so it interpolates along an edge to the cut) and height
+        // above the optical centre; kept are the triangles that straddle the plane and, over
+        // the stretch of the trace they cover, span heights the fan of beams in play reaches.
+        let mut k = 0;
+        for l in chunk {
+            let v = &tris[l.tri as usize];
+            let d = v.map(|v| trace.normal[0] * v[0] + trace.normal[1] * v[1] - trace.offset);
+            let t = v.map(|v| (trace.dir[0] * v[0] + trace.dir[1] * v[1] - q_along) * inv_len);
+            let z = v.map(|v| v[2] * s[2] - ol[2]);
+            let straddles = (lo(lo(d[0], d[1]), d[2]) <= 0.0) & (hi(hi(d[0], d[1]), d[2]) >= 0.0);
+            let (t0, t1) = (hi(lo(lo(t[0], t[1]), t[2]), start) - 1e-9, lo(hi(hi(t[0], t[1]), t[2]), reach) + 1e-9);
+            let (z0, z1) = (lo(lo(z[0], z[1]), z[2]), hi(hi(z[0], z[1]), z[2]));
+            let (fan_lo, fan_hi) = (lo(t0 * tan_lo, t1 * tan_lo), hi(t0 * tan_hi, t1 * tan_hi));
+            let slack = 1e-9 * (1.0 + hi(z0.abs(), z1.abs()));
+            pass[k] = Cut { tri: l.tri, d, t, z };
+            k += (straddles & (t0 <= t1) & (z1 >= fan_lo - slack) & (z0 <= fan_hi + slack)) as usize;
         }
-        t_enter = t_next[a];
-        if t_enter > tb {
-            return;
+        for c in &pass[..k] {
+            cut_triangle(c, &scratch.tans, beams);
         }
-        cell[a] += step[a];
-        if cell[a] < 0 || cell[a] >= index.cells[a] as i64 {
-            return;
-        }
-        t_next[a] += t_delta[a];
     }
 }
 
-/// Triangle `t` against the beams, if the column plane cuts it.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-fn cut_triangle(index: &MeshIndex, t: u32, s: [f64; 3], ol: [f64; 3], hl: [f64; 3], nl: [f64; 2], tans: &[f64], beams: &mut [Beam]) {
-    // Each vertex: signed distance to the plane, horizontal distance along it, height.
-    let tri = &index.tris[t as usize];
-    let mut p = [[0.0f64; 3]; 3];
-    for k in 0..3 {
-        let v = tri[k];
-        let w = [v[0] * s[0] - ol[0], v[1] * s[1] - ol[1], v[2] * s[2] - ol[2]];
-        p[k] = [nl[0] * w[0] + nl[1] * w[1], hl[0] * w[0] + hl[1] * w[1], w[2]];
-    }
-    let side = [p[0][0] >= 0.0, p[1][0] >= 0.0, p[2][0] >= 0.0];
+/// A triangle the plane cuts: its vertices' signed distances to the plane, horizontal
+/// distances along it and heights.
+#[derive(Clone, Copy, Default)]
+struct Cut {
+    tri: u32,
+    d: [f64; 3],
+    t: [f64; 3],
+    z: [f64; 3],
+}
+
+/// A cut triangle against the beams: its segment in the plane, and each beam whose elevation
+/// lies between the segment's ends crossing it. The ends are kept homogeneous (each scaled by
+/// its positive interpolation denominator), so the per-beam tests take no division: a beam's
+/// range is divided out only where it passes them.
+#[inline(always)]
+fn cut_triangle(c: &Cut, tans: &[f64], beams: &mut [Beam]) {
+    let side = c.d.map(|d| d >= 0.0);
     if side[0] == side[1] && side[1] == side[2] {
         return;
     }
-    let mut ends = [[0.0f64; 2]; 2];
-    let mut k = 0;
-    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-        if side[i] != side[j] && k < 2 {
-            let f = p[i][0] / (p[i][0] - p[j][0]);
-            ends[k] = [p[i][1] + f * (p[j][1] - p[i][1]), p[i][2] + f * (p[j][2] - p[i][2])];
-            k += 1;
-        }
-    }
-    let [a, c] = ends;
-    let d = [c[0] - a[0], c[1] - a[1]];
+    // The vertex alone on its side, and the other two: the plane cuts the edges from it.
+    let lone = if side[0] == side[1] { 2 } else if side[0] == side[2] { 1 } else { 0 };
+    let (p, q) = [(1, 2), (0, 2), (0, 1)][lone];
+    let sign = if side[lone] { 1.0 } else { -1.0 };
+    // End e = (X, Z) / W with W = |d_lone - d_other| > 0.
+    let end = |o: usize| {
+        let (dl, dk) = (c.d[lone] * sign, c.d[o] * sign);
+        [dl * c.t[o] - dk * c.t[lone], dl * c.z[o] - dk * c.z[lone], dl - dk]
+    };
+    let (ea, ec) = (end(p), end(q));
+    // Scaled by W_a W_c (> 0): A = a W_a W_c, C = c W_a W_c.
+    let (a, cc) = ([ea[0] * ec[2], ea[1] * ec[2]], [ec[0] * ea[2], ec[1] * ea[2]]);
+    let scale = ea[2] * ec[2];
+    let d = [cc[0] - a[0], cc[1] - a[1]];
     // Only the beams whose elevation lies between the segment's ends (seen from the centre).
-    let (first, last) = if beams.len() > 4 && a[0] > 0.0 && c[0] > 0.0 {
-        let (ta, tc) = (a[1] / a[0], c[1] / c[0]);
-        let (lo, hi) = (ta.min(tc), ta.max(tc));
-        let slack = 1e-9 * (1.0 + hi.abs().max(lo.abs()));
-        below(tans, lo - slack, hi + slack)
+    let (first, last) = if beams.len() > 4 && ea[0] > 0.0 && ec[0] > 0.0 {
+        let (ta, tc) = (ea[1] / ea[0], ec[1] / ec[0]);
+        let (l, h) = (lo(ta, tc), hi(ta, tc));
+        let slack = 1e-9 * (1.0 + hi(h.abs(), l.abs()));
+        below(tans, l - slack, h + slack)
     } else {
         (0, beams.len())
     };
+    let t = c.tri;
+    // Beam (cos, sin) r meets a + u (c - a) at r = cross(a, d) / den, u = num / den.
     let cross_a = a[0] * d[1] - a[1] * d[0];
     for beam in &mut beams[first..last] {
         let den = beam.cos * d[1] - beam.sin * d[0];
-        if den == 0.0 {
+        let num = a[0] * beam.sin - a[1] * beam.cos;
+        // With den's sign folded in: u in [-slack, 1 + slack], range in (0, best].
+        let (den, num, cross) = if den < 0.0 { (-den, -num, -cross_a) } else { (den, num, cross_a) };
+        let inside = (num >= -SEGMENT_SLACK * den) & (num <= (1.0 + SEGMENT_SLACK) * den) & (cross > 0.0);
+        if !(inside & (den > 0.0) & (cross <= beam.best * (scale * den) * (1.0 + 1e-12))) {
             continue;
         }
-        let inv = 1.0 / den;
-        let range = cross_a * inv;
-        let along = (a[0] * beam.sin - a[1] * beam.cos) * inv;
-        if (-SEGMENT_SLACK..=1.0 + SEGMENT_SLACK).contains(&along) && range > 0.0 && range < beam.best {
+        let range = cross / (scale * den);
+        let nearer = (range < beam.best) | ((range == beam.best) & (beam.triangle != NO_TRIANGLE) & (t < beam.triangle));
+        if range > 0.0 && nearer {
             beam.best = range;
             beam.triangle = t;
         }
     }
 }
 
+/// The lesser and greater of two numbers that are not NaN: one `minsd`/`maxsd` each, where
+/// `f64::min`/`max` also order NaN.
+#[inline(always)]
+fn lo(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+#[inline(always)]
+fn hi(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// For ascending `tans` and `lo <= hi`: the number of tans below `lo` and the number at most
 /// `hi`, i.e. `partition_point(|t| t < lo)` and `partition_point(|t| t <= hi)`, counted
 /// branch-free (a few beams: cheaper than two binary searches' dependent loads).
-#[inline]
+#[inline(always)]
 fn below(tans: &[f64], lo: f64, hi: f64) -> (usize, usize) {
     let (mut a, mut b) = (0usize, 0usize);
     for t in tans {
@@ -297,7 +294,7 @@ mod tests {
                         Beam { ring: i, tan: sin / cos, cos, sin, best: 100.0, triangle: NO_TRIANGLE }
                     })
                     .collect();
-                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut beams, &mut Stamps::default());
+                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut beams, &mut Scratch::default());
                 for e in &beams {
                     let d = [e.cos * hl[0], e.cos * hl[1], e.sin];
                     let want = mesh_hit(&model.mesh, &b, ol, d, 100.0);

@@ -128,12 +128,13 @@ impl Ordered {
 }
 
 /// `dst = src` with non-temporal stores where the CPU has them (x86-64: SSE2): the scan's
-/// lines are written whole, without first being read into the cache.
+/// lines are written whole, without first being read into the cache. Call `fence` before
+/// anything else reads them (e.g. before `Ordered::submit_direct`).
 pub fn stream(dst: &mut [MaybeUninit<Point>], src: &[Point]) {
     assert_eq!(dst.len(), src.len());
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_sfence, _mm_stream_si128};
+        use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_stream_si128};
         const _: () = assert!(std::mem::size_of::<Point>() == 32);
         if (dst.as_ptr() as usize) % 16 == 0 {
             let (d, s) = (dst.as_mut_ptr() as *mut __m128i, src.as_ptr() as *const __m128i);
@@ -143,7 +144,6 @@ pub fn stream(dst: &mut [MaybeUninit<Point>], src: &[Point]) {
                 for i in 0..2 * src.len() {
                     _mm_stream_si128(d.add(i), _mm_loadu_si128(s.add(i)));
                 }
-                _mm_sfence();
             }
             return;
         }
@@ -151,6 +151,15 @@ pub fn stream(dst: &mut [MaybeUninit<Point>], src: &[Point]) {
     for (d, s) in dst.iter_mut().zip(src) {
         d.write(*s);
     }
+}
+
+/// Orders the `stream` stores before what follows (x86-64: `sfence`; nothing elsewhere).
+pub fn fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
 }
 
 #[cfg(test)]
@@ -198,6 +207,7 @@ mod tests {
         let Destination::Own = out.claim(1) else { panic!("task 1 starts while 0 runs") };
         out.submit(1, &pts(1));
         stream(&mut d0[..count(0)], &pts(0));
+        fence();
         out.submit_direct(0, count(0));
         // Task 2 starts with 0 and 1 moved: direct (and empty); then 3 direct; 4 buffered
         // while 3 runs; 5 buffered, submitted before 4.

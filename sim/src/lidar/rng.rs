@@ -34,6 +34,14 @@ impl RayDraws {
         RayDraws { key: h }
     }
 
+    /// `bits(column, i)` for every ring i of `out`, in one loop (it vectorises).
+    #[inline]
+    pub fn fill(&self, column: u32, out: &mut [u64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.bits(column, i);
+        }
+    }
+
     /// Rings are u16 (the point format), so (column, ring) -> column * 2^16 + ring is one-to-one.
     #[inline]
     pub fn bits(&self, column: u32, ring: usize) -> u64 {
@@ -118,6 +126,30 @@ impl FastNormal {
         let frac = ((x & ((1 << (32 - TABLE_BITS)) - 1)) as f64 + 0.5) * (1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
         let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
         a + frac * (b - a)
+    }
+}
+
+impl FastNormal {
+    /// `draw` of the high halves of `bits`, bit for bit, into `out`: the table for every draw
+    /// (branch-free: the loop vectorises), then `normal_from` for the few in the outer bins.
+    #[inline]
+    pub fn draw_high(&self, bits: &[u64], out: &mut [f64]) {
+        const LOW: u32 = (1 << (32 - TABLE_BITS)) - 1;
+        let scale = 1.0 / (1u64 << (32 - TABLE_BITS)) as f64;
+        for (o, b) in out.iter_mut().zip(bits) {
+            let x = (*b >> 32) as u32;
+            let k = ((x >> (32 - TABLE_BITS)) as usize).clamp(TABLE_EDGE, TABLE_BINS - TABLE_EDGE - 1);
+            let frac = ((x & LOW) as f64 + 0.5) * scale;
+            let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
+            *o = a + frac * (b - a);
+        }
+        for (o, b) in out.iter_mut().zip(bits) {
+            let x = (*b >> 32) as u32;
+            let k = (x >> (32 - TABLE_BITS)) as usize;
+            if !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&k) {
+                *o = normal_from(unit(x));
+            }
+        }
     }
 }
 

@@ -7,7 +7,7 @@
 //! beams that enter a meshed object's box are cast against its mesh.
 
 use super::column::{Best, Column, Rings};
-use super::mesh_cast::{column_mesh, triangle_incidence, Beam, Stamps, NO_TRIANGLE};
+use super::mesh_cast::{column_mesh, triangle_incidence, Beam, Scratch, NO_TRIANGLE};
 use super::scene::{to_local_sc, RevolutionScene, Target};
 use crate::world::Shape;
 
@@ -15,10 +15,11 @@ use crate::world::Shape;
 #[derive(Default)]
 pub struct MeshScratch {
     beams: Vec<Beam>,
-    stamps: Stamps,
+    mesh: Scratch,
 }
 
 /// `h` = the column's horizontal direction (unit).
+#[inline(always)]
 pub fn cast(scene: &RevolutionScene, rings: &Rings, c: &Column, h: [f64; 2], best: &mut Best, mesh: &mut MeshScratch) {
     let mut horizon = best.reach(rings);
     for cand in scene.bins.along(h) {
@@ -59,6 +60,7 @@ impl FaceKind {
 }
 
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c: &Column, h: [f64; 2], best: &mut Best, mesh: &mut MeshScratch) {
     let Some(p) = scene.pose(target, c.t_pose) else { return };
     let b = &p.b;
@@ -131,7 +133,7 @@ fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c
             }
         }
     }
-    column_mesh(&m.index, b, ol, hl, s0, s1, beams, &mut mesh.stamps);
+    column_mesh(&m.index, b, ol, hl, s0, s1, beams, &mut mesh.mesh);
     for e in beams.iter().filter(|e| e.triangle != NO_TRIANGLE) {
         let cos = triangle_incidence(&m.index, e.triangle, b, [e.cos * hl[0], e.cos * hl[1], e.sin]);
         best.set(e.ring, e.best, index, cos);

@@ -13,7 +13,7 @@ pub struct MeshModel {
     pub name: String,
     pub mesh: TriMesh,
     pub triangles: usize,
-    /// The same triangles by footprint, for the column caster.
+    /// The same triangles by the vertical planes that can cut them, for the column caster.
     pub index: MeshIndex,
 }
 
