@@ -35,38 +35,7 @@ fn main() -> anyhow::Result<()> {
     }
     let mut scene = BenchScene::new(&sc, store, world, t)?;
     let scans = scene.cast_all(Timing::Exact)?;
-    for (n, m) in &scene.world.models { eprintln!("{n}: {} tris, {} listings", m.index.tris.len(), m.index.listings()); }
-    {
-        use sim::lidar::mesh_cast::*;
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        RECORD.store(true, std::sync::atomic::Ordering::Relaxed);
-        pool.install(|| scene.cast_all(Timing::Exact))?;
-        RECORD.store(false, std::sync::atomic::Ordering::Relaxed);
-        let calls = CALLS.lock().unwrap().clone();
-        let mut sc = Scratch::default();
-        let mut hits = 0usize;
-        let t = std::time::Instant::now();
-        let reps = 200;
-        for _ in 0..reps {
-            for c in &calls {
-                let mut beams = c.beams.clone();
-                column_mesh(unsafe { &*c.index }, &c.b, c.ol, c.hl, c.s0, c.s1, &mut beams, &mut sc);
-                hits += beams.iter().filter(|b| b.triangle != NO_TRIANGLE).count();
-            }
-        }
-        let per = t.elapsed().as_secs_f64() / (reps * calls.len()) as f64;
-        let mut by: std::collections::BTreeMap<usize, (usize, usize)> = Default::default();
-        for c in &calls { let e = by.entry(c.index as usize).or_default(); e.0 += 1; e.1 += c.beams.len(); }
-        for (k, (n, b)) in &by { let name = scene.world.models.iter().find(|(_, m)| &m.index as *const _ as usize == *k).map(|(n, _)| n.to_string()).unwrap_or_default(); eprintln!("  {name} {k:x}: {n} calls, {b} beams"); }
-        eprintln!("replay: {} calls, {:.3} us per call, {} hits per rep", calls.len(), per * 1e6, hits / reps);
-    }
     let points: usize = scans.iter().map(|s| s.points.len()).sum();
-    {
-        use std::hash::{Hash, Hasher};
-        let mut h = std::collections::hash_map::DefaultHasher::new();
-        for s in &scans { for p in &s.points { for v in p.xyz { v.to_bits().hash(&mut h); } p.intensity.to_bits().hash(&mut h); p.t.to_bits().hash(&mut h); p.ring.hash(&mut h); p.object.hash(&mut h); } }
-        eprintln!("scan hash {:016x}", h.finish());
-    }
     let objects: usize = scans.iter().map(|s| s.points.iter().filter(|p| p.object != 0).count()).sum();
     eprintln!("{} rigs, {} rays, {} points ({} on objects), {} statics, {} tracks", scene.rigs.len(), scene.rays(), points, objects, scene.world.statics.len(), scene.store.tracks.len());
     let run = |name: &str, timing: Timing, threads: usize, scene: &BenchScene| -> anyhow::Result<()> {

@@ -22,12 +22,6 @@ pub struct Beam {
 }
 
 pub const NO_TRIANGLE: u32 = u32::MAX;
-pub static RECORD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-#[derive(Clone)]
-pub struct Call { pub index: *const MeshIndex, pub b: Box3, pub ol: [f64; 3], pub hl: [f64; 3], pub s0: f64, pub s1: f64, pub beams: Vec<Beam> }
-unsafe impl Send for Call {}
-pub static CALLS: std::sync::Mutex<Vec<Call>> = std::sync::Mutex::new(Vec::new());
-
 
 /// Per-query buffers: the beams' tans, contiguous (for the branch-free counts in
 /// `cut_triangle`).
@@ -52,7 +46,6 @@ const CHUNK: usize = 16;
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: f64, s1: f64, beams: &mut [Beam], scratch: &mut Scratch) {
-    if RECORD.load(std::sync::atomic::Ordering::Relaxed) { CALLS.lock().unwrap().push(Call { index, b: *b, ol, hl, s0, s1, beams: beams.to_vec() }); }
     if beams.is_empty() {
         return;
     }
