@@ -52,6 +52,7 @@ pub struct Summary {
     pub revolutions_cast: usize,
     pub revolutions_resumed: usize,
     pub rays: u64,
+    /// Wall seconds spent casting (each frame's agents side by side), without the writes.
     pub cast_seconds: f64,
 }
 
@@ -107,17 +108,30 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
         let jobs: Vec<(&frames::Contribution, &PathBuf, Vec<lidar::scan::Point>)> =
             plan.contributions.iter().zip(&paths).map(|(c, p)| (c, p, if p.is_file() { Vec::new() } else { spare.pop().unwrap_or_default() })).collect();
         let started = std::time::Instant::now();
-        let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = jobs
+        let cast: Vec<Result<Option<Vec<lidar::scan::Point>>, DatasetError>> = jobs
             .into_par_iter()
             .map(|(c, path, buffer)| {
                 if path.is_file() {
+                    return Ok(None);
+                }
+                Ok(Some(lidar::cast_into(world, store, &rigs[c.rig], c.revolution, sc.lidar.timing, sc.seed, buffer)?.points))
+            })
+            .collect();
+        let cast_time = started.elapsed().as_secs_f64();
+        // Written (or, where already on disk, read back) side by side too.
+        let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = cast
+            .into_par_iter()
+            .zip(&paths)
+            .map(|(r, path)| match r? {
+                Some(points) => {
+                    atomic_write(path, &pcd::encode(&points)).map_err(io(path))?;
+                    Ok((points, true))
+                }
+                None => {
                     let bytes = std::fs::read(path).map_err(io(path))?;
                     let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
-                    return Ok((points, false));
+                    Ok((points, false))
                 }
-                let scan = lidar::cast_into(world, store, &rigs[c.rig], c.revolution, sc.lidar.timing, sc.seed, buffer)?;
-                atomic_write(path, &pcd::encode(&scan.points)).map_err(io(path))?;
-                Ok((scan.points, true))
             })
             .collect();
         let mut stats = Vec::new();
@@ -137,7 +151,7 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
             clouds.push(points);
         }
         if cast_any {
-            summary.cast_seconds += started.elapsed().as_secs_f64();
+            summary.cast_seconds += cast_time;
         }
         let record = frames::ground_truth(&rigs, store, plan, &stats)?;
         if opts.render {
