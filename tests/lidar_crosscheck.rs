@@ -10,7 +10,7 @@ fn compare(world: &sim::world::World, timing: Timing) {
     // An upright pole unit: the sensor sits right above its own pole (origin inside a footprint).
     let mut world = world.clone();
     let pole = sim::geometry::Box3 { x: -9.0, y: 9.0, z: 1.875, l: 0.3, w: 0.3, h: 3.75, yaw: 0.0 };
-    world.statics.push(sim::world::StaticBlock { bbox: pole, surface: sim::world::Surface::Pole });
+    world.statics.push(sim::world::StaticBlock::solid(pole, sim::world::Surface::Pole));
     let world = &world;
     let o = SensorOverrides { azimuth_steps: Some(450), ..Default::default() };
     let mut tilted = cav(&store, "north", 2, spec(SensorPreset::Hdl32e, o.clone()), 0.07);

@@ -16,7 +16,7 @@ fn distorted_points_match_the_analytic_wall_and_undistort_onto_it() {
     let store = store_of(&objs, 5.0);
     let wall_x = 80.0;
     let mut world = World::flat(0.0);
-    world.statics.push(StaticBlock { bbox: Box3 { x: wall_x + 1.0, y: 0.0, z: 15.0, l: 2.0, w: 200.0, h: 30.0, yaw: 0.0 }, surface: Surface::Building });
+    world.statics.push(StaticBlock::solid(Box3 { x: wall_x + 1.0, y: 0.0, z: 15.0, l: 2.0, w: 200.0, h: 30.0, yaw: 0.0 }, Surface::Building));
     let spec = spec(SensorPreset::Vlp16, SensorOverrides { range_noise: Some(0.0), max_range: Some(150.0), ..Default::default() });
     let rig = cav(&store, "ego", 0, spec.clone(), 0.03);
     let k = 10;

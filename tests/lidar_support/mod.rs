@@ -87,7 +87,7 @@ pub fn busy_objects() -> Vec<Obj> {
 pub fn busy_world() -> World {
     let mut w = World::flat(0.0);
     for (x, y, l, wd, h) in [(-20.0, 20.0, 14.0, 12.0, 12.0), (22.0, 22.0, 16.0, 16.0, 20.0), (22.0, -22.0, 12.0, 18.0, 8.0), (-22.0, -22.0, 14.0, 10.0, 15.0)] {
-        w.statics.push(StaticBlock { bbox: Box3 { x, y, z: h / 2.0, l, w: wd, h, yaw: 0.1 }, surface: Surface::Building });
+        w.statics.push(StaticBlock::solid(Box3 { x, y, z: h / 2.0, l, w: wd, h, yaw: 0.1 }, Surface::Building));
     }
     w
 }

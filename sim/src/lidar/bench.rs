@@ -104,26 +104,10 @@ impl BenchScene {
         tris.extend([[gq[0], gq[1], gq[2]], [gq[0], gq[2], gq[3]]]);
         owners.extend([0, 0]);
         for s in &self.world.statics {
-            push_box(&s.bbox, 0, &mut tris, &mut owners);
+            push_shape(&s.shape, &s.bbox, 0, &mut tris, &mut owners);
         }
         for (info, st) in self.store.objects_at(self.instant) {
-            match self.world.shape_of(info) {
-                Shape::Box => push_box(&st.bbox, info.id as i32, &mut tris, &mut owners),
-                Shape::Mesh(m) => {
-                    let b = st.bbox;
-                    let (s, c) = b.yaw.sin_cos();
-                    let vs = m.mesh.vertices();
-                    for t in m.mesh.indices() {
-                        let tri = t.map(|i| {
-                            let v = vs[i as usize];
-                            let (x, y, z) = (v.x as f64 * b.l, v.y as f64 * b.w, v.z as f64 * b.h);
-                            [(b.x + c * x - s * y) as f32, (b.y + s * x + c * y) as f32, (b.z + z) as f32]
-                        });
-                        tris.push(tri);
-                        owners.push(info.id as i32);
-                    }
-                }
-            }
+            push_shape(&self.world.shape_of(info), &st.bbox, info.id as i32, &mut tris, &mut owners);
         }
         let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join("triangles.bin"))?);
         for t in &tris {
@@ -155,6 +139,21 @@ impl BenchScene {
         }
         std::fs::write(dir.join("meta.json"), serde_json::to_vec(&meta).map_err(std::io::Error::other)?)?;
         Ok(tris.len())
+    }
+}
+
+/// The triangles of `shape` placed at `b`.
+fn push_shape(shape: &Shape, b: &Box3, owner: i32, tris: &mut Vec<[[f32; 3]; 3]>, owners: &mut Vec<i32>) {
+    let Shape::Mesh(m) = shape else { return push_box(b, owner, tris, owners) };
+    let (s, c) = b.yaw.sin_cos();
+    let vs = m.mesh.vertices();
+    for t in m.mesh.indices() {
+        tris.push(t.map(|i| {
+            let v = vs[i as usize];
+            let (x, y, z) = (v.x as f64 * b.l, v.y as f64 * b.w, v.z as f64 * b.h);
+            [(b.x + c * x - s * y) as f32, (b.y + s * x + c * y) as f32, (b.z + z) as f32]
+        }));
+        owners.push(owner);
     }
 }
 

@@ -347,7 +347,7 @@ mod tests {
     fn scan_does_not_depend_on_threads_or_a_reused_buffer() {
         let mut world = World::flat(0.0);
         for (x, y, h) in [(-12.0, 8.0, 6.0), (15.0, 3.0, 10.0), (2.0, -14.0, 4.0), (3.0, 4.0, 1.5)] {
-            world.statics.push(StaticBlock { bbox: Box3 { x, y, z: h / 2.0, l: 4.0, w: 3.0, h, yaw: 0.2 }, surface: Surface::Building });
+            world.statics.push(StaticBlock::solid(Box3 { x, y, z: h / 2.0, l: 4.0, w: 3.0, h, yaw: 0.2 }, Surface::Building));
         }
         let store = TrajectoryStore::new(0.05);
         let spec = SensorSpec::preset(SensorPreset::Hdl64e);

@@ -25,7 +25,7 @@ pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, tim
         let pose = rig.pose_at(store, t_pose)?;
         let origin = [pose.x, pose.y, pose.z];
         let mut shapes: Vec<(u32, Shape, Surface, Box3)> =
-            world.statics.iter().map(|s| (0, Shape::Box, s.surface, s.bbox)).collect();
+            world.statics.iter().map(|s| (0, s.shape.clone(), s.surface, s.bbox)).collect();
         for (info, st) in store.objects_at(t_pose) {
             if Some(info.id) != rig.carrier() {
                 shapes.push((info.id, world.shape_of(info), World::surface_of(info), st.bbox));

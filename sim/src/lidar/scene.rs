@@ -84,7 +84,7 @@ impl<'a> RevolutionScene<'a> {
                 let (footprint, heights) = swept_bounds(&[s.bbox], false);
                 Target {
                     id: 0,
-                    shape: Shape::Box,
+                    shape: s.shape.clone(),
                     surface: s.surface,
                     placement: Placement::Fixed(Posed::new(s.bbox)),
                     sphere_centre: [s.bbox.x, s.bbox.y, s.bbox.z],

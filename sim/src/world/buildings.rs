@@ -1,6 +1,7 @@
 //! Buildings: blocks placed clear of the roads around each junction (seeded), or the
 //! `building` polygons of a SUMO polygon file.
 
+use super::mesh::{MeshError, MeshModel};
 use super::net::{parse_shape, RoadMap};
 use crate::geometry::Box3;
 use rand::Rng;
@@ -93,9 +94,73 @@ pub enum PolyError {
     Parse { file: String, message: String },
 }
 
-/// Every `<poly>` whose type contains "building", as its minimum-area enclosing rectangle
-/// extruded to its `height` param (10 m when absent): the caster works on oriented blocks.
-pub fn from_poly_file(path: &Path) -> Result<Vec<Box3>, PolyError> {
+/// A building of a polygon file: its outline (counter-clockwise, no repeated closing point)
+/// extruded from the ground to `height`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Footprint {
+    pub id: String,
+    pub outline: Vec<[f64; 2]>,
+    pub height: f64,
+}
+
+impl Footprint {
+    /// The outline's minimum-area enclosing rectangle, extruded: the block the caster clips
+    /// against first (and the building itself where the outline is that rectangle).
+    pub fn block(&self) -> Box3 {
+        min_area_rect(&self.outline, self.height)
+    }
+
+    /// Whether the outline is its enclosing rectangle (within 1 mm of area): a box will do.
+    pub fn is_rectangle(&self) -> bool {
+        let b = self.block();
+        (polygon_area(&self.outline) - b.l * b.w).abs() <= 1e-3 * (1.0 + b.l + b.w)
+    }
+
+    /// The extruded outline as a mesh in the unit box of `block()` (walls, floor and roof,
+    /// the caps triangulated by ear clipping), `file` naming the source in errors.
+    pub fn prism(&self, file: &str) -> Result<MeshModel, MeshError> {
+        let b = self.block();
+        let (s, c) = b.yaw.sin_cos();
+        // The outline in the block's frame (ground at z = 0).
+        let local: Vec<[f64; 2]> = self.outline.iter().map(|p| [c * (p[0] - b.x) + s * (p[1] - b.y), -s * (p[0] - b.x) + c * (p[1] - b.y)]).collect();
+        let n = local.len() as u32;
+        let flat: Vec<f64> = local.iter().flat_map(|p| [p[0], p[1]]).collect();
+        let cap = earcutr::earcut(&flat, &[], 2).map_err(|e| MeshError::Invalid { file: file.into(), message: format!("building `{}`: outline cannot be triangulated: {e:?}", self.id) })?;
+        if cap.len() < 3 {
+            return Err(MeshError::Invalid { file: file.into(), message: format!("building `{}`: outline encloses no area", self.id) });
+        }
+        let mut verts: Vec<[f64; 3]> = local.iter().map(|p| [p[0], p[1], 0.0]).collect();
+        verts.extend(local.iter().map(|p| [p[0], p[1], self.height]));
+        let mut tris: Vec<[u32; 3]> = Vec::new();
+        for t in cap.chunks(3) {
+            let [a, b, c] = [t[0] as u32, t[1] as u32, t[2] as u32];
+            tris.push([a, c, b]);
+            tris.push([a + n, b + n, c + n]);
+        }
+        for i in 0..n {
+            let j = (i + 1) % n;
+            tris.push([i, j, j + n]);
+            tris.push([i, j + n, i + n]);
+        }
+        super::mesh::from_triangles(format!("building {}", self.id), &verts, tris, file)
+    }
+}
+
+/// Signed area (positive counter-clockwise).
+fn signed_area(p: &[[f64; 2]]) -> f64 {
+    (0..p.len()).map(|i| {
+        let (a, b) = (p[i], p[(i + 1) % p.len()]);
+        a[0] * b[1] - b[0] * a[1]
+    }).sum::<f64>() / 2.0
+}
+
+fn polygon_area(p: &[[f64; 2]]) -> f64 {
+    signed_area(p).abs()
+}
+
+/// Every `<poly>` whose type contains "building", its outline extruded to its `height` param
+/// (10 m when absent).
+pub fn from_poly_file(path: &Path) -> Result<Vec<Footprint>, PolyError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| PolyError::Io { file: file.clone(), source })?;
     let doc = roxmltree::Document::parse(&text).map_err(|e| PolyError::Parse { file: file.clone(), message: e.to_string() })?;
@@ -105,16 +170,27 @@ pub fn from_poly_file(path: &Path) -> Result<Vec<Box3>, PolyError> {
             continue;
         }
         let id = p.attribute("id").unwrap_or("?");
-        let shape = p.attribute("shape").and_then(parse_shape).filter(|s| s.len() >= 3).ok_or_else(|| PolyError::Parse {
-            file: file.clone(),
-            message: format!("poly `{id}`: `shape` must hold at least 3 points `x,y`"),
-        })?;
-        let height = p
-            .children()
-            .filter(|c| c.has_tag_name("param") && c.attribute("key") == Some("height"))
-            .find_map(|c| c.attribute("value")?.parse::<f64>().ok())
-            .unwrap_or(10.0);
-        out.push(min_area_rect(&shape, height));
+        let bad = |message: String| PolyError::Parse { file: file.clone(), message: format!("poly `{id}`: {message}") };
+        let mut outline = p.attribute("shape").and_then(parse_shape).ok_or_else(|| bad("`shape` must hold points `x,y`".into()))?;
+        // SUMO closes shapes by repeating the first point; drop repeats of any kind.
+        outline.dedup();
+        if outline.len() > 1 && outline.first() == outline.last() {
+            outline.pop();
+        }
+        if outline.len() < 3 || !(polygon_area(&outline) > 1e-6) {
+            return Err(bad("`shape` must enclose an area (at least 3 distinct points)".into()));
+        }
+        if signed_area(&outline) < 0.0 {
+            outline.reverse();
+        }
+        let height = match p.children().find(|c| c.has_tag_name("param") && c.attribute("key") == Some("height")) {
+            None => 10.0,
+            Some(c) => match c.attribute("value").and_then(|v| v.parse::<f64>().ok()) {
+                Some(h) if h.is_finite() && h > 0.0 => h,
+                _ => return Err(bad(format!("param `height` must be metres > 0, got `{}`", c.attribute("value").unwrap_or("")))),
+            },
+        };
+        out.push(Footprint { id: id.to_string(), outline, height });
     }
     Ok(out)
 }
@@ -165,6 +241,40 @@ mod tests {
             assert!(k.iter().all(|c| c[1] > 3.2 + ROAD_CLEARANCE) || k.iter().all(|c| c[1] < -3.2 - ROAD_CLEARANCE), "{bx:?}");
             assert!(k.iter().all(|c| c[0] - 1.6 > 1.6 + ROAD_CLEARANCE) || k.iter().all(|c| 1.6 - c[0] > 1.6 + ROAD_CLEARANCE), "{bx:?}");
         }
+    }
+
+    fn poly_file(body: &str) -> (tempfile::TempDir, std::path::PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("b.poly.xml");
+        std::fs::write(&path, format!("<additional>{body}</additional>")).unwrap();
+        (dir, path)
+    }
+
+    #[test]
+    fn outlines_are_closed_counter_clockwise_and_checked() {
+        // Clockwise, closed by repeating the first point.
+        let (_d, p) = poly_file(r#"<poly id="a" type="building" shape="0,0 0,4 4,4 4,0 0,0"><param key="height" value="7.5"/></poly>"#);
+        let f = from_poly_file(&p).unwrap();
+        assert_eq!(f[0].outline, vec![[4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]]);
+        assert!(signed_area(&f[0].outline) > 0.0 && f[0].height == 7.5 && f[0].is_rectangle());
+        let bad = |body: &str| from_poly_file(&poly_file(body).1).unwrap_err().to_string();
+        let e = bad(r#"<poly id="b" type="building" shape="0,0 4,0 4,4"><param key="height" value="-3"/></poly>"#);
+        assert!(e.contains("b.poly.xml") && e.contains("poly `b`") && e.contains("height") && e.contains("-3"), "{e}");
+        let e = bad(r#"<poly id="c" type="building" shape="0,0 4,0 8,0"/>"#);
+        assert!(e.contains("poly `c`") && e.contains("enclose an area"), "{e}");
+    }
+
+    /// The prism of an L: its walls and caps are the outline's, in the block's unit box.
+    #[test]
+    fn prism_of_an_l_has_its_area_and_walls() {
+        let f = Footprint { id: "l".into(), outline: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [1.0, 1.0], [1.0, 3.0], [0.0, 3.0]], height: 5.0 };
+        assert!(!f.is_rectangle());
+        let m = f.prism("test").unwrap();
+        let b = f.block();
+        // Cap triangles (normal along z) sum to twice the L's area (floor and roof), in metres.
+        let area: f64 = m.index.tris.iter().zip(&m.index.normals).filter(|(_, n)| n[0] == 0.0 && n[1] == 0.0).map(|(_, n)| n[2].abs() / 2.0 * b.l * b.w).sum();
+        assert!((area - 2.0 * 6.0).abs() < 1e-5, "{area}");
+        assert_eq!(m.triangles, 2 * 4 + 2 * 6);
     }
 
     #[test]

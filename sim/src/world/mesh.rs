@@ -74,12 +74,19 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
             _ => {}
         }
     }
+    let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    from_triangles(name, &verts, tris, file)
+}
+
+/// A model from triangles over `verts` (any frame), normalised into the unit box; `file`
+/// names the source in errors.
+pub fn from_triangles(name: String, verts: &[[f64; 3]], tris: Vec<[u32; 3]>, file: &str) -> Result<MeshModel, MeshError> {
     if tris.is_empty() {
         return Err(MeshError::Invalid { file: file.into(), message: "no faces".into() });
     }
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
-    for v in &verts {
+    for v in verts {
         for a in 0..3 {
             lo[a] = lo[a].min(v[a]);
             hi[a] = hi[a].max(v[a]);
@@ -97,7 +104,6 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
         .collect();
     let triangles = tris.len();
     let mesh = TriMesh::new(unit, tris).map_err(|e| MeshError::Invalid { file: file.into(), message: format!("{e:?}") })?;
-    let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let index = MeshIndex::new(&mesh);
     Ok(MeshModel { name, mesh, triangles, index })
 }
