@@ -27,6 +27,7 @@ enum Command {
     Check(commands::check::Args),
     Eval(commands::eval::Args),
     Generate(commands::generate::Args),
+    Render(commands::render::Args),
     Train(commands::train::Args),
 }
 
@@ -43,6 +44,7 @@ fn main() -> ExitCode {
         Command::Check(a) => commands::check::main(a),
         Command::Eval(a) => commands::eval::main(a),
         Command::Generate(a) => commands::generate::main(a),
+        Command::Render(a) => commands::render::main(a),
         Command::Train(a) => commands::train::main(a),
     };
     match result {

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod check;
 pub mod eval;
 pub mod generate;
+pub mod render;
 pub mod run;
 pub mod train;
 

@@ -6,6 +6,7 @@
 //! not cast again: they are complete by atomicity and identical by determinism).
 
 pub mod pcd;
+pub mod render;
 
 use crate::export::atomic_write;
 use crate::frames::{self, FrameRecord, ScanStats};
