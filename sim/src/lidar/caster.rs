@@ -60,7 +60,7 @@ pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, tim
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| {
-                let mut scratch = Scratch { best: Best::new(n), stage: vec![MaybeUninit::uninit(); n], mesh: MeshScratch::default(), finish: Finish::new(n) };
+                let mut scratch = Scratch { best: Best::new(n), stage: vec![MaybeUninit::uninit(); n], mesh: MeshScratch::new(isa == Isa::V4), finish: Finish::new(n) };
                 let mut own = vec![MaybeUninit::<Point>::uninit(); COLUMNS_PER_TASK as usize * n];
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
@@ -178,13 +178,15 @@ type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), Ca
 /// Instruction sets `cast_column` is compiled for (chosen at run time). The hot path is
 /// inlined into each, so its loops can use the wider vectors; Rust never fuses a multiply and
 /// an add on its own, so every variant computes the same bits (tested). (An AVX-512 variant
-/// measured no faster than AVX2 here.)
+/// measured no faster than AVX2 here; V4 adds only the hand-written mesh plane test.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
     /// x86-64 baseline (SSE2), or any other architecture.
     Base,
     /// x86-64-v3: AVX2, FMA, BMI.
     V3,
+    /// V3, and the mesh listings tested eight at a time with AVX-512F.
+    V4,
 }
 
 impl Isa {
@@ -201,6 +203,9 @@ impl Isa {
             use std::arch::is_x86_feature_detected as has;
             if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt") {
                 v.push(Isa::V3);
+                if has!("avx512f") {
+                    v.push(Isa::V4);
+                }
             }
         }
         v
@@ -210,12 +215,12 @@ impl Isa {
         match self {
             Isa::Base => cast_column,
             #[cfg(target_arch = "x86_64")]
-            Isa::V3 => |r, j, s, w| {
+            Isa::V3 | Isa::V4 => |r, j, s, w| {
                 // SAFETY: `available` only lists V3 where the CPU has its features.
                 unsafe { cast_column_v3(r, j, s, w) }
             },
             #[cfg(not(target_arch = "x86_64"))]
-            Isa::V3 => cast_column,
+            Isa::V3 | Isa::V4 => cast_column,
         }
     }
 }
@@ -243,14 +248,28 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
     // the loop vectorises).
     let (gz, max_range) = (scene.world.ground_z, spec.max_range);
     let n = rings.len();
-    let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.cos[..n].iter().zip(&rings.sin[..n]));
-    for (((range, target), cos), (rc, rs)) in per_beam {
-        let dz = rc * u[2] + rs * v[2];
-        let r = (gz - o[2]) / dz;
-        let hit = (dz < 0.0) & (r >= 0.0) & (r < max_range);
-        *range = if hit { r } else { max_range };
-        *target = if hit { GROUND } else { NO_HIT };
-        *cos = -dz;
+    if u[2] == 0.0 && v[2] == 1.0 {
+        // A level sensor (the usual mount on flat ground): beam i climbs by its ring's sine,
+        // so the ground is one multiply a beam.
+        let h = gz - o[2];
+        let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.sin[..n].iter().zip(&rings.inv_sin[..n]));
+        for (((range, target), cos), (rs, inv)) in per_beam {
+            let r = h * inv;
+            let hit = (*rs < 0.0) & (r >= 0.0) & (r < max_range);
+            *range = if hit { r } else { max_range };
+            *target = if hit { GROUND } else { NO_HIT };
+            *cos = -rs;
+        }
+    } else {
+        let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.cos[..n].iter().zip(&rings.sin[..n]));
+        for (((range, target), cos), (rc, rs)) in per_beam {
+            let dz = rc * u[2] + rs * v[2];
+            let r = (gz - o[2]) / dz;
+            let hit = (dz < 0.0) & (r >= 0.0) & (r < max_range);
+            *range = if hit { r } else { max_range };
+            *target = if hit { GROUND } else { NO_HIT };
+            *cos = -dz;
+        }
     }
 
     let column = Column { o, u, v, t_pose, max_range: spec.max_range };

@@ -5,7 +5,7 @@
 //! the plane in closed form.
 
 use crate::geometry::Box3;
-use crate::world::mesh_index::{MeshIndex, Trace};
+use crate::world::mesh_index::{Listing, MeshIndex, Trace};
 use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 
@@ -28,6 +28,19 @@ pub const NO_TRIANGLE: u32 = u32::MAX;
 #[derive(Default)]
 pub struct Scratch {
     tans: Vec<f64>,
+    /// Test the listings eight at a time (AVX-512).
+    wide: bool,
+}
+
+impl Scratch {
+    /// The listings tested eight at a time where `wide` and the CPU has AVX-512F.
+    pub fn new(wide: bool) -> Scratch {
+        #[cfg(target_arch = "x86_64")]
+        let wide = wide && std::arch::is_x86_feature_detected!("avx512f");
+        #[cfg(not(target_arch = "x86_64"))]
+        let wide = false;
+        Scratch { tans: Vec::new(), wide }
+    }
 }
 
 /// Slack on a segment's parameter: a beam through the point two triangles share hits both.
@@ -83,28 +96,119 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         if !(reach >= start) {
             return;
         }
-        // Branch-free: each vertex's signed distance to the plane (unit space: the plane's
-        // metric distance times a positive constant), horizontal distance along it (exact for
-        // the points of the plane, so it interpolates along an edge to the cut) and height
-        // above the optical centre; kept are the triangles that straddle the plane and, over
-        // the stretch of the trace they cover, span heights the fan of beams in play reaches.
+        let test = PlaneTest { normal: trace.normal, offset: trace.offset, dir: trace.dir, q_along, inv_len, height: s[2], centre_z: ol[2], start, reach, tan_lo, tan_hi };
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `wide` is only set where the CPU has AVX-512F (`Scratch::for_isa`).
+        let k = if scratch.wide { unsafe { test.pass_avx512(chunk, tris, &mut pass) } } else { test.pass(chunk, tris, &mut pass) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let k = test.pass(chunk, tris, &mut pass);
+        for c in &pass[..k] {
+            cut_triangle(c, &scratch.tans, beams);
+        }
+    }
+}
+
+/// What one chunk's listings are tested against: the column plane's trace (unit space), the
+/// scaling back to horizontal distance and height, and the stretch and fan of beams in play.
+struct PlaneTest {
+    normal: [f64; 2],
+    offset: f64,
+    dir: [f64; 2],
+    q_along: f64,
+    inv_len: f64,
+    height: f64,
+    centre_z: f64,
+    start: f64,
+    reach: f64,
+    tan_lo: f64,
+    tan_hi: f64,
+}
+
+impl PlaneTest {
+    /// Branch-free: each vertex's signed distance to the plane (unit space: the plane's
+    /// metric distance times a positive constant), horizontal distance along it (exact for
+    /// the points of the plane, so it interpolates along an edge to the cut) and height above
+    /// the optical centre; kept (into `pass`, in order; their number returned) are the
+    /// triangles that straddle the plane and, over the stretch of the trace they cover, span
+    /// heights the fan of beams in play reaches.
+    #[inline(always)]
+    fn pass(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], pass: &mut [Cut; CHUNK]) -> usize {
         let mut k = 0;
         for l in chunk {
             let v = &tris[l.tri as usize];
-            let d = v.map(|v| trace.normal[0] * v[0] + trace.normal[1] * v[1] - trace.offset);
-            let t = v.map(|v| (trace.dir[0] * v[0] + trace.dir[1] * v[1] - q_along) * inv_len);
-            let z = v.map(|v| v[2] * s[2] - ol[2]);
+            let d = v.map(|v| self.normal[0] * v[0] + self.normal[1] * v[1] - self.offset);
+            let t = v.map(|v| (self.dir[0] * v[0] + self.dir[1] * v[1] - self.q_along) * self.inv_len);
+            let z = v.map(|v| v[2] * self.height - self.centre_z);
             let straddles = (lo(lo(d[0], d[1]), d[2]) <= 0.0) & (hi(hi(d[0], d[1]), d[2]) >= 0.0);
-            let (t0, t1) = (hi(lo(lo(t[0], t[1]), t[2]), start) - 1e-9, lo(hi(hi(t[0], t[1]), t[2]), reach) + 1e-9);
+            let (t0, t1) = (hi(lo(lo(t[0], t[1]), t[2]), self.start) - 1e-9, lo(hi(hi(t[0], t[1]), t[2]), self.reach) + 1e-9);
             let (z0, z1) = (lo(lo(z[0], z[1]), z[2]), hi(hi(z[0], z[1]), z[2]));
-            let (fan_lo, fan_hi) = (lo(t0 * tan_lo, t1 * tan_lo), hi(t0 * tan_hi, t1 * tan_hi));
+            let (fan_lo, fan_hi) = (lo(t0 * self.tan_lo, t1 * self.tan_lo), hi(t0 * self.tan_hi, t1 * self.tan_hi));
             let slack = 1e-9 * (1.0 + hi(z0.abs(), z1.abs()));
             pass[k] = Cut { tri: l.tri, d, t, z };
             k += (straddles & (t0 <= t1) & (z1 >= fan_lo - slack) & (z0 <= fan_hi + slack)) as usize;
         }
-        for c in &pass[..k] {
-            cut_triangle(c, &scratch.tans, beams);
+        k
+    }
+
+    /// `pass`, eight listings at a time (the same operations in the same order: the same
+    /// bits, tested).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2")]
+    unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], pass: &mut [Cut; CHUNK]) -> usize {
+        use std::arch::x86_64::*;
+        const _: () = assert!(std::mem::size_of::<Listing>() == 8 && std::mem::size_of::<[[f64; 3]; 3]>() == 72);
+        let set = _mm512_set1_pd;
+        let (n0, n1, off) = (set(self.normal[0]), set(self.normal[1]), set(self.offset));
+        let (d0, d1, qa, inv) = (set(self.dir[0]), set(self.dir[1]), set(self.q_along), set(self.inv_len));
+        let (hz, cz) = (set(self.height), set(self.centre_z));
+        let (start, reach, tlo, thi) = (set(self.start), set(self.reach), set(self.tan_lo), set(self.tan_hi));
+        let (eps, one, zero) = (set(1e-9), set(1.0), _mm512_setzero_pd());
+        let base = tris.as_ptr() as *const f64;
+        let mut k = 0;
+        for group in chunk.chunks(8) {
+            let lanes: __mmask8 = ((1u32 << group.len()) - 1) as u8;
+            // The listings' triangle indices (low halves of 8-byte listings), times 9 doubles.
+            // SAFETY: `lanes` masks the load to the group's listings.
+            let raw = unsafe { _mm512_maskz_loadu_epi64(lanes, group.as_ptr() as *const i64) };
+            let idx = _mm256_mullo_epi32(_mm512_cvtepi64_epi32(raw), _mm256_set1_epi32(9));
+            // SAFETY: every unmasked index is a triangle of `tris` (listings index the mesh).
+            let at = |c: i32| unsafe { _mm512_mask_i32gather_pd::<8>(zero, lanes, _mm256_add_epi32(idx, _mm256_set1_epi32(c)), base) };
+            let (x, y, zv) = ([at(0), at(3), at(6)], [at(1), at(4), at(7)], [at(2), at(5), at(8)]);
+            let d: [__m512d; 3] = std::array::from_fn(|i| _mm512_sub_pd(_mm512_add_pd(_mm512_mul_pd(n0, x[i]), _mm512_mul_pd(n1, y[i])), off));
+            let t: [__m512d; 3] = std::array::from_fn(|i| _mm512_mul_pd(_mm512_sub_pd(_mm512_add_pd(_mm512_mul_pd(d0, x[i]), _mm512_mul_pd(d1, y[i])), qa), inv));
+            let z: [__m512d; 3] = std::array::from_fn(|i| _mm512_sub_pd(_mm512_mul_pd(zv[i], hz), cz));
+            let (mn, mx) = (|a: &[__m512d; 3]| _mm512_min_pd(_mm512_min_pd(a[0], a[1]), a[2]), |a: &[__m512d; 3]| _mm512_max_pd(_mm512_max_pd(a[0], a[1]), a[2]));
+            let straddles = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(mn(&d), zero) & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(mx(&d), zero);
+            let t0 = _mm512_sub_pd(_mm512_max_pd(mn(&t), start), eps);
+            let t1 = _mm512_add_pd(_mm512_min_pd(mx(&t), reach), eps);
+            let (z0, z1) = (mn(&z), mx(&z));
+            let fan_lo = _mm512_min_pd(_mm512_mul_pd(t0, tlo), _mm512_mul_pd(t1, tlo));
+            let fan_hi = _mm512_max_pd(_mm512_mul_pd(t0, thi), _mm512_mul_pd(t1, thi));
+            let slack = _mm512_mul_pd(eps, _mm512_add_pd(one, _mm512_max_pd(_mm512_abs_pd(z0), _mm512_abs_pd(z1))));
+            let keep = lanes
+                & straddles
+                & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(t0, t1)
+                & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(z1, _mm512_sub_pd(fan_lo, slack))
+                & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(z0, _mm512_add_pd(fan_hi, slack));
+            if keep == 0 {
+                continue;
+            }
+            let lane = |v: __m512d| {
+                let mut a = [0.0f64; 8];
+                // SAFETY: a holds 8 doubles.
+                unsafe { _mm512_storeu_pd(a.as_mut_ptr(), v) };
+                a
+            };
+            let (dl, tl, zl) = (d.map(lane), t.map(lane), z.map(lane));
+            let mut bits = keep;
+            while bits != 0 {
+                let i = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                pass[k] = Cut { tri: group[i].tri, d: [dl[0][i], dl[1][i], dl[2][i]], t: [tl[0][i], tl[1][i], tl[2][i]], z: [zl[0][i], zl[1][i], zl[2][i]] };
+                k += 1;
+            }
         }
+        k
     }
 }
 

@@ -18,6 +18,13 @@ pub struct MeshScratch {
     mesh: Scratch,
 }
 
+impl MeshScratch {
+    /// `wide`: test mesh listings eight at a time where the CPU can (AVX-512).
+    pub fn new(wide: bool) -> MeshScratch {
+        MeshScratch { beams: Vec::new(), mesh: Scratch::new(wide) }
+    }
+}
+
 /// `h` = the column's horizontal direction (unit).
 #[inline(always)]
 pub fn cast(scene: &RevolutionScene, rings: &Rings, c: &Column, h: [f64; 2], best: &mut Best, mesh: &mut MeshScratch) {
