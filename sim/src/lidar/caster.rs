@@ -5,7 +5,10 @@
 //! Per column: the sensor's frame at the column's instant, the ground plane in closed form,
 //! then the targets: `upright` for a vertical column plane (the usual mount), `tilted`
 //! otherwise; then each beam's nearest hit becomes a point (`measure`) with the ray's own
-//! random draw, into the worker's buffer, and each task's points into the scan's (`output`).
+//! random draw. A task whose predecessors are all in place (`output`) stages each column's
+//! points in cache and streams them straight into the scan; any other writes into its
+//! worker's buffer, moved into the scan in task order. `Isa` picks the build of the column
+//! path for the CPU.
 
 use super::column::{Best, Column, Rings, GROUND, NO_HIT};
 use super::measure::{diffuse, intensity, Measurement};
@@ -280,7 +283,6 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
         tilted::cast(scene, rings, &spec.elevations, &column, best);
     }
 
-    let n = rings.len();
     if w.stream {
         let stage = &mut scratch.stage[..n];
         let mut k = 0;
