@@ -373,10 +373,10 @@ mod tests {
         assert_eq!(below(&[], 0.0, 1.0), (0, 0));
     }
 
-    /// The column walk finds, beam for beam, the hit of parry's per-ray mesh search: same
+    /// The column cut finds, beam for beam, the hit of parry's per-ray mesh search: same
     /// misses, ranges within float rounding of the f32 search, same incidence.
     #[test]
-    fn column_walk_matches_per_beam_search() {
+    fn column_cut_matches_per_beam_search() {
         let model = crate::world::mesh::parse_obj(&sphere_obj(16, 24), "sphere.obj").unwrap();
         let b = Box3 { x: 6.0, y: 1.0, z: 0.75, l: 4.5, w: 1.8, h: 1.5, yaw: 0.3 };
         let (mut hits, mut beams_n, mut differ) = (0, 0, 0);
@@ -391,7 +391,11 @@ mod tests {
                         Beam { ring: i, tan: sin / cos, cos, sin, best: 100.0, triangle: NO_TRIANGLE }
                     })
                     .collect();
-                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut beams, &mut Scratch::default());
+                // The eight-wide plane test (where the CPU has it) finds the same, bit for bit.
+                let mut wide = beams.clone();
+                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut beams, &mut Scratch::new(false));
+                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut wide, &mut Scratch::new(true));
+                assert!(beams.iter().zip(&wide).all(|(a, w)| a.best.to_bits() == w.best.to_bits() && a.triangle == w.triangle), "azimuth {az}");
                 for e in &beams {
                     let d = [e.cos * hl[0], e.cos * hl[1], e.sin];
                     let want = mesh_hit(&model.mesh, &b, ol, d, 100.0);
