@@ -19,6 +19,8 @@ pub enum LoopError {
     Input(#[from] eval::InputError),
     #[error(transparent)]
     Export(#[from] sim::export::ExportError),
+    #[error(transparent)]
+    Render(#[from] sim::dataset::render::RenderError),
     #[error("{path}: {message}")]
     Frames { path: PathBuf, message: String },
     #[error("writing {path}: {source}")]
@@ -88,7 +90,7 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     let png = eval::plot::pr_plot_png(&metrics).map_err(|e| LoopError::Plot(e.to_string()))?;
     write(out, "pr_curve.png", &png)?;
     if let Some(store) = &store {
-        render_busiest(&sim_sc, store, &dir, &records, &detections, out)?;
+        render_busiest(store, &dir, &records, &detections, out)?;
     }
     Ok(LoopReport { dataset: dir, traffic, generated, frames: records.len(), metrics: Some(metrics) })
 }
@@ -96,7 +98,6 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
 /// `bev.png`: the fused bird's-eye view (paper Figure 1 style) of the frame with the most
 /// objects, with the model's detections in red.
 fn render_busiest(
-    sc: &Scenario,
     store: &sim::trajectory::TrajectoryStore,
     dir: &Path,
     records: &[sim::frames::FrameRecord],
@@ -104,19 +105,9 @@ fn render_busiest(
     out: &Path,
 ) -> Result<(), LoopError> {
     let Some((f, dets)) = records.iter().zip(detections).max_by_key(|(f, _)| f.objects.len()) else { return Ok(()) };
-    let rigs = sim::lidar::rig::SensorRig::from_scenario(sc, store).map_err(dataset::DatasetError::from)?;
-    let mut layers = Vec::new();
-    for a in &f.agents {
-        let Some(rig) = rigs.iter().find(|r| r.agent == a.id) else { continue };
-        let path = dir.join(&a.pcd);
-        let bytes = std::fs::read(&path).map_err(|source| LoopError::Io { path: path.clone(), source })?;
-        let points = dataset::pcd::decode(&bytes).map_err(|e| LoopError::Frames { path: path.clone(), message: e.to_string() })?;
-        let world = sim::lidar::undistort::points_to_world(&points, rig, store)
-            .map_err(|e| LoopError::Frames { path, message: e.to_string() })?;
-        layers.push(sim::render::Layer { agent: a.id.clone(), world, times: points.iter().map(|p| p.t).collect() });
-    }
     let world_dets: Vec<_> = dets.boxes.iter().map(|b| b.from_frame(&f.ego_pose_aligned)).collect();
-    if let Some((_, png)) = sim::render::frame_pngs(f, &layers, Some(&world_dets)).into_iter().find(|(n, _)| n == "fused") {
+    let pngs = sim::dataset::render::render_saved(dir, store, f, Some(&world_dets))?;
+    if let Some((_, png)) = pngs.into_iter().find(|(n, _)| n == "fused") {
         write(out, "bev.png", &png)?;
     }
     Ok(())

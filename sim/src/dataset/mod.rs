@@ -184,8 +184,8 @@ fn render_frame(
     };
     let mut layers = Vec::new();
     for (c, pts) in plan.contributions.iter().zip(clouds) {
-        let world = lidar::undistort::points_to_world(pts, &rigs[c.rig], store).map_err(lidar::CastError::from)?;
-        layers.push(crate::render::Layer { agent: rigs[c.rig].agent.clone(), world, times: pts.iter().map(|p| p.t).collect() });
+        let rig = &rigs[c.rig];
+        layers.push(crate::render::Layer::new(&rig.agent, pts, |t| rig.pose_at(store, t)).map_err(lidar::CastError::from)?);
     }
     for (name, png) in crate::render::frame_pngs(record, &layers, None) {
         let path = dir.join("render").join(format!("{:06}_{name}.png", record.frame));

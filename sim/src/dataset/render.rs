@@ -39,15 +39,21 @@ impl SavedDataset {
     /// The PNGs of frame record `f` (one per agent and `fused`), with `detections` (world
     /// frame) drawn in red where given.
     pub fn render(&self, f: &FrameRecord, detections: Option<&[Box3]>) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
-        let mut layers = Vec::new();
-        for a in &f.agents {
-            let path = self.dir.join(&a.pcd);
-            let bytes = std::fs::read(&path).map_err(|source| DatasetError::Io { path: path.clone(), source })?;
-            let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
-            let world = crate::lidar::undistort::points_in_frame(&points, |t| a.sensor_pose_at(&self.store, t).map_err(|e| (t, e)), None)
-                .map_err(|(t, e)| RenderError::Pose { path: self.dir.join("trajectories.csv"), agent: a.id.clone(), t, message: e.to_string() })?;
-            layers.push(Layer { agent: a.id.clone(), world, times: points.iter().map(|p| p.t).collect() });
-        }
-        Ok(frame_pngs(f, &layers, detections))
+        render_saved(&self.dir, &self.store, f, detections)
     }
+}
+
+/// The PNGs of frame record `f` of the dataset in `dir` (its agents' PCDs read back and moved
+/// with their sensors' poses from `store`), with `detections` (world frame) in red where given.
+pub fn render_saved(dir: &Path, store: &TrajectoryStore, f: &FrameRecord, detections: Option<&[Box3]>) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
+    let mut layers = Vec::new();
+    for a in &f.agents {
+        let path = dir.join(&a.pcd);
+        let bytes = std::fs::read(&path).map_err(|source| DatasetError::Io { path: path.clone(), source })?;
+        let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
+        let layer = Layer::new(&a.id, &points, |t| a.sensor_pose_at(store, t).map_err(|e| (t, e)))
+            .map_err(|(t, e)| RenderError::Pose { path: dir.join("trajectories.csv"), agent: a.id.clone(), t, message: e.to_string() })?;
+        layers.push(layer);
+    }
+    Ok(frame_pngs(f, &layers, detections))
 }

@@ -13,6 +13,15 @@ pub struct Layer {
     pub times: Vec<f64>,
 }
 
+impl Layer {
+    /// `agent`'s points (sensor frame at their own times) moved into the world, each with
+    /// `sensor_pose_at` its own time.
+    pub fn new<E>(agent: &str, points: &[crate::lidar::scan::Point], sensor_pose_at: impl Fn(f64) -> Result<crate::geometry::Pose, E>) -> Result<Layer, E> {
+        let world = crate::lidar::undistort::points_in_frame(points, sensor_pose_at, None)?;
+        Ok(Layer { agent: agent.to_string(), world, times: points.iter().map(|p| p.t).collect() })
+    }
+}
+
 /// Metres per pixel and half-width of the view (m).
 const RESOLUTION: f64 = 0.1;
 const HALF_EXTENT: f64 = 60.0;
