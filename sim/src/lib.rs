@@ -5,10 +5,11 @@
 //! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
 //! - `trajectory`: the trajectory store and the one pose interpolation rule.
 //! - `geometry`: boxes, poses, angle wrapping.
-//! - `world`: static geometry (ground, buildings, poles) and object shapes (meshes, boxes).
+//! - `world`: static geometry (ground, buildings as blocks or extruded polygon outlines, poles)
+//!   and object shapes (meshes indexed by the planes that cut them, boxes).
 //! - `lidar`: rotating LiDARs cast column by column at each column's own firing time.
 //! - `frames`: which revolutions make a frame, and its ground truth.
-//! - `dataset`: the native dataset writer (PCD, frames.jsonl), resumable.
+//! - `dataset`: the native dataset writer (PCD, frames.jsonl), resumable; renders of a saved one.
 //! - `render`: bird's-eye-view PNGs of a frame.
 //! - `export`: atomic writes, trajectories.csv (written and read back), and the OPV2V / CoSense3D
 //!   exports.

@@ -1,5 +1,9 @@
-//! The world the sensors see: flat ground, static blocks (buildings, RSU poles) and the shape
-//! of every moving object (a shared mesh scaled to its box, or the box itself). Built once.
+//! The world the sensors see: flat ground, static blocks (buildings, RSU poles; a polygon
+//! building is a prism mesh in its block) and the shape of every moving object (a shared mesh
+//! scaled to its box, or the box itself). Built once.
+//!
+//! - `buildings`: generated blocks, or a SUMO polygon file's outlines; `net`: the road map.
+//! - `mesh`: OBJ models in the unit box; `mesh_index`: their triangles by the planes that cut them.
 
 pub mod buildings;
 pub mod mesh;
