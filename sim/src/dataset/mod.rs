@@ -106,15 +106,14 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
         // The frame's revolutions, one per agent, cast side by side (each also splits its
         // columns over idle threads); a revolution already on disk is read back instead.
         let paths: Vec<PathBuf> = plan.contributions.iter().map(|c| dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame))).collect();
-        let jobs: Vec<(&frames::Contribution, &PathBuf, Vec<lidar::scan::Point>)> =
-            plan.contributions.iter().zip(&paths).map(|(c, p)| (c, p, if p.is_file() { Vec::new() } else { spare.pop().unwrap_or_default() })).collect();
+        // A spare buffer for each revolution to cast; None for one already on disk.
+        let jobs: Vec<(&frames::Contribution, Option<Vec<lidar::scan::Point>>)> =
+            plan.contributions.iter().zip(&paths).map(|(c, p)| (c, (!p.is_file()).then(|| spare.pop().unwrap_or_default()))).collect();
         let started = std::time::Instant::now();
         let cast: Vec<Result<Option<Vec<lidar::scan::Point>>, DatasetError>> = jobs
             .into_par_iter()
-            .map(|(c, path, buffer)| {
-                if path.is_file() {
-                    return Ok(None);
-                }
+            .map(|(c, buffer)| {
+                let Some(buffer) = buffer else { return Ok(None) };
                 Ok(Some(lidar::cast_into(world, store, &rigs[c.rig], c.revolution, sc.lidar.timing, sc.seed, buffer)?.points))
             })
             .collect();
