@@ -23,23 +23,22 @@ pub struct Beam {
 
 pub const NO_TRIANGLE: u32 = u32::MAX;
 
-/// Per-query buffers: the beams' tans, contiguous (for the branch-free counts in
-/// `cut_triangle`).
+/// Per-query buffers: the beams in play for the chunk at hand.
 #[derive(Default)]
 pub struct Scratch {
-    tans: Vec<f64>,
-    /// Test the listings eight at a time (AVX-512).
+    play: Vec<u32>,
+    /// Test the listings and their cuts eight at a time (AVX-512).
     wide: bool,
 }
 
 impl Scratch {
-    /// The listings tested eight at a time where `wide` and the CPU has AVX-512F.
+    /// Eight at a time where `wide` and the CPU has AVX-512 (F, VL).
     pub fn new(wide: bool) -> Scratch {
         #[cfg(target_arch = "x86_64")]
-        let wide = wide && std::arch::is_x86_feature_detected!("avx512f");
+        let wide = wide && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl");
         #[cfg(not(target_arch = "x86_64"))]
         let wide = false;
-        Scratch { tans: Vec::new(), wide }
+        Scratch { play: Vec::new(), wide }
     }
 }
 
@@ -53,9 +52,10 @@ const CHUNK: usize = 16;
 /// direction in the box frame, `[s0, s1]` the trace's horizontal span over the footprint.
 /// The index lists the triangles the plane can cut, in the order they begin along the trace;
 /// each listing that straddles the plane and spans the heights the beams still reach gives a
-/// segment in the plane (horizontal distance, height), and each beam, a ray in the plane,
-/// takes its nearest crossing (on an exact tie, the lower triangle index). Stops once the
-/// listings begin beyond where any beam can still find a nearer one.
+/// segment in the plane (horizontal distance, height), and each beam in play, a ray in the
+/// plane, takes its nearest crossing (on an exact tie, the lower triangle index: the result
+/// does not depend on the order the segments are tested in). Stops once the listings begin
+/// beyond where any beam can still find a nearer one.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: f64, s1: f64, beams: &mut [Beam], scratch: &mut Scratch) {
@@ -71,13 +71,11 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
     if list.is_empty() {
         return;
     }
-    scratch.tans.clear();
-    scratch.tans.extend(beams.iter().map(|b| b.tan));
     let ta = s0.max(0.0);
     // Along the trace (unit space): the point at horizontal distance t lies at q_along + t e_len.
     let (q_along, e_len) = (trace.dir[0] * q[0] + trace.dir[1] * q[1], e[0].hypot(e[1]));
     let tris = &index.tris;
-    let mut pass = [Cut::default(); CHUNK];
+    let mut segments = Segments::default();
     let inv_len = 1.0 / e_len;
     for chunk in list.chunks(CHUNK) {
         // The chunk's triangles begin no nearer than `start` along the trace.
@@ -85,12 +83,14 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         // How far (horizontally) the beams still in play can find a nearer surface, and the
         // least and greatest tan among them: a beam whose best hit is nearer is done.
         let (mut reach, mut tan_lo, mut tan_hi) = (f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-        for b in beams.iter() {
+        scratch.play.clear();
+        for (i, b) in beams.iter().enumerate() {
             let r = lo(b.best * b.cos, s1);
             if r >= start {
                 reach = hi(reach, r);
                 tan_lo = lo(tan_lo, b.tan);
                 tan_hi = hi(tan_hi, b.tan);
+                scratch.play.push(i as u32);
             }
         }
         if !(reach >= start) {
@@ -98,13 +98,16 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         }
         let test = PlaneTest { normal: trace.normal, offset: trace.offset, dir: trace.dir, q_along, inv_len, height: s[2], centre_z: ol[2], start, reach, tan_lo, tan_hi };
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `wide` is only set where the CPU has AVX-512F (`Scratch::for_isa`).
-        let k = if scratch.wide { unsafe { test.pass_avx512(chunk, tris, &mut pass) } } else { test.pass(chunk, tris, &mut pass) };
-        #[cfg(not(target_arch = "x86_64"))]
-        let k = test.pass(chunk, tris, &mut pass);
-        for c in &pass[..k] {
-            cut_triangle(c, &scratch.tans, beams);
+        if scratch.wide {
+            // SAFETY: `wide` is only set where the CPU has AVX-512F and VL (`Scratch::new`).
+            unsafe {
+                test.pass_avx512(chunk, tris, &mut segments);
+                segments.cut_avx512(&scratch.play, beams);
+            }
+            continue;
         }
+        test.pass(chunk, tris, &mut segments);
+        segments.cut(&scratch.play, beams);
     }
 }
 
@@ -124,16 +127,33 @@ struct PlaneTest {
     tan_hi: f64,
 }
 
+/// The segments one chunk's triangles cut from the column plane, as the beams are tested
+/// against them (one array per quantity, so eight at a time load as vectors). Segment
+/// `a + u (c - a)` in (horizontal distance, height), both ends scaled by `scale > 0`:
+/// `a`, `d = c - a`, `cross = a x d` and the triangle.
+#[derive(Default)]
+#[repr(C, align(64))]
+struct Segments {
+    a0: [f64; CHUNK],
+    a1: [f64; CHUNK],
+    d0: [f64; CHUNK],
+    d1: [f64; CHUNK],
+    scale: [f64; CHUNK],
+    cross: [f64; CHUNK],
+    tri: [u32; CHUNK],
+    n: usize,
+}
+
 impl PlaneTest {
     /// Branch-free: each vertex's signed distance to the plane (unit space: the plane's
     /// metric distance times a positive constant), horizontal distance along it (exact for
     /// the points of the plane, so it interpolates along an edge to the cut) and height above
-    /// the optical centre; kept (into `pass`, in order; their number returned) are the
-    /// triangles that straddle the plane and, over the stretch of the trace they cover, span
-    /// heights the fan of beams in play reaches.
+    /// the optical centre; kept (their segments into `out`, in order) are the triangles that
+    /// straddle the plane and, over the stretch of the trace they cover, span heights the fan
+    /// of beams in play reaches.
     #[inline(always)]
-    fn pass(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], pass: &mut [Cut; CHUNK]) -> usize {
-        let mut k = 0;
+    fn pass(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
+        out.n = 0;
         for l in chunk {
             let v = &tris[l.tri as usize];
             let d = v.map(|v| self.normal[0] * v[0] + self.normal[1] * v[1] - self.offset);
@@ -144,17 +164,17 @@ impl PlaneTest {
             let (z0, z1) = (lo(lo(z[0], z[1]), z[2]), hi(hi(z[0], z[1]), z[2]));
             let (fan_lo, fan_hi) = (lo(t0 * self.tan_lo, t1 * self.tan_lo), hi(t0 * self.tan_hi, t1 * self.tan_hi));
             let slack = 1e-9 * (1.0 + hi(z0.abs(), z1.abs()));
-            pass[k] = Cut { tri: l.tri, d, t, z };
-            k += (straddles & (t0 <= t1) & (z1 >= fan_lo - slack) & (z0 <= fan_hi + slack)) as usize;
+            if straddles & (t0 <= t1) & (z1 >= fan_lo - slack) & (z0 <= fan_hi + slack) {
+                out.push(l.tri, d, t, z);
+            }
         }
-        k
     }
 
     /// `pass`, eight listings at a time (the same operations in the same order: the same
-    /// bits, tested).
+    /// segments, bit for bit, tested).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2")]
-    unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], pass: &mut [Cut; CHUNK]) -> usize {
+    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
         use std::arch::x86_64::*;
         const _: () = assert!(std::mem::size_of::<Listing>() == 8 && std::mem::size_of::<[[f64; 3]; 3]>() == 72);
         let set = _mm512_set1_pd;
@@ -164,13 +184,14 @@ impl PlaneTest {
         let (start, reach, tlo, thi) = (set(self.start), set(self.reach), set(self.tan_lo), set(self.tan_hi));
         let (eps, one, zero) = (set(1e-9), set(1.0), _mm512_setzero_pd());
         let base = tris.as_ptr() as *const f64;
-        let mut k = 0;
+        out.n = 0;
         for group in chunk.chunks(8) {
             let lanes: __mmask8 = ((1u32 << group.len()) - 1) as u8;
             // The listings' triangle indices (low halves of 8-byte listings), times 9 doubles.
             // SAFETY: `lanes` masks the load to the group's listings.
             let raw = unsafe { _mm512_maskz_loadu_epi64(lanes, group.as_ptr() as *const i64) };
-            let idx = _mm256_mullo_epi32(_mm512_cvtepi64_epi32(raw), _mm256_set1_epi32(9));
+            let tri = _mm512_cvtepi64_epi32(raw);
+            let idx = _mm256_mullo_epi32(tri, _mm256_set1_epi32(9));
             // SAFETY: every unmasked index is a triangle of `tris` (listings index the mesh).
             let at = |c: i32| unsafe { _mm512_mask_i32gather_pd::<8>(zero, lanes, _mm256_add_epi32(idx, _mm256_set1_epi32(c)), base) };
             let (x, y, zv) = ([at(0), at(3), at(6)], [at(1), at(4), at(7)], [at(2), at(5), at(8)]);
@@ -185,93 +206,171 @@ impl PlaneTest {
             let fan_lo = _mm512_min_pd(_mm512_mul_pd(t0, tlo), _mm512_mul_pd(t1, tlo));
             let fan_hi = _mm512_max_pd(_mm512_mul_pd(t0, thi), _mm512_mul_pd(t1, thi));
             let slack = _mm512_mul_pd(eps, _mm512_add_pd(one, _mm512_max_pd(_mm512_abs_pd(z0), _mm512_abs_pd(z1))));
+            // Which side of the plane each vertex lies on (d >= 0), and the vertex alone on
+            // its side (`Segments::push`'s choice, by masks).
+            let side = d.map(|v| _mm512_cmp_pd_mask::<_CMP_GE_OQ>(v, zero));
+            let (eq01, eq02) = (!(side[0] ^ side[1]), !(side[0] ^ side[2]));
+            let lone2 = eq01;
+            let lone1 = !eq01 & eq02;
+            let lone0 = !eq01 & !eq02;
             let keep = lanes
                 & straddles
+                & !(eq01 & eq02)
                 & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(t0, t1)
                 & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(z1, _mm512_sub_pd(fan_lo, slack))
                 & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(z0, _mm512_add_pd(fan_hi, slack));
             if keep == 0 {
                 continue;
             }
-            let lane = |v: __m512d| {
-                let mut a = [0.0f64; 8];
-                // SAFETY: a holds 8 doubles.
-                unsafe { _mm512_storeu_pd(a.as_mut_ptr(), v) };
-                a
+            // lone, and the other two (p, q) = (1, 2), (0, 2) or (0, 1).
+            let pick_l = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone0, _mm512_mask_blend_pd(lone1, v[2], v[1]), v[0]);
+            let pick_p = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone0, v[0], v[1]);
+            let pick_q = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone2, v[2], v[1]);
+            let side_l = (lone0 & side[0]) | (lone1 & side[1]) | (lone2 & side[2]);
+            let sign = _mm512_mask_blend_pd(side_l, set(-1.0), one);
+            let (dl, tl, zl) = (_mm512_mul_pd(pick_l(&d), sign), pick_l(&t), pick_l(&z));
+            let end = |dk: __m512d, tk: __m512d, zk: __m512d| {
+                let dk = _mm512_mul_pd(dk, sign);
+                [_mm512_sub_pd(_mm512_mul_pd(dl, tk), _mm512_mul_pd(dk, tl)), _mm512_sub_pd(_mm512_mul_pd(dl, zk), _mm512_mul_pd(dk, zl)), _mm512_sub_pd(dl, dk)]
             };
-            let (dl, tl, zl) = (d.map(lane), t.map(lane), z.map(lane));
-            let mut bits = keep;
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                pass[k] = Cut { tri: group[i].tri, d: [dl[0][i], dl[1][i], dl[2][i]], t: [tl[0][i], tl[1][i], tl[2][i]], z: [zl[0][i], zl[1][i], zl[2][i]] };
-                k += 1;
+            let ea = end(pick_p(&d), pick_p(&t), pick_p(&z));
+            let ec = end(pick_q(&d), pick_q(&t), pick_q(&z));
+            let a = [_mm512_mul_pd(ea[0], ec[2]), _mm512_mul_pd(ea[1], ec[2])];
+            let c = [_mm512_mul_pd(ec[0], ea[2]), _mm512_mul_pd(ec[1], ea[2])];
+            let scale = _mm512_mul_pd(ea[2], ec[2]);
+            let dv = [_mm512_sub_pd(c[0], a[0]), _mm512_sub_pd(c[1], a[1])];
+            let cross = _mm512_sub_pd(_mm512_mul_pd(a[0], dv[1]), _mm512_mul_pd(a[1], dv[0]));
+            let n = out.n;
+            // SAFETY: at most 8 of a group are stored from n, and n + 8 <= CHUNK as a chunk
+            // holds at most CHUNK listings, in groups of 8.
+            unsafe {
+                _mm512_mask_compressstoreu_pd(out.a0.as_mut_ptr().add(n), keep, a[0]);
+                _mm512_mask_compressstoreu_pd(out.a1.as_mut_ptr().add(n), keep, a[1]);
+                _mm512_mask_compressstoreu_pd(out.d0.as_mut_ptr().add(n), keep, dv[0]);
+                _mm512_mask_compressstoreu_pd(out.d1.as_mut_ptr().add(n), keep, dv[1]);
+                _mm512_mask_compressstoreu_pd(out.scale.as_mut_ptr().add(n), keep, scale);
+                _mm512_mask_compressstoreu_pd(out.cross.as_mut_ptr().add(n), keep, cross);
+                _mm256_mask_compressstoreu_epi32(out.tri.as_mut_ptr().add(n) as *mut i32, keep, tri);
+            }
+            out.n = n + keep.count_ones() as usize;
+        }
+    }
+}
+
+impl Segments {
+    /// The segment triangle `tri` cuts from the plane, given its vertices' signed distances
+    /// `d` to it, horizontal distances `t` and heights `z`; nothing when no vertex lies
+    /// strictly on the other side from the rest (d >= 0 counts as one side).
+    #[inline(always)]
+    fn push(&mut self, tri: u32, d: [f64; 3], t: [f64; 3], z: [f64; 3]) {
+        let side = d.map(|d| d >= 0.0);
+        if side[0] == side[1] && side[1] == side[2] {
+            return;
+        }
+        // The vertex alone on its side, and the other two: the plane cuts the edges from it.
+        let lone = if side[0] == side[1] { 2 } else if side[0] == side[2] { 1 } else { 0 };
+        let (p, q) = [(1, 2), (0, 2), (0, 1)][lone];
+        let sign = if side[lone] { 1.0 } else { -1.0 };
+        // End e = (X, Z) / W with W = |d_lone - d_other| > 0.
+        let dl = d[lone] * sign;
+        let end = |o: usize| {
+            let dk = d[o] * sign;
+            [dl * t[o] - dk * t[lone], dl * z[o] - dk * z[lone], dl - dk]
+        };
+        let (ea, ec) = (end(p), end(q));
+        // Scaled by W_a W_c (> 0): A = a W_a W_c, C = c W_a W_c.
+        let (a, c) = ([ea[0] * ec[2], ea[1] * ec[2]], [ec[0] * ea[2], ec[1] * ea[2]]);
+        let dv = [c[0] - a[0], c[1] - a[1]];
+        let n = self.n;
+        self.a0[n] = a[0];
+        self.a1[n] = a[1];
+        self.d0[n] = dv[0];
+        self.d1[n] = dv[1];
+        self.scale[n] = ea[2] * ec[2];
+        self.cross[n] = a[0] * dv[1] - a[1] * dv[0];
+        self.tri[n] = tri;
+        self.n = n + 1;
+    }
+
+    /// Each beam in play (indices into `beams`) against every segment: where it crosses one
+    /// nearer than its best, that becomes its best. No division unless a beam passes.
+    #[inline(always)]
+    fn cut(&self, play: &[u32], beams: &mut [Beam]) {
+        for &i in play {
+            let beam = &mut beams[i as usize];
+            for s in 0..self.n {
+                // Beam (cos, sin) r meets a + u d at r = cross(a, d) / den, u = num / den.
+                let den = beam.cos * self.d1[s] - beam.sin * self.d0[s];
+                let num = self.a0[s] * beam.sin - self.a1[s] * beam.cos;
+                // With den's sign folded in: u in [-slack, 1 + slack], range in (0, best].
+                let (den, num, cross) = if den < 0.0 { (-den, -num, -self.cross[s]) } else { (den, num, self.cross[s]) };
+                let scaled = self.scale[s] * den;
+                let inside = (num >= -SEGMENT_SLACK * den) & (num <= (1.0 + SEGMENT_SLACK) * den) & (cross > 0.0) & (den > 0.0);
+                if inside & (cross <= beam.best * scaled * (1.0 + 1e-12)) {
+                    beam.take(cross / scaled, self.tri[s]);
+                }
             }
         }
-        k
     }
-}
 
-/// A triangle the plane cuts: its vertices' signed distances to the plane, horizontal
-/// distances along it and heights.
-#[derive(Clone, Copy, Default)]
-struct Cut {
-    tri: u32,
-    d: [f64; 3],
-    t: [f64; 3],
-    z: [f64; 3],
-}
-
-/// A cut triangle against the beams: its segment in the plane, and each beam whose elevation
-/// lies between the segment's ends crossing it. The ends are kept homogeneous (each scaled by
-/// its positive interpolation denominator), so the per-beam tests take no division: a beam's
-/// range is divided out only where it passes them.
-#[inline(always)]
-fn cut_triangle(c: &Cut, tans: &[f64], beams: &mut [Beam]) {
-    let side = c.d.map(|d| d >= 0.0);
-    if side[0] == side[1] && side[1] == side[2] {
-        return;
-    }
-    // The vertex alone on its side, and the other two: the plane cuts the edges from it.
-    let lone = if side[0] == side[1] { 2 } else if side[0] == side[2] { 1 } else { 0 };
-    let (p, q) = [(1, 2), (0, 2), (0, 1)][lone];
-    let sign = if side[lone] { 1.0 } else { -1.0 };
-    // End e = (X, Z) / W with W = |d_lone - d_other| > 0.
-    let end = |o: usize| {
-        let (dl, dk) = (c.d[lone] * sign, c.d[o] * sign);
-        [dl * c.t[o] - dk * c.t[lone], dl * c.z[o] - dk * c.z[lone], dl - dk]
-    };
-    let (ea, ec) = (end(p), end(q));
-    // Scaled by W_a W_c (> 0): A = a W_a W_c, C = c W_a W_c.
-    let (a, cc) = ([ea[0] * ec[2], ea[1] * ec[2]], [ec[0] * ea[2], ec[1] * ea[2]]);
-    let scale = ea[2] * ec[2];
-    let d = [cc[0] - a[0], cc[1] - a[1]];
-    // Only the beams whose elevation lies between the segment's ends (seen from the centre).
-    let (first, last) = if beams.len() > 4 && ea[0] > 0.0 && ec[0] > 0.0 {
-        let (ta, tc) = (ea[1] / ea[0], ec[1] / ec[0]);
-        let (l, h) = (lo(ta, tc), hi(ta, tc));
-        let slack = 1e-9 * (1.0 + hi(h.abs(), l.abs()));
-        below(tans, l - slack, h + slack)
-    } else {
-        (0, beams.len())
-    };
-    let t = c.tri;
-    // Beam (cos, sin) r meets a + u (c - a) at r = cross(a, d) / den, u = num / den.
-    let cross_a = a[0] * d[1] - a[1] * d[0];
-    for beam in &mut beams[first..last] {
-        let den = beam.cos * d[1] - beam.sin * d[0];
-        let num = a[0] * beam.sin - a[1] * beam.cos;
-        // With den's sign folded in: u in [-slack, 1 + slack], range in (0, best].
-        let (den, num, cross) = if den < 0.0 { (-den, -num, -cross_a) } else { (den, num, cross_a) };
-        let inside = (num >= -SEGMENT_SLACK * den) & (num <= (1.0 + SEGMENT_SLACK) * den) & (cross > 0.0);
-        if !(inside & (den > 0.0) & (cross <= beam.best * (scale * den) * (1.0 + 1e-12))) {
-            continue;
+    /// `cut`, eight segments at a time (the same operations: the same bits, tested).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    unsafe fn cut_avx512(&self, play: &[u32], beams: &mut [Beam]) {
+        use std::arch::x86_64::*;
+        let set = _mm512_set1_pd;
+        let (zero, lo_slack, hi_slack, tie) = (_mm512_setzero_pd(), set(-SEGMENT_SLACK), set(1.0 + SEGMENT_SLACK), set(1.0 + 1e-12));
+        let mut g = 0;
+        while g < self.n {
+            let lanes: __mmask8 = ((1u32 << (self.n - g).min(8)) - 1) as u8;
+            // SAFETY: g + 8 <= CHUNK (n <= CHUNK, g a multiple of 8 below n); lanes past n are
+            // masked off.
+            let load = |a: &[f64; CHUNK]| unsafe { _mm512_loadu_pd(a.as_ptr().add(g)) };
+            let (a0, a1, d0, d1, scale, cross) = (load(&self.a0), load(&self.a1), load(&self.d0), load(&self.d1), load(&self.scale), load(&self.cross));
+            for &i in play {
+                let beam = &mut beams[i as usize];
+                let (c, s) = (set(beam.cos), set(beam.sin));
+                let den = _mm512_sub_pd(_mm512_mul_pd(c, d1), _mm512_mul_pd(s, d0));
+                let num = _mm512_sub_pd(_mm512_mul_pd(a0, s), _mm512_mul_pd(a1, c));
+                let flip = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(den, zero);
+                // -x as 0 - x would turn -0 into +0: negate by the sign bit, as scalar `-` does.
+                let den = _mm512_mask_xor_pd(den, flip, den, set(-0.0));
+                let num = _mm512_mask_xor_pd(num, flip, num, set(-0.0));
+                let cr = _mm512_mask_xor_pd(cross, flip, cross, set(-0.0));
+                let scaled = _mm512_mul_pd(scale, den);
+                let pass = lanes
+                    & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(num, _mm512_mul_pd(lo_slack, den))
+                    & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(num, _mm512_mul_pd(hi_slack, den))
+                    & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(cr, zero)
+                    & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(den, zero)
+                    & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(cr, _mm512_mul_pd(_mm512_mul_pd(set(beam.best), scaled), tie));
+                if pass == 0 {
+                    continue;
+                }
+                let mut range = [0.0f64; 8];
+                // SAFETY: range holds 8 doubles.
+                unsafe { _mm512_storeu_pd(range.as_mut_ptr(), _mm512_div_pd(cr, scaled)) };
+                let mut bits = pass;
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    beam.take(range[k], self.tri[g + k]);
+                }
+            }
+            g += 8;
         }
-        let range = cross / (scale * den);
-        let nearer = (range < beam.best) | ((range == beam.best) & (beam.triangle != NO_TRIANGLE) & (t < beam.triangle));
+    }
+}
+
+impl Beam {
+    /// A crossing of triangle `t` at `range`: taken when nearer (an exact tie goes to the lower
+    /// triangle index; a surface other than this mesh keeps a tie).
+    #[inline(always)]
+    fn take(&mut self, range: f64, t: u32) {
+        let nearer = (range < self.best) | ((range == self.best) & (self.triangle != NO_TRIANGLE) & (t < self.triangle));
         if range > 0.0 && nearer {
-            beam.best = range;
-            beam.triangle = t;
+            self.best = range;
+            self.triangle = t;
         }
     }
 }
@@ -286,19 +385,6 @@ fn lo(a: f64, b: f64) -> f64 {
 #[inline(always)]
 fn hi(a: f64, b: f64) -> f64 {
     if a > b { a } else { b }
-}
-
-/// For ascending `tans` and `lo <= hi`: the number of tans below `lo` and the number at most
-/// `hi`, i.e. `partition_point(|t| t < lo)` and `partition_point(|t| t <= hi)`, counted
-/// branch-free (a few beams: cheaper than two binary searches' dependent loads).
-#[inline(always)]
-fn below(tans: &[f64], lo: f64, hi: f64) -> (usize, usize) {
-    let (mut a, mut b) = (0usize, 0usize);
-    for t in tans {
-        a += (*t < lo) as usize;
-        b += (*t <= hi) as usize;
-    }
-    (a, b)
 }
 
 /// |cos| of the incidence of a beam (local direction `d`) on triangle `t` of a mesh scaled to `b`.
@@ -358,19 +444,6 @@ mod tests {
             }
         }
         s
-    }
-
-    #[test]
-    fn counts_are_the_partition_points() {
-        let tans = [-0.4, -0.2, -0.2, -0.1, 0.0, 0.0, 0.05, 0.3];
-        for lo in [-1.0, -0.4, -0.3, -0.2, -0.15, 0.0, 0.01, 0.3, 0.5] {
-            for hi in [-0.4, -0.2, -0.1, 0.0, 0.04, 0.3, 1.0] {
-                if lo <= hi {
-                    assert_eq!(below(&tans, lo, hi), (tans.partition_point(|t| *t < lo), tans.partition_point(|t| *t <= hi)), "{lo} {hi}");
-                }
-            }
-        }
-        assert_eq!(below(&[], 0.0, 1.0), (0, 0));
     }
 
     /// The column cut finds, beam for beam, the hit of parry's per-ray mesh search: same
