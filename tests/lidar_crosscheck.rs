@@ -71,8 +71,12 @@ fn every_instruction_set_variant_casts_the_same_bits() {
         let scene = sim::lidar::scene::RevolutionScene::new(&world, &store, rig, 4);
         let scans: Vec<_> = isas.iter().map(|&isa| cast_with(isa, &scene, rig, 4, Timing::Exact, 3, Vec::new()).unwrap()).collect();
         assert!(scans[0].points.iter().filter(|p| p.object != 0).count() > 100, "{}: few object points", rig.agent);
+        // Bit for bit (== on floats would let -0 pass for +0).
+        let bits = |s: &sim::lidar::scan::Scan| -> Vec<[u64; 6]> {
+            s.points.iter().map(|p| [p.xyz[0].to_bits() as u64, p.xyz[1].to_bits() as u64, p.xyz[2].to_bits() as u64, p.intensity.to_bits() as u64, p.t.to_bits(), (p.ring as u64) << 32 | p.object as u64]).collect()
+        };
         for (isa, s) in isas.iter().zip(&scans) {
-            assert!(s == &scans[0], "{}: {isa:?} differs from {:?}", rig.agent, isas[0]);
+            assert!(bits(s) == bits(&scans[0]), "{}: {isa:?} differs from {:?}", rig.agent, isas[0]);
         }
     }
 }

@@ -180,15 +180,16 @@ type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), Ca
 
 /// Instruction sets `cast_column` is compiled for (chosen at run time). The hot path is
 /// inlined into each, so its loops can use the wider vectors; Rust never fuses a multiply and
-/// an add on its own, so every variant computes the same bits (tested). (An AVX-512 variant
-/// measured no faster than AVX2 here; V4 adds only the hand-written mesh plane test.)
+/// an add on its own, so every variant computes the same bits (tested). (Compiling the column
+/// path for AVX-512 alone measured no faster than AVX2; V4 adds hand-written AVX-512 kernels.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
     /// x86-64 baseline (SSE2), or any other architecture.
     Base,
     /// x86-64-v3: AVX2, FMA, BMI.
     V3,
-    /// V3, and the mesh listings tested eight at a time with AVX-512F.
+    /// V3, with AVX-512 (F, DQ, VL, BW) kernels: mesh listings and their cuts eight at a time,
+    /// and the measurement pass eight beams at a time in one pass.
     V4,
 }
 
@@ -206,7 +207,7 @@ impl Isa {
             use std::arch::is_x86_feature_detected as has;
             if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt") {
                 v.push(Isa::V3);
-                if has!("avx512f") {
+                if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
                     v.push(Isa::V4);
                 }
             }
@@ -216,14 +217,19 @@ impl Isa {
 
     fn column_fn(self) -> ColumnFn {
         match self {
-            Isa::Base => cast_column,
+            Isa::Base => cast_column::<false>,
             #[cfg(target_arch = "x86_64")]
-            Isa::V3 | Isa::V4 => |r, j, s, w| {
+            Isa::V3 => |r, j, s, w| {
                 // SAFETY: `available` only lists V3 where the CPU has its features.
                 unsafe { cast_column_v3(r, j, s, w) }
             },
+            #[cfg(target_arch = "x86_64")]
+            Isa::V4 => |r, j, s, w| {
+                // SAFETY: `available` only lists V4 where the CPU has its features.
+                unsafe { cast_column_v4(r, j, s, w) }
+            },
             #[cfg(not(target_arch = "x86_64"))]
-            Isa::V3 | Isa::V4 => cast_column,
+            Isa::V3 | Isa::V4 => cast_column::<false>,
         }
     }
 }
@@ -231,11 +237,18 @@ impl Isa {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn cast_column_v3(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
-    cast_column(rev, j, scratch, w)
+    cast_column::<false>(rev, j, scratch, w)
+}
+
+/// V3, and the measurement pass eight beams at a time with AVX-512 (`finish_avx512`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+unsafe fn cast_column_v4(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+    cast_column::<true>(rev, j, scratch, w)
 }
 
 #[inline(always)]
-fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
     let Revolution { scene, rig, k, timing, rings, .. } = *rev;
     let spec = &rig.spec;
     let t_fire = rig.column_time(k, j);
@@ -286,12 +299,12 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
     if w.stream {
         let stage = &mut scratch.stage[..n];
         let mut k = 0;
-        finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, stage, &mut k);
+        finish::<WIDE>(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, stage, &mut k);
         // SAFETY: `finish` initialised the first k staged slots.
         super::output::stream(&mut w.points[w.len..w.len + k], unsafe { std::slice::from_raw_parts(stage.as_ptr() as *const Point, k) });
         w.len += k;
     } else {
-        finish(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + n], &mut w.len);
+        finish::<WIDE>(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + n], &mut w.len);
     }
     Ok(())
 }
@@ -301,7 +314,13 @@ fn cast_column(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) 
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
 #[inline(always)]
-fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE {
+        // SAFETY: WIDE is only set by `cast_column_v4`, which runs where the CPU has AVX-512.
+        unsafe { finish_avx512(rev, j, t, [ca, sa], best, dst, len) };
+        return;
+    }
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     // The rays' draws (dropout in the low half, noise in the high), each pass one loop over
@@ -348,6 +367,102 @@ fn finish(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: 
             object: object[i],
         });
         k += keep[i] as usize;
+    }
+    *len += k;
+}
+
+/// `finish`, eight beams at a time in one pass: the same operations on the same values, so
+/// the same points bit for bit (tested: `every_instruction_set_variant_casts_the_same_bits`).
+/// Each group's points are assembled in registers and written one after the other (a lost
+/// beam's slot is overwritten).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2")]
+fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+    use std::arch::x86_64::*;
+    const _: () = assert!(std::mem::size_of::<Point>() == 32 && std::mem::offset_of!(Point, t) == 16 && std::mem::offset_of!(Point, ring) == 24 && std::mem::offset_of!(Point, object) == 28);
+    let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
+    let n = rings.len();
+    let (min_range, max_range, sigma, drop_below) = m.limits();
+    let (draws, noise) = (m.draws(), m.has_noise());
+    let last = (looks.reflectivity.len().min(looks.object.len()) - 1) as u32;
+    let pd = _mm512_set1_pd;
+    let (zero, one) = (_mm512_setzero_pd(), pd(1.0));
+    let (ca8, sa8, t_bits) = (pd(ca), pd(sa), _mm512_set1_epi64(t.to_bits() as i64));
+    let mut k = 0usize;
+    let mut i0 = 0;
+    while i0 < n {
+        let lanes: __mmask8 = ((1u32 << (n - i0).min(8)) - 1) as u8;
+        // SAFETY (loads): the masks keep every read inside the beams' slices, which hold n.
+        let ld = |v: &[f64]| unsafe { _mm512_maskz_loadu_pd(lanes, v.as_ptr().add(i0)) };
+        let (range, cos, rcos, rsin) = (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin));
+        // SAFETY: as above.
+        let target = unsafe { _mm256_maskz_loadu_epi32(lanes, best.target.as_ptr().add(i0) as *const i32) };
+        let bits = if draws { rev.draws.bits_avx512(j, i0) } else { _mm512_set1_epi64(-1) };
+        let z = if noise { m.normal().draw_high_avx512(bits) } else { zero };
+        // What was hit, as `finish` clamps it into the tables.
+        let hit = _mm256_min_epu32(_mm256_add_epi32(target, _mm256_set1_epi32(2)), _mm256_set1_epi32(last as i32));
+        let keep = lanes
+            & !_mm256_cmpeq_epu32_mask(target, _mm256_set1_epi32(super::column::NO_HIT as i32))
+            & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(range, pd(min_range))
+            & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(range, pd(max_range))
+            & _mm512_cmpge_epu64_mask(_mm512_and_si512(bits, _mm512_set1_epi64(0xFFFF_FFFF)), _mm512_set1_epi64(drop_below as i64));
+        let noise_m = if sigma > 0.0 { _mm512_mul_pd(pd(sigma), z) } else { zero };
+        let noisy = _mm512_max_pd(_mm512_add_pd(range, noise_m), zero);
+        // SAFETY: every hit index is at most `last`, inside both tables.
+        let (refl, object) = unsafe { (_mm512_i32gather_pd::<8>(hit, looks.reflectivity.as_ptr()), _mm256_i32gather_epi32::<4>(looks.object.as_ptr() as *const i32, hit)) };
+        // cos.clamp(0, 1): below 0 -> 0, then above 1 -> 1 (keeps -0 as clamp does).
+        let cl = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(cos, zero), cos, zero);
+        let cl = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(cl, one), cl, one);
+        let dif = _mm512_cvtpd_ps(_mm512_mul_pd(refl, cl));
+        let r32 = _mm512_cvtpd_ps(range);
+        let inten = _mm256_mul_ps(dif, super::measure::exp_neg_avx2(_mm256_mul_ps(_mm256_xor_ps(r32, _mm256_set1_ps(-0.0)), _mm256_set1_ps(super::measure::INTENSITY_FALLOFF))));
+        let x = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, _mm512_mul_pd(rcos, ca8)));
+        let y = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, _mm512_mul_pd(rcos, sa8)));
+        let zc = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, rsin));
+        // First halves (x, y, z, intensity) of points 0..8: p0 = [0 | 4], p1 = [1 | 5], ...
+        let (xy_lo, xy_hi) = (_mm256_unpacklo_ps(x, y), _mm256_unpackhi_ps(x, y));
+        let (zi_lo, zi_hi) = (_mm256_unpacklo_ps(zc, inten), _mm256_unpackhi_ps(zc, inten));
+        let cast = |a: __m256, b: __m256, hi: bool| {
+            let (a, b) = (_mm256_castps_pd(a), _mm256_castps_pd(b));
+            _mm256_castpd_ps(if hi { _mm256_unpackhi_pd(a, b) } else { _mm256_unpacklo_pd(a, b) })
+        };
+        let p = [cast(xy_lo, zi_lo, false), cast(xy_lo, zi_lo, true), cast(xy_hi, zi_hi, false), cast(xy_hi, zi_hi, true)];
+        let heads: [__m128; 8] = [
+            _mm256_castps256_ps128(p[0]),
+            _mm256_castps256_ps128(p[1]),
+            _mm256_castps256_ps128(p[2]),
+            _mm256_castps256_ps128(p[3]),
+            _mm256_extractf128_ps::<1>(p[0]),
+            _mm256_extractf128_ps::<1>(p[1]),
+            _mm256_extractf128_ps::<1>(p[2]),
+            _mm256_extractf128_ps::<1>(p[3]),
+        ];
+        // Second halves: t, then ring (u16, the padding zero) and object.
+        let ring = _mm512_add_epi64(_mm512_set1_epi64(i0 as i64), _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7));
+        let tail = _mm512_or_si512(ring, _mm512_slli_epi64::<32>(_mm512_cvtepu32_epi64(object)));
+        let (even, odd) = (_mm512_unpacklo_epi64(t_bits, tail), _mm512_unpackhi_epi64(t_bits, tail));
+        let tails: [__m128i; 8] = [
+            _mm512_extracti32x4_epi32::<0>(even),
+            _mm512_extracti32x4_epi32::<0>(odd),
+            _mm512_extracti32x4_epi32::<1>(even),
+            _mm512_extracti32x4_epi32::<1>(odd),
+            _mm512_extracti32x4_epi32::<2>(even),
+            _mm512_extracti32x4_epi32::<2>(odd),
+            _mm512_extracti32x4_epi32::<3>(even),
+            _mm512_extracti32x4_epi32::<3>(odd),
+        ];
+        let count = (n - i0).min(8);
+        for l in 0..count {
+            // SAFETY: k <= i0 + l < n = dst.len(): the slot is in the slice.
+            unsafe {
+                let at = dst.as_mut_ptr().add(k) as *mut u8;
+                _mm_storeu_ps(at as *mut f32, heads[l]);
+                _mm_storeu_si128(at.add(16) as *mut __m128i, tails[l]);
+            }
+            k += ((keep >> l) & 1) as usize;
+        }
+        i0 += 8;
     }
     *len += k;
 }

@@ -18,7 +18,7 @@ pub struct Hit {
 }
 
 /// Attenuation of the intensity model per metre of range (an attenuation length of 200 m).
-const INTENSITY_FALLOFF: f32 = 1.0 / 200.0;
+pub(crate) const INTENSITY_FALLOFF: f32 = 1.0 / 200.0;
 
 /// One sensor's measurement model, with its dropout rate as a threshold on 32 random bits.
 #[derive(Debug, Clone, Copy)]
@@ -132,6 +132,35 @@ pub fn exp_neg(x: f32) -> f32 {
     p * f32::from_bits(t.to_bits().wrapping_add(127) << 23)
 }
 
+/// `exp_neg` of eight lanes, bit for bit (the same f32 operations in the same order).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2")]
+pub fn exp_neg_avx2(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
+    use std::arch::x86_64::*;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    const SHIFT: f32 = 12_582_912.0;
+    let c = _mm256_set1_ps;
+    let (add, sub, mul) = (|a, b| _mm256_add_ps(a, b), |a, b| _mm256_sub_ps(a, b), |a, b| _mm256_mul_ps(a, b));
+    let x = _mm256_max_ps(x, c(-87.0));
+    let t = add(mul(x, c(std::f32::consts::LOG2_E)), c(SHIFT));
+    let k = sub(t, c(SHIFT));
+    let r = sub(sub(x, mul(k, c(LN2_HI))), mul(k, c(LN2_LO)));
+    let r2 = mul(r, r);
+    let p = add(add(add(c(1.0), r), mul(r2, add(c(0.5), mul(r, c(1.0 / 6.0))))), mul(mul(r2, r2), add(add(c(1.0 / 24.0), mul(r, c(1.0 / 120.0))), mul(r2, c(1.0 / 720.0)))));
+    let scale = _mm256_slli_epi32::<23>(_mm256_add_epi32(_mm256_castps_si256(t), _mm256_set1_epi32(127)));
+    mul(p, _mm256_castsi256_ps(scale))
+}
+
+impl Measurement {
+    /// The model's constants for a vectorised pass: min and max range, range noise (sigma) and
+    /// the dropout threshold on the low 32 bits of a draw.
+    pub fn limits(&self) -> (f64, f64, f64, u64) {
+        (self.min_range, self.max_range, self.range_noise, self.drop_below)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -151,6 +180,26 @@ mod tests {
         }
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(-1e6) > 0.0 && exp_neg(-1e6) == exp_neg(-87.0));
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn eight_wide_exp_neg_is_exp_neg() {
+        use std::arch::x86_64::*;
+        if !is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let xs: Vec<f32> = (0..80_000).map(|k| -(k as f32) * 0.0013).chain([0.0, -0.0, -86.9, -87.0, -87.1, -1e6, f32::MIN]).collect();
+        for c in xs.chunks(8) {
+            let mut a = [0.0f32; 8];
+            a[..c.len()].copy_from_slice(c);
+            let mut got = [0.0f32; 8];
+            // SAFETY: the CPU has AVX2 (checked); the arrays hold 8 lanes.
+            unsafe { _mm256_storeu_ps(got.as_mut_ptr(), exp_neg_avx2(_mm256_loadu_ps(a.as_ptr()))) };
+            for l in 0..8 {
+                assert_eq!(got[l].to_bits(), exp_neg(a[l]).to_bits(), "{}", a[l]);
+            }
+        }
     }
 
     #[test]

@@ -50,6 +50,26 @@ impl RayDraws {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+impl RayDraws {
+    /// `bits(column, ring0 + l)` in lane l of eight (the same bits: wrapping 64-bit products).
+    /// `ring0 + 7` must stay below 2^16.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub fn bits_avx512(&self, column: u32, ring0: usize) -> std::arch::x86_64::__m512i {
+        use std::arch::x86_64::*;
+        let c = |v: u64| _mm512_set1_epi64(v as i64);
+        // (column << 16 | ring0) + l = column << 16 | (ring0 + l) while ring0 + l < 2^16.
+        let n = _mm512_add_epi64(c(((column as u64) << 16) | ring0 as u64), _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7));
+        let mut z = _mm512_add_epi64(c(self.key), _mm512_mullo_epi64(n, c(0x9E37_79B9_7F4A_7C15)));
+        // splitmix
+        z = _mm512_add_epi64(z, c(0x9E37_79B9_7F4A_7C15));
+        z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<30>(z)), c(0xBF58_476D_1CE4_E5B9));
+        z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<27>(z)), c(0x94D0_49BB_1331_11EB));
+        _mm512_xor_si512(z, _mm512_srli_epi64::<31>(z))
+    }
+}
+
 /// A 32-bit draw as a uniform in (0, 1): ample resolution for a dropout test and noise to 6 sigma.
 #[inline]
 pub fn unit(x: u32) -> f64 {
@@ -153,6 +173,48 @@ impl FastNormal {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+impl FastNormal {
+    /// `draw` of the high halves of eight 64-bit draws, bit for bit: the table for every lane
+    /// (two gathers), then `normal_from` for the lanes in the outer bins.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub fn draw_high_avx512(&self, bits: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512d {
+        use std::arch::x86_64::*;
+        const LOW: u64 = (1 << (32 - TABLE_BITS)) - 1;
+        let c = |v: u64| _mm512_set1_epi64(v as i64);
+        let x = _mm512_srli_epi64::<32>(bits);
+        let k_raw = _mm512_srli_epi64::<{ 32 - TABLE_BITS }>(x);
+        let k = _mm512_min_epu64(_mm512_max_epu64(k_raw, c(TABLE_EDGE as u64)), c((TABLE_BINS - TABLE_EDGE - 1) as u64));
+        // (x & LOW) < 2^20: exact in f64 either way.
+        let scale = _mm512_set1_pd(1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
+        let frac = _mm512_mul_pd(_mm512_add_pd(_mm512_cvtepi64_pd(_mm512_and_si512(x, c(LOW))), _mm512_set1_pd(0.5)), scale);
+        let t = self.table.as_ptr();
+        // SAFETY: k and k + 1 lie in [TABLE_EDGE, TABLE_BINS - TABLE_EDGE], inside the table.
+        let (a, b) = unsafe {
+            (_mm512_cvtps_pd(_mm512_i64gather_ps::<4>(k, t)), _mm512_cvtps_pd(_mm512_i64gather_ps::<4>(_mm512_add_epi64(k, c(1)), t)))
+        };
+        let o = _mm512_add_pd(a, _mm512_mul_pd(frac, _mm512_sub_pd(b, a)));
+        let edge = _mm512_cmplt_epu64_mask(k_raw, c(TABLE_EDGE as u64)) | _mm512_cmpge_epu64_mask(k_raw, c((TABLE_BINS - TABLE_EDGE) as u64));
+        if edge == 0 {
+            return o;
+        }
+        let (mut out, mut xs) = ([0.0f64; 8], [0u64; 8]);
+        // SAFETY: both arrays hold eight lanes.
+        unsafe {
+            _mm512_storeu_pd(out.as_mut_ptr(), o);
+            _mm512_storeu_si512(xs.as_mut_ptr() as *mut _, x);
+        }
+        for l in 0..8 {
+            if edge & (1 << l) != 0 {
+                out[l] = normal_from(unit(xs[l] as u32));
+            }
+        }
+        // SAFETY: out holds eight lanes.
+        unsafe { _mm512_loadu_pd(out.as_ptr()) }
+    }
+}
+
 /// Whether `normal_from(p)` takes the tail formula.
 #[inline]
 pub fn in_tail(p: f64) -> bool {
@@ -250,6 +312,49 @@ mod tests {
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         let beyond2 = xs.iter().filter(|x| x.abs() > 2.0).count() as f64 / n as f64;
         assert!(mean.abs() < 0.006 && (var - 1.0).abs() < 0.006 && (beyond2 - 0.0455).abs() < 0.002, "{mean} {var} {beyond2}");
+    }
+
+    /// The eight-wide hash and normal draw give the per-ray functions' bits, outer bins included.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn eight_wide_draws_are_the_per_ray_draws() {
+        use std::arch::x86_64::*;
+        if !(is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512dq") && is_x86_feature_detected!("avx512vl")) {
+            eprintln!("no AVX-512 here: nothing to compare");
+            return;
+        }
+        let f = FastNormal::default();
+        let (mut edges, mut lanes) = (0, 0);
+        for (seed, sensor, rev) in [(0, 0, 0), (7, 3, -4), (u64::MAX, 99, 1 << 40)] {
+            let d = RayDraws::new(seed, MEASUREMENT, sensor, rev);
+            for column in [0u32, 1, 1023, 2047, 65_535, u32::MAX] {
+                for ring0 in [0usize, 8, 56, 120] {
+                    let (mut got, mut z) = ([0u64; 8], [0.0f64; 8]);
+                    // SAFETY: the CPU has the features (checked above); the arrays hold 8 lanes.
+                    unsafe {
+                        let v = d.bits_avx512(column, ring0);
+                        _mm512_storeu_si512(got.as_mut_ptr() as *mut _, v);
+                        _mm512_storeu_pd(z.as_mut_ptr(), f.draw_high_avx512(v));
+                    }
+                    let want: Vec<u64> = (0..8).map(|l| d.bits(column, ring0 + l)).collect();
+                    assert_eq!(got.to_vec(), want, "{seed} {sensor} {rev} {column} {ring0}");
+                    let mut z_want = [0.0f64; 8];
+                    f.draw_high(&want, &mut z_want);
+                    assert_eq!(z.map(f64::to_bits), z_want.map(f64::to_bits));
+                    lanes += 8;
+                }
+            }
+        }
+        // Draws chosen to land in the outer bins and on every bin edge.
+        for x in [0u32, 1, 0x00FF_FFFF, 0x0100_0000, 0xFEFF_FFFF, 0xFF00_0000, u32::MAX, 0x7FFF_FFFF, 0x8000_0000] {
+            let bits = [(x as u64) << 32; 8];
+            let mut z = [0.0f64; 8];
+            // SAFETY: as above.
+            unsafe { _mm512_storeu_pd(z.as_mut_ptr(), f.draw_high_avx512(_mm512_loadu_si512(bits.as_ptr() as *const _))) };
+            assert_eq!(z[0].to_bits(), f.draw(x).to_bits(), "{x:#x}");
+            edges += !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&((x >> (32 - TABLE_BITS)) as usize)) as usize;
+        }
+        assert!(lanes > 500 && edges >= 4, "{lanes} {edges}");
     }
 
     #[test]

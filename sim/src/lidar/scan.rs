@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 /// One return: position in the sensor frame at its own firing time, absolute time `t`,
 /// channel `ring` and the id of the object hit (0 = static geometry).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Point {
     pub xyz: [f32; 3],
     pub intensity: f32,
