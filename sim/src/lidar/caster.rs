@@ -163,7 +163,9 @@ struct Finish {
 
 impl Finish {
     fn new(n: usize) -> Finish {
-        Finish { bits: vec![0; n], z: vec![0.0; n], keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
+        // Whole groups of eight for the eight-wide pass.
+        let g = n.div_ceil(8) * 8;
+        Finish { bits: vec![0; g], z: vec![0.0; g], keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
     }
 }
 
@@ -318,7 +320,7 @@ fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2]
     #[cfg(target_arch = "x86_64")]
     if WIDE {
         // SAFETY: WIDE is only set by `cast_column_v4`, which runs where the CPU has AVX-512.
-        unsafe { finish_avx512(rev, j, t, [ca, sa], best, dst, len) };
+        unsafe { finish_avx512(rev, j, t, [ca, sa], best, f, dst, len) };
         return;
     }
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
@@ -378,7 +380,7 @@ fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2]
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2")]
-fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
     use std::arch::x86_64::*;
     const _: () = assert!(std::mem::size_of::<Point>() == 32 && std::mem::offset_of!(Point, t) == 16 && std::mem::offset_of!(Point, ring) == 24 && std::mem::offset_of!(Point, object) == 28);
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
@@ -389,6 +391,19 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
     let pd = _mm512_set1_pd;
     let (zero, one) = (_mm512_setzero_pd(), pd(1.0));
     let (ca8, sa8, t_bits) = (pd(ca), pd(sa), _mm512_set1_epi64(t.to_bits() as i64));
+    // The draws first, in a pass of their own: its groups are independent, so the hashes'
+    // products and the table gathers of several groups are in flight at once.
+    let groups = n.div_ceil(8);
+    if draws {
+        for g in 0..groups {
+            let bits = rev.draws.bits_avx512(j, 8 * g);
+            // SAFETY: the scratch slices hold 8 * groups lanes (`Finish::new`).
+            unsafe {
+                _mm512_storeu_si512(f.bits.as_mut_ptr().add(8 * g) as *mut _, bits);
+                _mm512_storeu_pd(f.z.as_mut_ptr().add(8 * g), if noise { m.normal().draw_high_avx512(bits) } else { zero });
+            }
+        }
+    }
     let mut k = 0usize;
     let mut i0 = 0;
     while i0 < n {
@@ -398,8 +413,8 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
         let (range, cos, rcos, rsin) = (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin));
         // SAFETY: as above.
         let target = unsafe { _mm256_maskz_loadu_epi32(lanes, best.target.as_ptr().add(i0) as *const i32) };
-        let bits = if draws { rev.draws.bits_avx512(j, i0) } else { _mm512_set1_epi64(-1) };
-        let z = if noise { m.normal().draw_high_avx512(bits) } else { zero };
+        // SAFETY: as the loads above (the scratch slices hold whole groups).
+        let (bits, z) = if draws { unsafe { (_mm512_loadu_si512(f.bits.as_ptr().add(i0) as *const _), _mm512_loadu_pd(f.z.as_ptr().add(i0))) } } else { (_mm512_set1_epi64(-1), zero) };
         // What was hit, as `finish` clamps it into the tables.
         let hit = _mm256_min_epu32(_mm256_add_epi32(target, _mm256_set1_epi32(2)), _mm256_set1_epi32(last as i32));
         let keep = lanes

@@ -32,10 +32,10 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// Eight at a time where `wide` and the CPU has AVX-512 (F, VL).
+    /// Eight at a time where `wide` and the CPU has AVX-512 (F, DQ, VL).
     pub fn new(wide: bool) -> Scratch {
         #[cfg(target_arch = "x86_64")]
-        let wide = wide && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl");
+        let wide = wide && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512dq") && std::arch::is_x86_feature_detected!("avx512vl");
         #[cfg(not(target_arch = "x86_64"))]
         let wide = false;
         Scratch { play: Vec::new(), wide }
@@ -99,7 +99,7 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         let test = PlaneTest { normal: trace.normal, offset: trace.offset, dir: trace.dir, q_along, inv_len, height: s[2], centre_z: ol[2], start, reach, tan_lo, tan_hi };
         #[cfg(target_arch = "x86_64")]
         if scratch.wide {
-            // SAFETY: `wide` is only set where the CPU has AVX-512F and VL (`Scratch::new`).
+            // SAFETY: `wide` is only set where the CPU has AVX-512 F, DQ and VL (`Scratch::new`).
             unsafe {
                 test.pass_avx512(chunk, tris, &mut segments);
                 segments.cut_avx512(&scratch.play, beams);
@@ -173,7 +173,7 @@ impl PlaneTest {
     /// `pass`, eight listings at a time (the same operations in the same order: the same
     /// segments, bit for bit, tested).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
     unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
         use std::arch::x86_64::*;
         const _: () = assert!(std::mem::size_of::<Listing>() == 8 && std::mem::size_of::<[[f64; 3]; 3]>() == 72);
@@ -315,7 +315,7 @@ impl Segments {
 
     /// `cut`, eight segments at a time (the same operations: the same bits, tested).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
     unsafe fn cut_avx512(&self, play: &[u32], beams: &mut [Beam]) {
         use std::arch::x86_64::*;
         let set = _mm512_set1_pd;
