@@ -45,7 +45,7 @@ impl Scratch {
 /// Slack on a segment's parameter: a beam through the point two triangles share hits both.
 const SEGMENT_SLACK: f64 = 1e-9;
 /// Listings tested between two updates of how far the beams can still reach.
-const CHUNK: usize = 16;
+const CHUNK: usize = 32;
 
 /// The beams (ascending tan) of one vertical column against a unit-box mesh scaled to `b`, in
 /// the column plane: `ol` is the optical centre and `hl` the column's (unit, horizontal)
