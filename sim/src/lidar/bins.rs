@@ -47,9 +47,10 @@ impl AzimuthBins {
                     a0 = a0.min(d);
                     a1 = a1.max(d);
                 }
-                // One bin of slack each side for rounding.
-                let lo = ((base + a0 + PI) / w).floor() as i64 - 1;
-                let hi = ((base + a1 + PI) / w).floor() as i64 + 1;
+                // Two bins of slack each side: one for rounding here, one for `along`'s angle
+                // (within 1.2e-5 rad; a bin is 3e-3).
+                let lo = ((base + a0 + PI) / w).floor() as i64 - 2;
+                let hi = ((base + a1 + PI) / w).floor() as i64 + 2;
                 if hi - lo + 1 >= n as i64 { (0, n as i64 - 1) } else { (lo, hi) }
             };
             spans.push((near, i as u32, lo, hi));
@@ -77,18 +78,51 @@ impl AzimuthBins {
         AzimuthBins { n, offsets, items }
     }
 
-    /// The candidates of horizontal direction `d` (need not be unit), nearest first.
+    /// The candidates of horizontal direction `d` (need not be unit, not zero), nearest first.
     #[inline]
     pub fn along(&self, d: [f64; 2]) -> &[Candidate] {
-        let a = d[1].atan2(d[0]);
+        let a = approx_atan2(d[1], d[0]);
         let b = (((a + PI) * (self.n as f64 / (2.0 * PI))).floor() as i64).rem_euclid(self.n as i64) as usize;
         &self.items[self.offsets[b] as usize..self.offsets[b + 1] as usize]
     }
 }
 
+/// atan2 within 1.2e-5 rad (Abramowitz and Stegun 4.4.49 on [0, 1], by octant), for picking a
+/// bin: the bins' extra slack absorbs the error. Arithmetic only (no libm call, no table).
+#[inline]
+pub fn approx_atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    let a = if hi > 0.0 { lo / hi } else { 0.0 };
+    let s = a * a;
+    let mut r = a * (0.999_866_0 + s * (-0.330_299_5 + s * (0.180_141_0 + s * (-0.085_133_0 + s * 0.020_835_1))));
+    if ay > ax {
+        r = std::f64::consts::FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn approx_atan2_is_within_its_bound() {
+        let mut worst = 0.0f64;
+        for k in 0..200_000 {
+            let th = -PI + 2.0 * PI * (k as f64 + 0.37) / 200_000.0;
+            let r = 0.01 + (k % 7) as f64 * 3.0;
+            let (y, x) = (r * th.sin(), r * th.cos());
+            worst = worst.max(crate::geometry::angle_diff(approx_atan2(y, x), y.atan2(x)).abs());
+        }
+        for (y, x) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (-0.0, -1.0)] {
+            worst = worst.max(crate::geometry::angle_diff(approx_atan2(y, x), f64::atan2(y, x)).abs());
+        }
+        assert!(worst < 1.2e-5, "{worst}");
+    }
 
     /// Every footprint a ray from anywhere in the disc crosses is a candidate of its direction,
     /// no nearer than the bound says, and candidates come nearest first.
