@@ -127,6 +127,7 @@ pub struct TrajectoryStore {
 }
 
 /// THE interpolation rule: position linear in t, yaw along the shortest arc.
+#[inline]
 pub fn interpolate(a: &Sample, b: &Sample, t: f64) -> Sample {
     let dt = b.t - a.t;
     let s = if dt > 0.0 { ((t - a.t) / dt).clamp(0.0, 1.0) } else { 0.0 };

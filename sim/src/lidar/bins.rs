@@ -79,7 +79,7 @@ impl AzimuthBins {
     }
 
     /// The candidates of horizontal direction `d` (need not be unit, not zero), nearest first.
-    #[inline]
+    #[inline(always)]
     pub fn along(&self, d: [f64; 2]) -> &[Candidate] {
         let a = approx_atan2(d[1], d[0]);
         let b = (((a + PI) * (self.n as f64 / (2.0 * PI))).floor() as i64).rem_euclid(self.n as i64) as usize;
@@ -89,7 +89,7 @@ impl AzimuthBins {
 
 /// atan2 within 1.2e-5 rad (Abramowitz and Stegun 4.4.49 on [0, 1], by octant), for picking a
 /// bin: the bins' extra slack absorbs the error. Arithmetic only (no libm call, no table).
-#[inline]
+#[inline(always)]
 pub fn approx_atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
     let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };

@@ -18,6 +18,7 @@ pub struct Posed {
 }
 
 impl Posed {
+    #[inline(always)]
     pub fn new(b: Box3) -> Posed {
         let (sin, cos) = b.yaw.sin_cos();
         Posed { b, sin, cos }
@@ -50,7 +51,7 @@ impl TrackWindow {
     }
 
     /// The track's box at `t`, bit for bit `track.state_at(t, step).bbox` (None outside the window).
-    #[inline]
+    #[inline(always)]
     pub fn bbox(&self, track: &Track, t: f64) -> Option<Box3> {
         if !(t >= self.t0 && t <= self.t1) {
             return None;
@@ -67,7 +68,7 @@ impl TrackWindow {
 }
 
 /// A track's box at `t`: through its window when `t` is inside, else `Track::state_at`.
-#[inline]
+#[inline(always)]
 pub fn track_bbox(track: &Track, window: Option<&TrackWindow>, step: f64, t: f64) -> Option<Box3> {
     window.and_then(|w| w.bbox(track, t)).or_else(|| track.state_at(t, step).map(|s| s.bbox))
 }
@@ -116,6 +117,7 @@ impl SensorPath {
     }
 
     /// The frame at `t` (the carrier's ground frame at `t` composed with the mount).
+    #[inline(always)]
     pub fn frame_at(&self, store: &TrajectoryStore, t: f64) -> Result<Frame, TrajectoryError> {
         match self {
             SensorPath::Fixed(f) => Ok(*f),

@@ -129,7 +129,7 @@ impl<'a> RevolutionScene<'a> {
     }
 
     /// The target's box at `t`, None where a moving object is absent then.
-    #[inline]
+    #[inline(always)]
     pub fn pose(&self, target: &Target, t: f64) -> Option<Posed> {
         match &target.placement {
             Placement::Fixed(p) => Some(*p),

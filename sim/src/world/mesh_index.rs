@@ -143,7 +143,7 @@ impl MeshIndex {
     /// Every triangle the line `trace` can cross, in ascending `key`: a triangle's vertices
     /// all lie at or beyond `key - turn` along `trace.dir`. Empty when the line passes clear
     /// of the model.
-    #[inline]
+    #[inline(always)]
     pub fn along(&self, trace: &Trace) -> &[Listing] {
         let r = self.radius;
         if !(trace.offset.abs() <= r) {
