@@ -55,6 +55,7 @@ pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, tim
         measurement: Measurement::new(spec),
         draws: rng::RayDraws::new(seed, rng::MEASUREMENT, rig.index as u64, k),
         looks: Looks::new(scene),
+        azimuths: spec.azimuth_sin_cos(),
     };
     let next = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
@@ -129,6 +130,8 @@ struct Revolution<'a> {
     measurement: Measurement,
     draws: rng::RayDraws,
     looks: Looks,
+    /// Each column's azimuth, as (sin, cos).
+    azimuths: std::sync::Arc<[(f64, f64)]>,
 }
 
 /// Object id and reflectivity by what a beam hit, at `hit.wrapping_add(2)`: `GROUND`, `NO_HIT`,
@@ -257,7 +260,7 @@ fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch
     let t_pose = pose_time(timing, rig, k, j);
     let f = scene.sensor.frame_at(scene.store, t_pose)?;
     let o = f.origin;
-    let (sa, ca) = spec.column_azimuth(j).sin_cos();
+    let (sa, ca) = rev.azimuths[j as usize];
     let u = f.rotate([ca, sa, 0.0]);
     let v = [f.rot[0][2], f.rot[1][2], f.rot[2][2]];
     let best = &mut scratch.best;

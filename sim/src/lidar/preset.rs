@@ -136,6 +136,18 @@ impl SensorSpec {
         self.start_azimuth + dir * step * j as f64
     }
 
+    /// `column_azimuth(j).sin_cos()` for every column j, computed once per column layout
+    /// (steps, direction, start) and shared: a revolution needs one per column.
+    pub fn azimuth_sin_cos(&self) -> std::sync::Arc<[(f64, f64)]> {
+        use std::collections::HashMap;
+        use std::sync::{Arc, Mutex};
+        type Tables = Mutex<HashMap<(u32, bool, u64), Arc<[(f64, f64)]>>>;
+        static TABLES: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
+        let key = (self.azimuth_steps, self.ccw, self.start_azimuth.to_bits());
+        let mut tables = TABLES.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        tables.entry(key).or_insert_with(|| (0..self.azimuth_steps).map(|j| self.column_azimuth(j).sin_cos()).collect()).clone()
+    }
+
     /// The column whose azimuth is nearest `azimuth` (sensor frame).
     pub fn nearest_column(&self, azimuth: f64) -> u32 {
         let step = 2.0 * PI / self.azimuth_steps as f64;
