@@ -81,9 +81,11 @@ pub struct Frame {
 }
 
 impl Frame {
+    #[inline(always)]
     pub fn rotate(&self, v: [f64; 3]) -> [f64; 3] {
         let r = &self.rot;
-        [0, 1, 2].map(|a| r[a][0] * v[0] + r[a][1] * v[1] + r[a][2] * v[2])
+        let row = |a: usize| r[a][0] * v[0] + r[a][1] * v[1] + r[a][2] * v[2];
+        [row(0), row(1), row(2)]
     }
 }
 
@@ -131,10 +133,11 @@ impl SensorPath {
                 let z = |v: [f64; 3]| [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]];
                 let o = z(mount.origin);
                 let m = &mount.rot;
-                let cols = [0, 1, 2].map(|k| z([m[0][k], m[1][k], m[2][k]]));
+                let col = |k: usize| z([m[0][k], m[1][k], m[2][k]]);
+                let cols = [col(0), col(1), col(2)];
                 Ok(Frame {
                     origin: [b.x + o[0], b.y + o[1], b.z - b.h / 2.0 + o[2]],
-                    rot: [0, 1, 2].map(|a| [cols[0][a], cols[1][a], cols[2][a]]),
+                    rot: [[cols[0][0], cols[1][0], cols[2][0]], [cols[0][1], cols[1][1], cols[2][1]], [cols[0][2], cols[1][2], cols[2][2]]],
                 })
             }
         }
