@@ -76,3 +76,33 @@ fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
         assert!(on as f64 >= 0.999 * n as f64, "frame {}: {on} of {n} object points on their boxes", rec.frame);
     }
 }
+
+/// A write that fails part way (here: the file size limit, as a full disk would) exits with an
+/// error naming the file and leaves no temporary file behind.
+#[cfg(unix)]
+#[test]
+fn a_failed_write_leaves_no_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
+    // The size limit in 512-byte blocks (1 MB): below one scan's PCD. SIGXFSZ ignored, so the
+    // write returns an error instead of killing the process.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 2000; exec '{}' generate '{}' --out '{}' --quiet --set warmup=11.0 --set duration=11.35",
+        env!("CARGO_BIN_EXE_tacood"),
+        sc.display(),
+        dir.path().display()
+    );
+    let r = Command::new("sh").arg("-c").arg(&script).output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains(".pcd") && err.contains("too large"), "{err}");
+    let mut files = Vec::new();
+    let mut stack = vec![dir.path().to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() { stack.push(p) } else { files.push(p) }
+        }
+    }
+    let temporaries: Vec<_> = files.iter().filter(|p| p.file_name().unwrap().to_string_lossy().contains(".tmp")).collect();
+    assert!(temporaries.is_empty(), "left behind: {temporaries:?}");
+}
