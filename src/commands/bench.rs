@@ -29,6 +29,21 @@ pub struct Args {
     /// Markdown table written here (atomically).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// LiDAR: the caster build to time (default: the widest this CPU runs), e.g. `v3` to see
+    /// what an AVX2-only machine gets.
+    #[arg(long, value_enum)]
+    pub isa: Option<IsaArg>,
+}
+
+/// `sim::lidar::caster::Isa` as a command-line value.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum IsaArg {
+    /// x86-64 baseline (SSE2).
+    Base,
+    /// AVX2, FMA, BMI.
+    V3,
+    /// V3 and the AVX-512 kernels.
+    V4,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -219,6 +234,18 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
     env.ensure_extra("open3d", &sim::lidar::bench::OPEN3D_PACKAGES).context("installing Open3D")?;
     let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).context("building the bench world")?;
     let mut scene = sim::lidar::bench::BenchScene::new(&sc, store, world, LIDAR_INSTANT)?;
+    use sim::lidar::caster::Isa;
+    if let Some(i) = a.isa {
+        let isa = match i {
+            IsaArg::Base => Isa::Base,
+            IsaArg::V3 => Isa::V3,
+            IsaArg::V4 => Isa::V4,
+        };
+        if !Isa::available().contains(&isa) {
+            return Err(super::BadInput(format!("--isa {isa:?}: this CPU runs {:?}", Isa::available())).into());
+        }
+        scene.isa = isa;
+    }
     eprintln!("casting {} sensors x {} rays ...", scene.rigs.len(), scene.rays() / scene.rigs.len() as u64);
     let r = scene.compare_open3d(&env.python, a.threads, a.reps).context("(Open3D needs libusb-1.0: apt-get install libusb-1.0-0)")?;
     let m = |v: f64| v / 1e6;
@@ -238,9 +265,9 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
     let report = format!(
         "# LiDAR ray casting benchmark\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- scene: {LIDAR_SCENARIO} at t = {LIDAR_INSTANT} s, \
          {} HDL-64E (64 x 2048 rays each, {} rays a revolution set), SUMO meshes, {} triangles in the frozen instant; \
-         median of {} runs after a warm-up; Open3D's BVH build ({:.2} s, all sensors) not counted\n\
+         median of {} runs after a warm-up; Open3D's BVH build ({:.2} s, all sensors) not counted\n- our caster's build: {:?} (of {:?} on this CPU)\n\
          - agreement with Open3D (both miss, or hit within 1 cm): {:.4}%\n- load average at start (the machine is shared): {}\n\n{table}\nfrozen instant against Open3D: {frozen_ratio:.2}x; exact (the figure below): {ratio:.2}x\n\nspeedup_vs_open3d={ratio:.2}\n",
-        machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, 100.0 * r.agreement, load,
+        machine(), date(), r.sensors, r.rays_per_revolution_set, r.triangles, a.reps, r.open3d_build_seconds, scene.isa, Isa::available(), 100.0 * r.agreement, load,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_lidar.md"));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {

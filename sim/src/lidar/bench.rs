@@ -19,6 +19,8 @@ pub struct BenchScene {
     /// The revolution every rig casts; all rigs share phase 0, so it starts at `instant`.
     pub revolution: i64,
     pub instant: f64,
+    /// The caster build every cast uses (`Isa::best()` unless set).
+    pub isa: super::caster::Isa,
 }
 
 /// Poles at the four corners of the junction at the origin.
@@ -67,7 +69,7 @@ impl BenchScene {
             return Err(BenchError::Scene(format!("only {} sensors present at t = {t}", rigs.len())));
         }
         let instant = rigs[0].revolution_start(revolution);
-        Ok(BenchScene { world, store, rigs, revolution, instant })
+        Ok(BenchScene { world, store, rigs, revolution, instant, isa: super::caster::Isa::best() })
     }
 
     pub fn rays(&self) -> u64 {
@@ -88,7 +90,10 @@ impl BenchScene {
         self.rigs
             .par_iter()
             .zip(spare)
-            .map(|(r, buffer)| Ok(super::cast_into(&self.world, &self.store, r, self.revolution, timing, 0, buffer)?))
+            .map(|(r, buffer)| {
+                let scene = super::scene::RevolutionScene::new(&self.world, &self.store, r, self.revolution);
+                Ok(super::caster::cast_with(self.isa, &scene, r, self.revolution, timing, 0, buffer)?)
+            })
             .collect()
     }
 
