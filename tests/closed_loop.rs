@@ -21,7 +21,19 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
     let sc = sc.to_str().unwrap();
     let o = out.to_str().unwrap();
-    let common = ["run", sc, "--out", o, "--quiet", "--set", "warmup=15", "--set", "duration=20", "--set", "communication.latency=0.1"];
+    let common = [
+        "run",
+        sc,
+        "--out",
+        o,
+        "--quiet",
+        "--set",
+        "warmup=15",
+        "--set",
+        "duration=20",
+        "--set",
+        "communication.latency=0.1",
+    ];
     let mut ap7 = std::collections::BTreeMap::new();
     for model in ["oracle-aligned", "oracle-observed", "oracle-extrapolated"] {
         let setting = format!("perception.model={model}");
@@ -31,7 +43,10 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
         assert!(m["num_gt"].as_u64().unwrap() > 20, "too few objects to mean anything: {m}");
         ap7.insert(model, m["AP@0.7"].as_f64().unwrap());
         if model != "oracle-aligned" {
-            assert!(stdout.contains("reused"), "the frames of an identical scenario were not reused: {stdout}");
+            assert!(
+                stdout.contains("reused"),
+                "the frames of an identical scenario were not reused: {stdout}"
+            );
         }
     }
     assert_eq!(ap7["oracle-aligned"], 100.0);
@@ -43,8 +58,14 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     let data = out.join("run/intersection");
     let again = dir.path().join("again");
     tacood(&[
-        "eval", "--data", data.to_str().unwrap(), "--detections", out.join("detections.jsonl").to_str().unwrap(),
-        "--range=-51.2,-51.2,-3,51.2,51.2,1", "--out", again.to_str().unwrap(),
+        "eval",
+        "--data",
+        data.to_str().unwrap(),
+        "--detections",
+        out.join("detections.jsonl").to_str().unwrap(),
+        "--range=-51.2,-51.2,-3,51.2,51.2,1",
+        "--out",
+        again.to_str().unwrap(),
     ]);
     let (a, b) = (metrics(&out), metrics(&again));
     for k in ["AP@0.3", "AP@0.5", "AP@0.7", "num_gt", "num_pred"] {

@@ -39,7 +39,11 @@ fn detections_equal_to_ground_truth_score_100() {
     assert_eq!(m["AP@0.5/fast"], 100.0);
     assert_eq!(m["AP@0.5/static"], 100.0);
     assert!(m["AP@0.5/slow"].is_null(), "no slow objects: AP undefined");
-    assert_eq!((m["num_gt"].as_u64(), m["num_pred"].as_u64()), (Some(3), Some(3)), "the ego carrier is not scored");
+    assert_eq!(
+        (m["num_gt"].as_u64(), m["num_pred"].as_u64()),
+        (Some(3), Some(3)),
+        "the ego carrier is not scored"
+    );
     assert_eq!(m["mean_center_error"], 0.0);
     let png = std::fs::read(out.join("pr_curve.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG"));

@@ -18,7 +18,8 @@ const TOL: f64 = 0.02;
 const POLY: &str = "intersection/buildings.poly.xml";
 
 fn scenario() -> Scenario {
-    Scenario::load(Path::new("scenarios/intersection.yaml"), &[format!("world.buildings={POLY}")]).unwrap()
+    Scenario::load(Path::new("scenarios/intersection.yaml"), &[format!("world.buildings={POLY}")])
+        .unwrap()
 }
 
 fn footprints() -> Vec<Footprint> {
@@ -31,7 +32,8 @@ fn edge_distance(outline: &[[f64; 2]], p: [f64; 2]) -> f64 {
         .map(|i| {
             let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let s = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            let s =
+                (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
             (p[0] - a[0] - s * dx).hypot(p[1] - a[1] - s * dy)
         })
         .fold(f64::INFINITY, f64::min)
@@ -41,7 +43,9 @@ fn inside(outline: &[[f64; 2]], p: [f64; 2]) -> bool {
     let mut c = false;
     for i in 0..outline.len() {
         let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) {
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
+        {
             c = !c;
         }
     }
@@ -52,7 +56,8 @@ fn inside(outline: &[[f64; 2]], p: [f64; 2]) -> bool {
 fn on_prism(f: &Footprint, p: [f64; 3]) -> bool {
     let q = [p[0], p[1]];
     let wall = edge_distance(&f.outline, q) <= TOL && p[2] <= f.height + TOL;
-    let roof = (p[2] - f.height).abs() <= TOL && (inside(&f.outline, q) || edge_distance(&f.outline, q) <= TOL);
+    let roof = (p[2] - f.height).abs() <= TOL
+        && (inside(&f.outline, q) || edge_distance(&f.outline, q) <= TOL);
     wall || roof
 }
 
@@ -64,7 +69,13 @@ fn off_prisms(world: &World, rigs: &[SensorRig], store: &TrajectoryStore) -> (us
         let scan = sim::lidar::cast(world, store, rig, 2, Timing::Exact, 5).unwrap();
         for (p, w) in scan.points.iter().zip(points_to_world(&scan.points, rig, store).unwrap()) {
             // Ground and the RSU poles aside.
-            if p.object != 0 || w[2] < 0.05 || world.statics.iter().any(|s| s.surface == sim::world::Surface::Pole && s.bbox.contains(w, TOL)) {
+            if p.object != 0
+                || w[2] < 0.05
+                || world
+                    .statics
+                    .iter()
+                    .any(|s| s.surface == sim::world::Surface::Pole && s.bbox.contains(w, TOL))
+            {
                 continue;
             }
             n += 1;
@@ -86,15 +97,24 @@ fn rigs() -> Vec<SensorRig> {
 fn outlines_are_extruded_and_rectangles_stay_boxes() {
     let fs = footprints();
     // The grass polygon is not a building.
-    assert_eq!(fs.iter().map(|f| f.id.as_str()).collect::<Vec<_>>(), ["l_block", "pentagon", "rectangle", "u_block"]);
+    assert_eq!(
+        fs.iter().map(|f| f.id.as_str()).collect::<Vec<_>>(),
+        ["l_block", "pentagon", "rectangle", "u_block"]
+    );
     let world = World::build(&scenario(), None).unwrap();
-    let buildings: Vec<_> = world.statics.iter().filter(|s| s.surface == sim::world::Surface::Building).collect();
+    let buildings: Vec<_> =
+        world.statics.iter().filter(|s| s.surface == sim::world::Surface::Building).collect();
     assert_eq!(buildings.len(), 4);
     let meshed: Vec<bool> = buildings.iter().map(|s| matches!(s.shape, Shape::Mesh(_))).collect();
     assert_eq!(meshed, [true, true, false, true]);
     // Each block is its outline's enclosing rectangle, as high as the building.
     let l = &buildings[0].bbox;
-    assert!((l.l * l.w - 26.0 * 26.0).abs() < 1e-6 && (l.h - 18.0).abs() < 1e-12 && (l.z - 9.0).abs() < 1e-12, "{l:?}");
+    assert!(
+        (l.l * l.w - 26.0 * 26.0).abs() < 1e-6
+            && (l.h - 18.0).abs() < 1e-12
+            && (l.z - 9.0).abs() < 1e-12,
+        "{l:?}"
+    );
 }
 
 #[test]
@@ -131,9 +151,20 @@ fn fast_caster_matches_reference_on_prisms() {
         let slow = sim::lidar::reference::cast(&world, &store, &rig, 1, Timing::Exact, 3).unwrap();
         let key = |p: &sim::lidar::scan::Point| (p.t.to_bits(), p.ring);
         let s: std::collections::HashMap<_, _> = slow.points.iter().map(|p| (key(p), *p)).collect();
-        let differ = fast.points.iter().filter(|p| !s.get(&key(p)).is_some_and(|q| (0..3).all(|a| (q.xyz[a] - p.xyz[a]).abs() < 1e-3))).count()
+        let differ = fast
+            .points
+            .iter()
+            .filter(|p| {
+                !s.get(&key(p)).is_some_and(|q| (0..3).all(|a| (q.xyz[a] - p.xyz[a]).abs() < 1e-3))
+            })
+            .count()
             + slow.points.len().abs_diff(fast.points.len());
         eprintln!("{}: {differ} of {} points differ", rig.agent, slow.points.len());
-        assert!(differ * 100_000 <= slow.points.len(), "{}: {differ} of {} points differ", rig.agent, slow.points.len());
+        assert!(
+            differ * 100_000 <= slow.points.len(),
+            "{}: {differ} of {} points differ",
+            rig.agent,
+            slow.points.len()
+        );
     }
 }

@@ -42,7 +42,10 @@ fn files(root: &Path) -> Vec<(String, Vec<u8>)> {
             if p.is_dir() {
                 stack.push(p);
             } else {
-                out.push((p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap()));
+                out.push((
+                    p.strip_prefix(root).unwrap().display().to_string(),
+                    std::fs::read(&p).unwrap(),
+                ));
             }
         }
     }
@@ -79,8 +82,16 @@ fn layout_ground_truth_determinism_and_resume() {
         assert_eq!(ego.id, "ego");
         assert_eq!(rec.t_aligned, ego.scan_end, "aligned at the ego's scan end");
         for a in &rec.agents[1..] {
-            assert!(a.scan_end <= rec.t_aligned - a.latency + 1e-9, "{} ends after t_aligned - latency", a.id);
-            assert!(a.scan_end + a.scan_end - a.scan_start > rec.t_aligned - a.latency, "{} is not the latest revolution", a.id);
+            assert!(
+                a.scan_end <= rec.t_aligned - a.latency + 1e-9,
+                "{} ends after t_aligned - latency",
+                a.id
+            );
+            assert!(
+                a.scan_end + a.scan_end - a.scan_start > rec.t_aligned - a.latency,
+                "{} is not the latest revolution",
+                a.id
+            );
         }
         let ego_pose = rigs[0].pose_at(&store, rec.t_aligned).unwrap();
         assert_eq!(rec.objects.len(), store.objects_at(rec.t_aligned).len());
@@ -102,7 +113,11 @@ fn layout_ground_truth_determinism_and_resume() {
             for (id, n) in &obs {
                 let o = rec.objects.iter().find(|o| o.id == *id);
                 if let Some(o) = o {
-                    let ob = o.observed.iter().find(|ob| ob.agent == a.id).expect("hit object has an observation");
+                    let ob = o
+                        .observed
+                        .iter()
+                        .find(|ob| ob.agent == a.id)
+                        .expect("hit object has an observation");
                     assert_eq!(ob.num_points, n.num_points);
                     assert!((ob.time - n.mean_time).abs() < 1e-12);
                 }
@@ -133,7 +148,10 @@ fn layout_ground_truth_determinism_and_resume() {
     // A partial dataset of another scenario is refused.
     std::fs::remove_file(dir.join("frames.jsonl")).unwrap();
     let other = scenario(tmp.path(), &["seed=4".into()]);
-    assert!(matches!(dataset::write(&other, &store, &world, &out_a, &opts()), Err(DatasetError::Mismatch { .. })));
+    assert!(matches!(
+        dataset::write(&other, &store, &world, &out_a, &opts()),
+        Err(DatasetError::Mismatch { .. })
+    ));
 }
 
 #[test]
@@ -154,9 +172,12 @@ fn a_different_seed_changes_the_noise() {
 fn casting_does_not_depend_on_the_thread_count() {
     let store = store_of(&busy_objects(), 10.0);
     let world = world_with_mesh();
-    let rig = cav(&store, "ego", 0, spec(sim::scenario::SensorPreset::Hdl64e, Default::default()), 0.01);
+    let rig =
+        cav(&store, "ego", 0, spec(sim::scenario::SensorPreset::Hdl64e, Default::default()), 0.01);
     let cast = |threads| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| sim::lidar::cast(&world, &store, &rig, 9, sim::scenario::Timing::Exact, 5).unwrap())
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            sim::lidar::cast(&world, &store, &rig, 9, sim::scenario::Timing::Exact, 5).unwrap()
+        })
     };
     let one = cast(1);
     assert_eq!(dataset::pcd::encode(&one.points), dataset::pcd::encode(&cast(3).points));
@@ -169,18 +190,43 @@ fn casting_does_not_depend_on_the_thread_count() {
 fn render_draws_saved_frames_and_detections() {
     let tmp = tempfile::tempdir().unwrap();
     let sc = scenario(tmp.path(), &[]);
-    let s = dataset::write(&sc, &store_of(&busy_objects(), 10.0), &busy_world(), &tmp.path().join("d"), &opts()).unwrap();
+    let s = dataset::write(
+        &sc,
+        &store_of(&busy_objects(), 10.0),
+        &busy_world(),
+        &tmp.path().join("d"),
+        &opts(),
+    )
+    .unwrap();
     let recs = sim::export::read_frames(&s.dir).unwrap();
     let f = &recs[recs.len() / 2];
-    let render = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_tacood")).arg("render").arg(&s.dir).args(args).output().unwrap();
-    let red = |png: &Path| image::open(png).unwrap().to_rgb8().pixels().filter(|p| p.0 == [255, 40, 40]).count();
+    let render = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_tacood"))
+            .arg("render")
+            .arg(&s.dir)
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let red = |png: &Path| {
+        image::open(png).unwrap().to_rgb8().pixels().filter(|p| p.0 == [255, 40, 40]).count()
+    };
 
     let plain = tmp.path().join("plain");
-    let run = render(&["--frames", &format!("{},{}", recs[0].frame, f.frame), "--out", plain.to_str().unwrap()]);
+    let run = render(&[
+        "--frames",
+        &format!("{},{}", recs[0].frame, f.frame),
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     for r in [&recs[0], f] {
         for name in f.agents.iter().map(|a| a.id.as_str()).chain(["fused"]) {
-            assert!(plain.join(format!("{:06}_{name}.png", r.frame)).is_file(), "frame {} {name}", r.frame);
+            assert!(
+                plain.join(format!("{:06}_{name}.png", r.frame)).is_file(),
+                "frame {} {name}",
+                r.frame
+            );
         }
     }
     assert_eq!(red(&plain.join(format!("{:06}_fused.png", f.frame))), 0);
@@ -189,7 +235,14 @@ fn render_draws_saved_frames_and_detections() {
     let dets = tmp.path().join("dets.jsonl");
     std::fs::write(&dets, format!("{{\"frame\":{},\"boxes\":[[6,0,0,4,2,1.5,0],[-6,0,0,4,2,1.5,0]],\"scores\":[0.9,0.3]}}\n", f.frame)).unwrap();
     let drawn = tmp.path().join("drawn");
-    let run = render(&["--frames", &f.frame.to_string(), "--detections", dets.to_str().unwrap(), "--out", drawn.to_str().unwrap()]);
+    let run = render(&[
+        "--frames",
+        &f.frame.to_string(),
+        "--detections",
+        dets.to_str().unwrap(),
+        "--out",
+        drawn.to_str().unwrap(),
+    ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let n = red(&drawn.join(format!("{:06}_fused.png", f.frame)));
     // One box outline at 0.1 m a pixel: about 2 * (40 + 20) pixels; the low-scoring one not drawn.

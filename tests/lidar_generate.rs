@@ -14,14 +14,27 @@ fn generate_writes_the_dataset_renders_and_refuses_a_rerun() {
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
     let sc = sc.to_str().unwrap();
     let args = [
-        "generate", sc, "--out", out, "--split", "val", "--render", "--quiet",
-        "--set", "warmup=11.0", "--set", "duration=11.35", "--set", "ground_truth.aligned=scan_mid",
+        "generate",
+        sc,
+        "--out",
+        out,
+        "--split",
+        "val",
+        "--render",
+        "--quiet",
+        "--set",
+        "warmup=11.0",
+        "--set",
+        "duration=11.35",
+        "--set",
+        "ground_truth.aligned=scan_mid",
     ];
     let r = tacood(&args);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let d = dir.path().join("val/intersection");
     let text = std::fs::read_to_string(d.join("frames.jsonl")).unwrap();
-    let frames: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let frames: Vec<serde_json::Value> =
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert!(frames.len() >= 2, "{} frames", frames.len());
     for f in &frames {
         assert_eq!(f["aligned"], "scan_mid");
@@ -39,7 +52,11 @@ fn generate_writes_the_dataset_renders_and_refuses_a_rerun() {
         assert!(d.join(format!("render/{frame:06}_fused.png")).is_file());
         assert!(d.join(format!("render/{frame:06}_cav1.png")).is_file());
         // Objects carry points (meshes and the generated buildings are in the world).
-        assert!(f["objects"].as_array().unwrap().iter().any(|o| o["observed"].as_array().unwrap().iter().any(|ob| ob["num_points"].as_u64().unwrap() > 0)));
+        assert!(f["objects"].as_array().unwrap().iter().any(|o| o["observed"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|ob| ob["num_points"].as_u64().unwrap() > 0)));
     }
     for f in ["scenario.yaml", "trajectories.csv"] {
         assert!(d.join(f).is_file());
@@ -56,7 +73,11 @@ fn generate_writes_the_dataset_renders_and_refuses_a_rerun() {
 /// object k then lies on k's box at the point's time, expressed in that frame. Poses come from
 /// the dataset's own trajectories.csv.
 fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
-    let ds = perception::train::dataset::FrameDataset::open(&[d.to_path_buf()], perception::train::dataset::EgoMotion::Compensate).unwrap();
+    let ds = perception::train::dataset::FrameDataset::open(
+        &[d.to_path_buf()],
+        perception::train::dataset::EgoMotion::Compensate,
+    )
+    .unwrap();
     let store = sim::export::read_trajectories_csv(&d.join("trajectories.csv")).unwrap();
     let recs = sim::export::read_frames(d).unwrap();
     assert_eq!(ds.len(), recs.len());
@@ -70,10 +91,15 @@ fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
             let b = store.state_at(p.object, p.t).unwrap().bbox.in_frame(&rec.ego_pose_aligned);
             n += 1;
             // 10 cm: five standard deviations of the HDL-64E's 2 cm range noise.
-            on += usize::from(b.contains([f64::from(q[0]), f64::from(q[1]), f64::from(q[2])], 0.10));
+            on +=
+                usize::from(b.contains([f64::from(q[0]), f64::from(q[1]), f64::from(q[2])], 0.10));
         }
         assert!(n > 100, "frame {}: only {n} object points", rec.frame);
-        assert!(on as f64 >= 0.999 * n as f64, "frame {}: {on} of {n} object points on their boxes", rec.frame);
+        assert!(
+            on as f64 >= 0.999 * n as f64,
+            "frame {}: {on} of {n} object points on their boxes",
+            rec.frame
+        );
     }
 }
 
@@ -100,9 +126,16 @@ fn a_failed_write_leaves_no_temporary_file() {
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
-            if p.is_dir() { stack.push(p) } else { files.push(p) }
+            if p.is_dir() {
+                stack.push(p)
+            } else {
+                files.push(p)
+            }
         }
     }
-    let temporaries: Vec<_> = files.iter().filter(|p| p.file_name().unwrap().to_string_lossy().contains(".tmp")).collect();
+    let temporaries: Vec<_> = files
+        .iter()
+        .filter(|p| p.file_name().unwrap().to_string_lossy().contains(".tmp"))
+        .collect();
     assert!(temporaries.is_empty(), "left behind: {temporaries:?}");
 }

@@ -17,7 +17,9 @@ fn noise_and_dropout_follow_the_spec() {
     let a = sim::lidar::cast(&world, &store, &clean, 6, Timing::Exact, 11).unwrap();
     let b = sim::lidar::cast(&world, &store, &noisy, 6, Timing::Exact, 11).unwrap();
     let key = |p: &sim::lidar::scan::Point| (p.t.to_bits(), p.ring);
-    let range = |p: &sim::lidar::scan::Point| (p.xyz.iter().map(|c| (*c as f64).powi(2)).sum::<f64>()).sqrt();
+    let range = |p: &sim::lidar::scan::Point| {
+        (p.xyz.iter().map(|c| (*c as f64).powi(2)).sum::<f64>()).sqrt()
+    };
     let clean_by: HashMap<_, _> = a.points.iter().map(|p| (key(p), range(p))).collect();
     let kept = b.points.len() as f64 / a.points.len() as f64;
     assert!((kept - 0.8).abs() < 0.01, "kept {kept}");
@@ -35,7 +37,8 @@ fn intensity_falls_with_incidence() {
     let rig = cav(&store, "ego", 0, spec(SensorPreset::Vlp16, noiseless()), 0.0);
     let s = sim::lidar::cast(&world, &store, &rig, 3, Timing::Exact, 1).unwrap();
     let mean_by_ring = |r: u16| {
-        let v: Vec<f64> = s.points.iter().filter(|p| p.ring == r).map(|p| p.intensity as f64).collect();
+        let v: Vec<f64> =
+            s.points.iter().filter(|p| p.ring == r).map(|p| p.intensity as f64).collect();
         v.iter().sum::<f64>() / v.len() as f64
     };
     // Rings 0..6 look down (-15 .. -3 degrees; -1 reaches the ground beyond max range): steeper rings see the ground closer to normal.

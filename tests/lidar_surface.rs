@@ -44,7 +44,10 @@ fn check(scan: &Scan, rig: &SensorRig, store: &TrajectoryStore, meshes: bool) ->
             let ok = if meshes { b.contains(*w, TOL) } else { surface_distance(&b, *w) <= TOL };
             v.off_surface += !ok as usize;
         } else {
-            let inside = store.objects_at(p.t).iter().any(|(info, s)| Some(info.id) != rig.carrier() && s.bbox.contains(*w, -TOL));
+            let inside = store
+                .objects_at(p.t)
+                .iter()
+                .any(|(info, s)| Some(info.id) != rig.carrier() && s.bbox.contains(*w, -TOL));
             v.static_inside += inside as usize;
         }
     }
@@ -55,7 +58,13 @@ fn setup() -> (TrajectoryStore, Vec<SensorRig>) {
     let store = store_of(&busy_objects(), 10.0);
     let rigs = vec![
         cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, noiseless()), 0.013),
-        cav(&store, "north", 1, spec(SensorPreset::Vlp16, SensorOverrides { ccw: Some(true), ..noiseless() }), 0.071),
+        cav(
+            &store,
+            "north",
+            1,
+            spec(SensorPreset::Vlp16, SensorOverrides { ccw: Some(true), ..noiseless() }),
+            0.071,
+        ),
         rsu(2, spec(SensorPreset::Os128, noiseless()), [6.0, 6.0, 0.0], 0.042),
     ];
     (store, rigs)
@@ -70,8 +79,16 @@ fn exact_timing_puts_every_point_on_its_objects_surface_at_its_time() {
             let scan = sim::lidar::cast(&world, &store, rig, k, Timing::Exact, 5).unwrap();
             let v = check(&scan, rig, &store, false);
             assert!(v.object_points > 200, "{}: only {} object points", rig.agent, v.object_points);
-            assert_eq!(v.off_surface, 0, "{} rev {k}: {} of {} object points off their surface", rig.agent, v.off_surface, v.object_points);
-            assert_eq!(v.static_inside, 0, "{} rev {k}: {} static points inside an object", rig.agent, v.static_inside);
+            assert_eq!(
+                v.off_surface, 0,
+                "{} rev {k}: {} of {} object points off their surface",
+                rig.agent, v.off_surface, v.object_points
+            );
+            assert_eq!(
+                v.static_inside, 0,
+                "{} rev {k}: {} static points inside an object",
+                rig.agent, v.static_inside
+            );
         }
     }
 }
@@ -92,8 +109,18 @@ fn frozen_and_sector_timing_misplace_points_on_moving_objects() {
     let world = busy_world();
     let frozen = sim::lidar::cast(&world, &store, &rigs[0], 3, Timing::Frozen, 5).unwrap();
     let v = check(&frozen, &rigs[0], &store, false);
-    assert!(v.off_surface * 10 > v.object_points, "frozen: only {} of {} points off", v.off_surface, v.object_points);
+    assert!(
+        v.off_surface * 10 > v.object_points,
+        "frozen: only {} of {} points off",
+        v.off_surface,
+        v.object_points
+    );
     let sectors = sim::lidar::cast(&world, &store, &rigs[0], 3, Timing::Sectors(20), 5).unwrap();
     let s = check(&sectors, &rigs[0], &store, false);
-    assert!(s.off_surface > 0 && s.off_surface < v.off_surface, "sectors:20 {} vs frozen {}", s.off_surface, v.off_surface);
+    assert!(
+        s.off_surface > 0 && s.off_surface < v.off_surface,
+        "sectors:20 {} vs frozen {}",
+        s.off_surface,
+        v.off_surface
+    );
 }

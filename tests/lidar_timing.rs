@@ -11,7 +11,8 @@ fn times_lie_in_the_revolution_and_follow_the_rotation() {
     let store = store_of(&busy_objects(), 10.0);
     let world = busy_world();
     for (ccw, phase) in [(false, 0.0123), (true, 0.0871)] {
-        let spec = spec(SensorPreset::Hdl32e, SensorOverrides { ccw: Some(ccw), ..Default::default() });
+        let spec =
+            spec(SensorPreset::Hdl32e, SensorOverrides { ccw: Some(ccw), ..Default::default() });
         let n = spec.azimuth_steps as f64;
         let f = spec.frequency;
         let rig = cav(&store, "ego", 0, spec.clone(), phase);
@@ -20,10 +21,19 @@ fn times_lie_in_the_revolution_and_follow_the_rotation() {
         assert!((scan.scan_start - (phase + k as f64 / f)).abs() < 1e-12);
         assert!((scan.scan_end - (phase + (k + 1) as f64 / f)).abs() < 1e-12);
         assert!(scan.points.len() > 10_000);
-        assert!(scan.points.windows(2).all(|w| w[0].t <= w[1].t), "times not monotone in firing order");
+        assert!(
+            scan.points.windows(2).all(|w| w[0].t <= w[1].t),
+            "times not monotone in firing order"
+        );
         let mut last_column = 0;
         for p in &scan.points {
-            assert!(p.t >= scan.scan_start && p.t < scan.scan_end, "t={} outside [{}, {})", p.t, scan.scan_start, scan.scan_end);
+            assert!(
+                p.t >= scan.scan_start && p.t < scan.scan_end,
+                "t={} outside [{}, {})",
+                p.t,
+                scan.scan_start,
+                scan.scan_end
+            );
             let j = ((p.t - scan.scan_start) * n * f).round();
             assert!(((p.t - scan.scan_start) * n * f - j).abs() < 1e-6, "time between columns");
             let j = j as u32;
@@ -33,7 +43,11 @@ fn times_lie_in_the_revolution_and_follow_the_rotation() {
             let az = (p.xyz[1] as f64).atan2(p.xyz[0] as f64);
             let d = sim::geometry::angle_diff(spec.column_azimuth(j), az).abs();
             let horizontal = ((p.xyz[0] as f64).powi(2) + (p.xyz[1] as f64).powi(2)).sqrt();
-            assert!(d * horizontal < 1e-3, "point azimuth {az} differs from column {j}'s {}", spec.column_azimuth(j));
+            assert!(
+                d * horizontal < 1e-3,
+                "point azimuth {az} differs from column {j}'s {}",
+                spec.column_azimuth(j)
+            );
         }
         // The rotation direction: azimuth decreases over time for a clockwise sensor.
         let a1 = spec.column_azimuth(1) - spec.column_azimuth(0);
@@ -52,7 +66,10 @@ fn seeded_phases_are_asynchronous_and_reproducible() {
     let store = store_of(&[], 5.0);
     let r1 = sim::lidar::rig::SensorRig::from_scenario(&sc, &store).unwrap();
     let r2 = sim::lidar::rig::SensorRig::from_scenario(&sc, &store).unwrap();
-    assert_eq!(r1.iter().map(|r| r.phase).collect::<Vec<_>>(), r2.iter().map(|r| r.phase).collect::<Vec<_>>());
+    assert_eq!(
+        r1.iter().map(|r| r.phase).collect::<Vec<_>>(),
+        r2.iter().map(|r| r.phase).collect::<Vec<_>>()
+    );
     assert!(r1.iter().all(|r| (0.0..r.spec.period()).contains(&r.phase)));
     assert_ne!(r1[0].phase, r1[1].phase);
     assert_eq!(r1[2].phase, 0.025);
@@ -76,10 +93,14 @@ fn nearest_azimuth_time_is_when_the_beam_sweeps_the_object() {
         assert!(t >= rig.revolution_start(k) && t < rig.revolution_end(k));
         let b = store.state_at(id, t).unwrap().bbox;
         let p = rig.pose_at(&store, t).unwrap().inverse_transform_point([b.x, b.y, b.z]);
-        let j = ((t - rig.revolution_start(k)) * spec.azimuth_steps as f64 * spec.frequency).round() as u32;
+        let j = ((t - rig.revolution_start(k)) * spec.azimuth_steps as f64 * spec.frequency).round()
+            as u32;
         let step = 2.0 * std::f64::consts::PI / spec.azimuth_steps as f64;
         // Within a step of the bearing (both move while the beam sweeps).
-        assert!(sim::geometry::angle_diff(spec.column_azimuth(j), p[1].atan2(p[0])).abs() <= step, "{name}");
+        assert!(
+            sim::geometry::angle_diff(spec.column_azimuth(j), p[1].atan2(p[0])).abs() <= step,
+            "{name}"
+        );
     }
 }
 

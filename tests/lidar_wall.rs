@@ -16,8 +16,14 @@ fn distorted_points_match_the_analytic_wall_and_undistort_onto_it() {
     let store = store_of(&objs, 5.0);
     let wall_x = 80.0;
     let mut world = World::flat(0.0);
-    world.statics.push(StaticBlock::solid(Box3 { x: wall_x + 1.0, y: 0.0, z: 15.0, l: 2.0, w: 200.0, h: 30.0, yaw: 0.0 }, Surface::Building));
-    let spec = spec(SensorPreset::Vlp16, SensorOverrides { range_noise: Some(0.0), max_range: Some(150.0), ..Default::default() });
+    world.statics.push(StaticBlock::solid(
+        Box3 { x: wall_x + 1.0, y: 0.0, z: 15.0, l: 2.0, w: 200.0, h: 30.0, yaw: 0.0 },
+        Surface::Building,
+    ));
+    let spec = spec(
+        SensorPreset::Vlp16,
+        SensorOverrides { range_noise: Some(0.0), max_range: Some(150.0), ..Default::default() },
+    );
     let rig = cav(&store, "ego", 0, spec.clone(), 0.03);
     let k = 10;
     let scan = sim::lidar::cast(&world, &store, &rig, k, Timing::Exact, 2).unwrap();
@@ -35,7 +41,12 @@ fn distorted_points_match_the_analytic_wall_and_undistort_onto_it() {
             continue; // ground or another surface
         }
         wall_points += 1;
-        assert!(((p.xyz[0] as f64) - expected_x).abs() < 2e-4, "x {} vs analytic {expected_x} at t={}", p.xyz[0], p.t);
+        assert!(
+            ((p.xyz[0] as f64) - expected_x).abs() < 2e-4,
+            "x {} vs analytic {expected_x} at t={}",
+            p.xyz[0],
+            p.t
+        );
         assert!((w[0] - wall_x).abs() < 2e-4, "undistorted x {}", w[0]);
         let naive = end_pose.transform_point([p.xyz[0] as f64, p.xyz[1] as f64, p.xyz[2] as f64]);
         naive_error = naive_error.max((naive[0] - wall_x).abs());

@@ -8,8 +8,16 @@ fn check(yaml: &str) -> (i32, String) {
     let file = dir.path().join("broken.yaml");
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     std::fs::write(&file, yaml.replace("NET", root.to_str().unwrap())).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_tacood")).arg("check").arg(&file).current_dir(dir.path()).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).replace(&file.display().to_string(), "FILE"))
+    let out = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .arg("check")
+        .arg(&file)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).replace(&file.display().to_string(), "FILE"),
+    )
 }
 
 const GOOD: &str = "name: t\nseed: 1\nduration: 10\ntraffic:\n  engine: sumo\n  net: NET/t-junction/t-junction.net.xml\n";
@@ -21,15 +29,28 @@ fn good_file_passes_and_its_resolved_form_loads_again() {
     let dir = tempfile::tempdir().unwrap();
     let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/roundabout.yaml");
     let out = Command::new(env!("CARGO_BIN_EXE_tacood"))
-        .args(["check", sc.to_str().unwrap(), "--set", "seed=99", "--out", dir.path().to_str().unwrap()])
+        .args([
+            "check",
+            sc.to_str().unwrap(),
+            "--set",
+            "seed=99",
+            "--out",
+            dir.path().to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let resolved = dir.path().join("scenario.yaml");
     let text = std::fs::read_to_string(&resolved).unwrap();
-    assert!(text.contains("seed: 99") && text.contains("step_length: 0.05"), "defaults and overrides are filled: {text}");
+    assert!(
+        text.contains("seed: 99") && text.contains("step_length: 0.05"),
+        "defaults and overrides are filled: {text}"
+    );
     // Paths were made absolute, so the resolved file is valid from its new folder.
-    let again = Command::new(env!("CARGO_BIN_EXE_tacood")).args(["check", resolved.to_str().unwrap()]).output().unwrap();
+    let again = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["check", resolved.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
 }
 
@@ -65,9 +86,15 @@ fn unknown_sensor_preset_lists_the_presets() {
 
 #[test]
 fn missing_network_names_the_field_and_path() {
-    let (code, err) = check(&GOOD.replace("NET/t-junction/t-junction.net.xml", "nowhere/x.net.xml"));
+    let (code, err) =
+        check(&GOOD.replace("NET/t-junction/t-junction.net.xml", "nowhere/x.net.xml"));
     assert_eq!(code, 2);
-    assert!(err.contains("traffic.net") && err.contains("nowhere/x.net.xml") && err.contains("not found"), "{err}");
+    assert!(
+        err.contains("traffic.net")
+            && err.contains("nowhere/x.net.xml")
+            && err.contains("not found"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -1,9 +1,9 @@
 //! Real SUMO (libsumo, in process) on the shipped small scenarios. libsumo holds global state,
 //! so the tests of this file take turns through one lock.
 
+use sim::geometry::angle_diff;
 use sim::scenario::Scenario;
 use sim::traffic::{self, convert, sumo::SumoSource, TrafficSource};
-use sim::geometry::angle_diff;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -40,9 +40,20 @@ fn box_centre_matches_sumo_lane_geometry() {
                 continue;
             }
             let (cx, cy) = ((front[0] + back[0]) / 2.0, (front[1] + back[1]) / 2.0);
-            assert!((s.x - cx).abs() < 0.02 && (s.y - cy).abs() < 0.02, "{}: ours ({}, {}) sumo ({cx}, {cy})", o.name, s.x, s.y);
+            assert!(
+                (s.x - cx).abs() < 0.02 && (s.y - cy).abs() < 0.02,
+                "{}: ours ({}, {}) sumo ({cx}, {cy})",
+                o.name,
+                s.x,
+                s.y
+            );
             let heading = (front[1] - back[1]).atan2(front[0] - back[0]);
-            assert!(angle_diff(s.yaw, heading).abs() < 0.01, "{}: yaw {} vs {heading}", o.name, s.yaw);
+            assert!(
+                angle_diff(s.yaw, heading).abs() < 0.01,
+                "{}: yaw {} vs {heading}",
+                o.name,
+                s.yaw
+            );
             assert!((s.z - (o.front[2] + o.height / 2.0)).abs() < 1e-9);
             checked += 1;
         }
@@ -75,10 +86,19 @@ fn interpolation_is_exact_at_steps_and_continuous_between() {
             for k in 1..=10 {
                 let t = a.t + (b.t - a.t) * k as f64 / 10.0;
                 let s = store.state_at(tr.info.id, t).unwrap();
-                let moved = ((s.bbox.x - prev.bbox.x).powi(2) + (s.bbox.y - prev.bbox.y).powi(2)).sqrt();
-                assert!(moved <= step_move / 10.0 + 1e-9, "{} jumps {moved} m at t={t}", tr.info.name);
+                let moved =
+                    ((s.bbox.x - prev.bbox.x).powi(2) + (s.bbox.y - prev.bbox.y).powi(2)).sqrt();
+                assert!(
+                    moved <= step_move / 10.0 + 1e-9,
+                    "{} jumps {moved} m at t={t}",
+                    tr.info.name
+                );
                 let turned = angle_diff(prev.bbox.yaw, s.bbox.yaw).abs();
-                assert!(turned <= step_turn / 10.0 + 1e-9, "{} turns {turned} rad at t={t}", tr.info.name);
+                assert!(
+                    turned <= step_turn / 10.0 + 1e-9,
+                    "{} turns {turned} rad at t={t}",
+                    tr.info.name
+                );
                 prev = s;
             }
             assert_eq!(prev.bbox.yaw, store.state_at(tr.info.id, b.t).unwrap().bbox.yaw);

@@ -50,14 +50,23 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     let sim_sc = Scenario { perception: Default::default(), ..sc.clone() };
     let dir = dataset::scenario_dir(sc, out, "run")?;
     let reuse = dir.join("frames.jsonl").is_file()
-        && std::fs::read_to_string(dir.join("scenario.yaml")).is_ok_and(|y| y == sim_sc.resolved_yaml());
+        && std::fs::read_to_string(dir.join("scenario.yaml"))
+            .is_ok_and(|y| y == sim_sc.resolved_yaml());
     let (mut traffic, mut generated, mut store) = (None, None, None);
     if !reuse {
         let (st, summary) = sim::traffic::simulate(sc, Some(&out.join("sumo")), progress)?;
         let store = store.insert(st);
         write(out, "trajectories.csv", sim::export::trajectories_csv(&store).as_bytes())?;
-        write(out, "summary.json", serde_json::to_string_pretty(&summary).expect("summary serialises").as_bytes())?;
-        let events: String = store.events.iter().map(|e| serde_json::to_string(e).expect("event serialises") + "\n").collect();
+        write(
+            out,
+            "summary.json",
+            serde_json::to_string_pretty(&summary).expect("summary serialises").as_bytes(),
+        )?;
+        let events: String = store
+            .events
+            .iter()
+            .map(|e| serde_json::to_string(e).expect("event serialises") + "\n")
+            .collect();
         write(out, "events.jsonl", events.as_bytes())?;
         traffic = Some(summary);
         if sc.agents.is_empty() {
@@ -72,27 +81,41 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     let detections: Vec<FrameDetections> =
         records.iter().map(|f| crate::oracle::detect(sc.perception.model, f)).collect();
     let dets_path = out.join("detections.jsonl");
-    eval::write_detections(&dets_path, &detections).map_err(|source| LoopError::Io { path: dets_path, source })?;
+    eval::write_detections(&dets_path, &detections)
+        .map_err(|source| LoopError::Io { path: dets_path, source })?;
     let gt = eval::load_ground_truth(&dir)?;
     let pairs = eval::pair_frames(&gt, &detections).map_err(|k| LoopError::Frames {
         path: dir.join("frames.jsonl"),
         message: format!("frame {k} has no ground truth"),
     })?;
     let r = sc.perception.eval_range;
-    let mut cfg = EvalConfig { range: EvalRange { min: [r[0], r[1], r[2]], max: [r[3], r[4], r[5]] }, ..EvalConfig::default() };
+    let mut cfg = EvalConfig {
+        range: EvalRange { min: [r[0], r[1], r[2]], max: [r[3], r[4], r[5]] },
+        ..EvalConfig::default()
+    };
     cfg.nms.score_threshold = sc.perception.score_threshold;
     let metrics = eval::evaluate(&pairs, &cfg);
     let mut json = serde_json::to_value(metrics.to_json()).expect("metrics serialise");
     json["model"] = serde_json::json!(sc.perception.model);
     json["latency"] = serde_json::json!(sc.communication.latency);
     json["scenario"] = serde_json::json!(sc.name);
-    write(out, "metrics.json", (serde_json::to_string_pretty(&json).expect("json") + "\n").as_bytes())?;
+    write(
+        out,
+        "metrics.json",
+        (serde_json::to_string_pretty(&json).expect("json") + "\n").as_bytes(),
+    )?;
     let png = eval::plot::pr_plot_png(&metrics).map_err(|e| LoopError::Plot(e.to_string()))?;
     write(out, "pr_curve.png", &png)?;
     if let Some(store) = &store {
         render_busiest(store, &dir, &records, &detections, out)?;
     }
-    Ok(LoopReport { dataset: dir, traffic, generated, frames: records.len(), metrics: Some(metrics) })
+    Ok(LoopReport {
+        dataset: dir,
+        traffic,
+        generated,
+        frames: records.len(),
+        metrics: Some(metrics),
+    })
 }
 
 /// `bev.png`: the fused bird's-eye view (paper Figure 1 style) of the frame with the most
@@ -104,7 +127,10 @@ fn render_busiest(
     detections: &[FrameDetections],
     out: &Path,
 ) -> Result<(), LoopError> {
-    let Some((f, dets)) = records.iter().zip(detections).max_by_key(|(f, _)| f.objects.len()) else { return Ok(()) };
+    let Some((f, dets)) = records.iter().zip(detections).max_by_key(|(f, _)| f.objects.len())
+    else {
+        return Ok(());
+    };
     let world_dets: Vec<_> = dets.boxes.iter().map(|b| b.from_frame(&f.ego_pose_aligned)).collect();
     let pngs = sim::dataset::render::render_saved(dir, store, f, Some(&world_dets))?;
     if let Some((_, png)) = pngs.into_iter().find(|(n, _)| n == "fused") {

@@ -2,24 +2,24 @@
 //! engine (`sparse`, `nn`, `backbone`), the model parts (`heads`, `detector`), `train`, then
 //! `oracle`, `eval` and the `closed_loop` that ties simulation, model and scoring together.
 
+/// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
+pub mod backbone;
 /// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
 pub mod boxes;
 /// The closed loop of `tacood run`: traffic -> frames -> model -> detections -> scores.
 pub mod closed_loop;
-/// Reference detectors without learning (oracle-aligned, -observed, -extrapolated).
-pub mod oracle;
+/// The first trainable detector (single frame): backbone + center head, training, held-out AP.
+pub mod detector;
 /// Scoring: ground truth and detections files, matching, AP, metrics.json, PR plot.
 pub mod eval;
 /// Detection heads: box coding, targets, focal / smooth-L1 losses, the center head.
 pub mod heads;
-/// Training machinery: parameters, AdamW, schedules, checkpoints, logs, synthetic scenes.
-pub mod train;
-/// The first trainable detector (single frame): backbone + center head, training, held-out AP.
-pub mod detector;
-/// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
-pub mod sparse;
 /// Layers with backward that candle-nn lacks or runs slowly: batch/layer norm, LeakyReLU, softmax,
 /// attention, linear, seeded init.
 pub mod nn;
-/// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
-pub mod backbone;
+/// Reference detectors without learning (oracle-aligned, -observed, -extrapolated).
+pub mod oracle;
+/// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
+pub mod sparse;
+/// Training machinery: parameters, AdamW, schedules, checkpoints, logs, synthetic scenes.
+pub mod train;

@@ -18,10 +18,11 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
     for o in frame.objects.iter().filter(|o| !o.is_ego) {
         let b = match model {
             ModelKind::OracleAligned => Some(o.box_aligned_ego),
-            ModelKind::OracleObserved => seen_by(frame, o).map(|ob| ob.bbox.in_frame(&frame.ego_pose_aligned)),
-            ModelKind::OracleExtrapolated => {
-                seen_by(frame, o).map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned))
+            ModelKind::OracleObserved => {
+                seen_by(frame, o).map(|ob| ob.bbox.in_frame(&frame.ego_pose_aligned))
             }
+            ModelKind::OracleExtrapolated => seen_by(frame, o)
+                .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
         };
         boxes.extend(b);
     }
@@ -56,7 +57,14 @@ mod tests {
 
     fn observed(agent: &str, x: f64, time: f64, n: usize) -> ObservedRecord {
         let b = Box3 { x, y: 0.0, z: 0.75, l: 4.0, w: 2.0, h: 1.5, yaw: 0.0 };
-        ObservedRecord { agent: agent.into(), bbox: b, box_sensor: b, time, velocity: [10.0, 0.0], num_points: n }
+        ObservedRecord {
+            agent: agent.into(),
+            bbox: b,
+            box_sensor: b,
+            time,
+            velocity: [10.0, 0.0],
+            num_points: n,
+        }
     }
 
     /// One object moving at 10 m/s along x, at x = 10 at t_aligned = 1.0; the ego sensor sits
@@ -93,7 +101,11 @@ mod tests {
         assert!((obs.boxes[0].y + 9.2).abs() < 1e-9, "{:?}", obs.boxes[0]);
         let ext = detect(ModelKind::OracleExtrapolated, &f);
         let want = f.objects[0].box_aligned_ego;
-        assert!((ext.boxes[0].x - want.x).abs() < 1e-9 && (ext.boxes[0].y - want.y).abs() < 1e-9, "{:?} vs {want:?}", ext.boxes[0]);
+        assert!(
+            (ext.boxes[0].x - want.x).abs() < 1e-9 && (ext.boxes[0].y - want.y).abs() < 1e-9,
+            "{:?} vs {want:?}",
+            ext.boxes[0]
+        );
         let al = detect(ModelKind::OracleAligned, &f);
         assert_eq!(al.boxes[0], want);
     }

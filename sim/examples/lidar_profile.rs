@@ -26,7 +26,10 @@ fn main() -> anyhow::Result<()> {
     // FRESH=1: a fresh point buffer for every scan (page faults included).
     let fresh = std::env::var_os("FRESH").is_some();
     let t = 15.0;
-    let sc = sim::scenario::Scenario::load(Path::new("scenarios/intersection.yaml"), &[format!("duration={}", t + 1.0)])?;
+    let sc = sim::scenario::Scenario::load(
+        Path::new("scenarios/intersection.yaml"),
+        &[format!("duration={}", t + 1.0)],
+    )?;
     let (store, _) = sim::traffic::simulate(&sc, None, false)?;
     let env = sim::python_env::PythonEnv::ensure()?;
     let mut world = sim::world::World::build(&sc, Some(&env.mesh_dir()))?;
@@ -36,9 +39,22 @@ fn main() -> anyhow::Result<()> {
     let mut scene = BenchScene::new(&sc, store, world, t)?;
     let scans = scene.cast_all(Timing::Exact)?;
     let points: usize = scans.iter().map(|s| s.points.len()).sum();
-    let objects: usize = scans.iter().map(|s| s.points.iter().filter(|p| p.object != 0).count()).sum();
-    eprintln!("{} rigs, {} rays, {} points ({} on objects), {} statics, {} tracks", scene.rigs.len(), scene.rays(), points, objects, scene.world.statics.len(), scene.store.tracks.len());
-    let run = |name: &str, timing: Timing, threads: usize, scene: &BenchScene| -> anyhow::Result<()> {
+    let objects: usize =
+        scans.iter().map(|s| s.points.iter().filter(|p| p.object != 0).count()).sum();
+    eprintln!(
+        "{} rigs, {} rays, {} points ({} on objects), {} statics, {} tracks",
+        scene.rigs.len(),
+        scene.rays(),
+        points,
+        objects,
+        scene.world.statics.len(),
+        scene.store.tracks.len()
+    );
+    let run = |name: &str,
+               timing: Timing,
+               threads: usize,
+               scene: &BenchScene|
+     -> anyhow::Result<()> {
         if only.as_deref().is_some_and(|o| o != name && o != format!("{name}{threads}")) {
             return Ok(());
         }
@@ -50,7 +66,11 @@ fn main() -> anyhow::Result<()> {
             let mut fastest = f64::INFINITY;
             for _ in 0..reps {
                 let t = std::time::Instant::now();
-                scans = std::hint::black_box(if fresh { scene.cast_all(timing)? } else { scene.recast_all(timing, scans)? });
+                scans = std::hint::black_box(if fresh {
+                    scene.cast_all(timing)?
+                } else {
+                    scene.recast_all(timing, scans)?
+                });
                 fastest = fastest.min(t.elapsed().as_secs_f64());
             }
             Ok((cpu_ns() - c0, w0.elapsed().as_secs_f64(), fastest))

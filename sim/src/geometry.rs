@@ -78,7 +78,13 @@ impl Box3 {
     /// The world pose of something mounted at `mount` on a vehicle with this box: the mount is
     /// given in the box frame at ground level (the box centre lowered by h/2), as in scenarios.
     pub fn carried_pose(&self, mount: &Pose) -> Pose {
-        let ground = Pose { x: self.x, y: self.y, z: self.z - self.h / 2.0, yaw: self.yaw, ..Default::default() };
+        let ground = Pose {
+            x: self.x,
+            y: self.y,
+            z: self.z - self.h / 2.0,
+            yaw: self.yaw,
+            ..Default::default()
+        };
         ground.compose(mount)
     }
 }

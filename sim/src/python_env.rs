@@ -16,7 +16,9 @@ pub const REQUIREMENTS: &str = include_str!("../../python/requirements.txt");
 pub enum PythonEnvError {
     #[error("cannot run the Python interpreter `{python}` to create {venv}: {source} (set TACOOD_PYTHON to a CPython 3.11 interpreter)")]
     NoInterpreter { python: String, venv: PathBuf, source: std::io::Error },
-    #[error("{step} failed for the Python environment {venv} (exit {code:?}); its output is in {log}")]
+    #[error(
+        "{step} failed for the Python environment {venv} (exit {code:?}); its output is in {log}"
+    )]
     Step { step: String, venv: PathBuf, code: Option<i32>, log: PathBuf },
     #[error("Python environment {venv}: {message}")]
     Broken { venv: PathBuf, message: String },
@@ -70,7 +72,12 @@ impl PythonEnv {
             std::fs::create_dir_all(parent).map_err(io)?;
         }
         let lock_path = root.with_extension("lock");
-        let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&lock_path).map_err(io)?;
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(io)?;
         lock.lock().map_err(io)?;
         // Another process may have finished it while we waited.
         if let Some(env) = Self::ready(root) {
@@ -91,7 +98,8 @@ impl PythonEnv {
         let mut args = vec!["-m", "pip", "install", "--disable-pip-version-check"];
         args.extend_from_slice(packages);
         run_step(&self.root, &self.python, &args, &format!("pip install {}", packages.join(" ")))?;
-        std::fs::write(&marker, want).map_err(|source| PythonEnvError::Io { venv: self.root.clone(), source })
+        std::fs::write(&marker, want)
+            .map_err(|source| PythonEnvError::Io { venv: self.root.clone(), source })
     }
 
     fn marker(root: &Path) -> PathBuf {
@@ -103,7 +111,8 @@ impl PythonEnv {
         if !python.is_file() {
             return None;
         }
-        let marked = std::fs::read_to_string(Self::marker(root)).ok().is_some_and(|m| m == REQUIREMENTS);
+        let marked =
+            std::fs::read_to_string(Self::marker(root)).ok().is_some_and(|m| m == REQUIREMENTS);
         // A user-provided environment without our marker is used as is if it has what we need.
         if !marked && !imports_libsumo(&python) {
             return None;
@@ -127,20 +136,31 @@ impl PythonEnv {
             }),
             _ => Err(PythonEnvError::Broken {
                 venv: root.to_path_buf(),
-                message: format!("its interpreter did not report its paths: {}", String::from_utf8_lossy(&out.stderr)),
+                message: format!(
+                    "its interpreter did not report its paths: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                ),
             }),
         }
     }
 
     fn create(root: &Path) -> Result<PythonEnv, PythonEnvError> {
-        let python = std::env::var("TACOOD_PYTHON").ok().filter(|p| !p.is_empty()).unwrap_or_else(|| "python3".into());
+        let python = std::env::var("TACOOD_PYTHON")
+            .ok()
+            .filter(|p| !p.is_empty())
+            .unwrap_or_else(|| "python3".into());
         if !venv_python(root).is_file() {
-            eprintln!("tacood: creating the Python environment {} (first use only)", root.display());
-            let status = Command::new(&python)
-                .args(["-m", "venv"])
-                .arg(root)
-                .status()
-                .map_err(|source| PythonEnvError::NoInterpreter { python: python.clone(), venv: root.to_path_buf(), source })?;
+            eprintln!(
+                "tacood: creating the Python environment {} (first use only)",
+                root.display()
+            );
+            let status = Command::new(&python).args(["-m", "venv"]).arg(root).status().map_err(
+                |source| PythonEnvError::NoInterpreter {
+                    python: python.clone(),
+                    venv: root.to_path_buf(),
+                    source,
+                },
+            )?;
             if !status.success() {
                 return Err(PythonEnvError::Step {
                     step: format!("`{python} -m venv`"),
@@ -151,11 +171,16 @@ impl PythonEnv {
             }
         }
         let vpy = venv_python(root);
-        let reqs: Vec<&str> = REQUIREMENTS.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')).collect();
+        let reqs: Vec<&str> = REQUIREMENTS
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with('#'))
+            .collect();
         let mut args = vec!["-m", "pip", "install", "--disable-pip-version-check"];
         args.extend_from_slice(&reqs);
         run_step(root, &vpy, &args, &format!("pip install {}", reqs.join(" ")))?;
-        std::fs::write(Self::marker(root), REQUIREMENTS).map_err(|source| PythonEnvError::Io { venv: root.to_path_buf(), source })?;
+        std::fs::write(Self::marker(root), REQUIREMENTS)
+            .map_err(|source| PythonEnvError::Io { venv: root.to_path_buf(), source })?;
         Self::describe(root, &vpy)
     }
 }
@@ -164,7 +189,9 @@ impl PythonEnv {
 pub fn default_location() -> PathBuf {
     match std::env::var_os("TACOOD_PYTHON_ENV").filter(|p| !p.is_empty()) {
         Some(p) => PathBuf::from(p),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("sim/ has a parent").join(".venv"),
+        None => {
+            Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("sim/ has a parent").join(".venv")
+        }
     }
 }
 
@@ -187,7 +214,9 @@ fn run_step(root: &Path, python: &Path, args: &[&str], what: &str) -> Result<(),
     let io = |source| PythonEnvError::Io { venv: root.to_path_buf(), source };
     let mut log = std::fs::File::create(&log_path).map_err(io)?;
     let spinner = indicatif::ProgressBar::new_spinner();
-    spinner.set_style(indicatif::ProgressStyle::with_template("{spinner} [{elapsed}] {wide_msg}").unwrap());
+    spinner.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} [{elapsed}] {wide_msg}").unwrap(),
+    );
     spinner.enable_steady_tick(std::time::Duration::from_millis(200));
     spinner.set_message(what.to_string());
     let mut child = Command::new(python)
@@ -217,6 +246,11 @@ fn run_step(root: &Path, python: &Path, args: &[&str], what: &str) -> Result<(),
         Ok(())
     } else {
         eprintln!("{err_text}");
-        Err(PythonEnvError::Step { step: what.to_string(), venv: root.to_path_buf(), code: status.code(), log: log_path })
+        Err(PythonEnvError::Step {
+            step: what.to_string(),
+            venv: root.to_path_buf(),
+            code: status.code(),
+            log: log_path,
+        })
     }
 }

@@ -326,7 +326,11 @@ impl Scenario {
     }
 
     /// Parse scenario text as if read from `file`.
-    pub fn from_str(text: &str, file: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    pub fn from_str(
+        text: &str,
+        file: &Path,
+        overrides: &[String],
+    ) -> Result<Scenario, ScenarioError> {
         // Parse the text itself first so that errors carry the file's line and column.
         let mut sc: Scenario = serde_norway::from_str(text).map_err(|e| yaml_error(file, &e))?;
         if !overrides.is_empty() {
@@ -364,26 +368,44 @@ impl Scenario {
     }
 
     fn invalid(&self, field: &str, message: impl Into<String>) -> ScenarioError {
-        ScenarioError::Invalid { file: self.source.clone(), field: field.into(), message: message.into() }
+        ScenarioError::Invalid {
+            file: self.source.clone(),
+            field: field.into(),
+            message: message.into(),
+        }
     }
 
     fn validate(&self) -> Result<(), ScenarioError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if !pos(self.duration) {
-            return Err(self.invalid("duration", format!("expected seconds > 0, got {}", self.duration)));
+            return Err(
+                self.invalid("duration", format!("expected seconds > 0, got {}", self.duration))
+            );
         }
         if !(self.warmup >= 0.0 && self.warmup < self.duration) {
-            return Err(self.invalid("warmup", format!("expected 0 <= warmup < duration ({}), got {}", self.duration, self.warmup)));
+            return Err(self.invalid(
+                "warmup",
+                format!("expected 0 <= warmup < duration ({}), got {}", self.duration, self.warmup),
+            ));
         }
         if !pos(self.traffic.step_length) || self.traffic.step_length > 1.0 {
-            return Err(self.invalid("traffic.step_length", format!("expected seconds in (0, 1], got {}", self.traffic.step_length)));
+            return Err(self.invalid(
+                "traffic.step_length",
+                format!("expected seconds in (0, 1], got {}", self.traffic.step_length),
+            ));
         }
         let check_file = |field: String, p: &Path| -> Result<(), ScenarioError> {
             let r = self.resolve(p);
             if r.is_file() {
                 Ok(())
             } else {
-                Err(self.invalid(&field, format!("file not found: {} (paths are relative to the scenario file)", r.display())))
+                Err(self.invalid(
+                    &field,
+                    format!(
+                        "file not found: {} (paths are relative to the scenario file)",
+                        r.display()
+                    ),
+                ))
             }
         };
         check_file("traffic.net".into(), &self.traffic.net)?;
@@ -398,29 +420,45 @@ impl Scenario {
         }
         if let Some(d) = &self.traffic.demand {
             if !pos(d.period) {
-                return Err(self.invalid("traffic.demand.period", format!("expected seconds > 0, got {}", d.period)));
+                return Err(self.invalid(
+                    "traffic.demand.period",
+                    format!("expected seconds > 0, got {}", d.period),
+                ));
             }
             if d.pedestrian_period.is_some_and(|p| !pos(p)) {
-                return Err(self.invalid("traffic.demand.pedestrian_period", "expected seconds > 0"));
+                return Err(
+                    self.invalid("traffic.demand.pedestrian_period", "expected seconds > 0")
+                );
             }
         }
         let mut seen = std::collections::HashSet::new();
         for (i, a) in self.agents.iter().enumerate() {
             if !seen.insert(a.id.as_str()) {
-                return Err(self.invalid(&format!("agents[{i}].id"), format!("duplicate agent id `{}`", a.id)));
+                return Err(self.invalid(
+                    &format!("agents[{i}].id"),
+                    format!("duplicate agent id `{}`", a.id),
+                ));
             }
             match a.kind {
                 AgentKind::Cav if a.vehicle.is_none() => {
-                    return Err(self.invalid(&format!("agents[{i}].vehicle"), "a cav needs `vehicle: <SUMO vehicle id>`"))
+                    return Err(self.invalid(
+                        &format!("agents[{i}].vehicle"),
+                        "a cav needs `vehicle: <SUMO vehicle id>`",
+                    ))
                 }
                 AgentKind::Rsu if a.position.is_none() => {
-                    return Err(self.invalid(&format!("agents[{i}].position"), "an rsu needs `position: [x, y, z]`"))
+                    return Err(self.invalid(
+                        &format!("agents[{i}].position"),
+                        "an rsu needs `position: [x, y, z]`",
+                    ))
                 }
                 _ => {}
             }
             if let Some(p) = a.phase {
                 if !(p.is_finite() && p >= 0.0) {
-                    return Err(self.invalid(&format!("agents[{i}].phase"), "expected seconds >= 0"));
+                    return Err(
+                        self.invalid(&format!("agents[{i}].phase"), "expected seconds >= 0")
+                    );
                 }
             }
         }
@@ -447,7 +485,8 @@ impl Scenario {
     /// The scenario with every default filled and paths made absolute, as YAML.
     pub fn resolved_yaml(&self) -> String {
         let mut sc = self.clone();
-        let abs = |p: &Path| std::path::absolute(self.resolve(p)).unwrap_or_else(|_| self.resolve(p));
+        let abs =
+            |p: &Path| std::path::absolute(self.resolve(p)).unwrap_or_else(|_| self.resolve(p));
         sc.traffic.net = abs(&self.traffic.net);
         sc.traffic.routes = self.traffic.routes.iter().map(|p| abs(p)).collect();
         sc.traffic.additional = self.traffic.additional.iter().map(|p| abs(p)).collect();
@@ -465,7 +504,12 @@ fn yaml_error(file: &Path, e: &serde_norway::Error) -> ScenarioError {
                 Some(i) => msg[..i].to_string(),
                 None => msg,
             };
-            ScenarioError::Parse { file: file.to_path_buf(), line: loc.line(), column: loc.column(), message }
+            ScenarioError::Parse {
+                file: file.to_path_buf(),
+                line: loc.line(),
+                column: loc.column(),
+                message,
+            }
         }
         None => ScenarioError::Syntax { file: file.to_path_buf(), message: e.to_string() },
     }
@@ -476,7 +520,8 @@ fn yaml_error(file: &Path, e: &serde_norway::Error) -> ScenarioError {
 fn apply_override(tree: &mut serde_norway::Value, spec: &str) -> Result<(), String> {
     use serde_norway::Value;
     let (key, value) = spec.split_once('=').ok_or("expected `dotted.key=value`")?;
-    let value: Value = serde_norway::from_str(value).map_err(|e| format!("value is not YAML: {e}"))?;
+    let value: Value =
+        serde_norway::from_str(value).map_err(|e| format!("value is not YAML: {e}"))?;
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(format!("empty component in key `{key}`"));
@@ -495,9 +540,13 @@ fn apply_override(tree: &mut serde_norway::Value, spec: &str) -> Result<(), Stri
                 m.entry(k).or_insert_with(|| Value::Mapping(Default::default()))
             }
             Value::Sequence(s) => {
-                let i: usize = part.parse().map_err(|_| format!("`{here}` is a list: expected an index, got `{part}`"))?;
+                let i: usize = part
+                    .parse()
+                    .map_err(|_| format!("`{here}` is a list: expected an index, got `{part}`"))?;
                 let len = s.len();
-                let slot = s.get_mut(i).ok_or(format!("`{here}` has {len} elements, index {i} is out of range"))?;
+                let slot = s
+                    .get_mut(i)
+                    .ok_or(format!("`{here}` has {len} elements, index {i} is out of range"))?;
                 if last {
                     *slot = value;
                     return Ok(());

@@ -273,7 +273,13 @@ impl TrajectoryStore {
     }
 
     /// Append one step's observations (called by the traffic loop, in time order).
-    pub fn record(&mut self, t: f64, info: impl FnOnce(ObjectId) -> ObjectInfo, name: &str, sample: Sample) -> ObjectId {
+    pub fn record(
+        &mut self,
+        t: f64,
+        info: impl FnOnce(ObjectId) -> ObjectInfo,
+        name: &str,
+        sample: Sample,
+    ) -> ObjectId {
         if self.t_start.is_nan() {
             self.t_start = t;
         }
@@ -332,7 +338,11 @@ mod tests {
         assert!((st.state_at(1, 0.15).unwrap().bbox.x - 1.5).abs() < 1e-12);
         assert!((st.state_at(1, 0.15).unwrap().velocity[0] - 10.0).abs() < 1e-9);
         let err = st.state_at(1, 2.0).unwrap_err();
-        assert!(matches!(err, TrajectoryError::NotPresent { .. }) && err.to_string().contains("[5.000, 5.100]"), "{err}");
+        assert!(
+            matches!(err, TrajectoryError::NotPresent { .. })
+                && err.to_string().contains("[5.000, 5.100]"),
+            "{err}"
+        );
         // The gap's ends are present, with the velocity of their own span.
         assert!((st.state_at(1, 5.0).unwrap().velocity[0] - 10.0).abs() < 1e-9);
         assert_eq!(st.objects_at(2.0).len(), 0);

@@ -57,7 +57,9 @@ pub enum Target {
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     if a.reps == 0 || a.threads == 0 || a.rounds == 0 {
-        return Err(super::BadInput("--reps, --rounds and --threads must be at least 1".into()).into());
+        return Err(
+            super::BadInput("--reps, --rounds and --threads must be at least 1".into()).into()
+        );
     }
     match a.target {
         Target::Perception => perception(&a),
@@ -72,11 +74,17 @@ const TORCH_VERSION: &str = "2.13.0";
 fn perception(a: &Args) -> anyhow::Result<()> {
     // Same thread count for our kernels (rayon), candle's matmul (reads RAYON_NUM_THREADS) and torch.
     std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
-    rayon::ThreadPoolBuilder::new().num_threads(a.threads).build_global().context("setting up the rayon thread pool")?;
-    let cfg = perception::backbone::Config::from_yaml_file(&a.config).map_err(|e| super::BadInput(e.to_string()))?;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads)
+        .build_global()
+        .context("setting up the rayon thread pool")?;
+    let cfg = perception::backbone::Config::from_yaml_file(&a.config)
+        .map_err(|e| super::BadInput(e.to_string()))?;
     let python = ensure_torch(&a.venv)?;
     // Other work on the machine skews both sides (PyTorch's OpenMP threads the most): recorded.
-    let load = std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_default();
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default();
 
     eprintln!("building kernel maps of the street scene ...");
     let cases = pb::conv_cases(1)?;
@@ -89,7 +97,10 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     // from other work on the machine (2 shared cores) skews neither side more than the other.
     let best = |a: &mut Option<pb::Timing>, t: pb::Timing| {
         *a = Some(match *a {
-            Some(b) => pb::Timing { forward_ms: b.forward_ms.min(t.forward_ms), total_ms: b.total_ms.min(t.total_ms) },
+            Some(b) => pb::Timing {
+                forward_ms: b.forward_ms.min(t.forward_ms),
+                total_ms: b.total_ms.min(t.total_ms),
+            },
             None => t,
         })
     };
@@ -121,7 +132,8 @@ fn perception(a: &Args) -> anyhow::Result<()> {
         if !out.status.success() {
             bail!("the PyTorch bench failed:\n{}", String::from_utf8_lossy(&out.stderr));
         }
-        let torch: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the PyTorch bench's JSON output")?;
+        let torch: serde_json::Value = serde_json::from_slice(&out.stdout)
+            .context("reading the PyTorch bench's JSON output")?;
         let timing = |v: &serde_json::Value| -> anyhow::Result<pb::Timing> {
             let f = |k: &str| v[k].as_f64().with_context(|| format!("PyTorch output lacks {k}"));
             Ok(pb::Timing { forward_ms: f("forward_ms")?, total_ms: f("total_ms")? })
@@ -159,7 +171,12 @@ fn perception(a: &Args) -> anyhow::Result<()> {
         table += &row(&c.name, c.map.num_pairs().to_string(), o, t);
     }
     let (h, lq, lk, d) = pb::ATTENTION;
-    table += &row(&format!("attention {h} heads {lq}x{lk} d={d} + projections (PyTorch: SDPA)"), "-".into(), &our_att, &their_att);
+    table += &row(
+        &format!("attention {h} heads {lq}x{lk} d={d} + projections (PyTorch: SDPA)"),
+        "-".into(),
+        &our_att,
+        &their_att,
+    );
     table += &format!(
         "| backbone of {} ({voxels} voxels, voxelisation + maps + point MLP + MinkUnet + DilationConv, train mode) | - | {:.1} | {:.1} | - | - | - |\n",
         a.config.display(),
@@ -185,9 +202,11 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
     }
-    sim::export::atomic_write(&path, report.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    sim::export::atomic_write(&path, report.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     print!("{table}");
     println!("attention_vs_sdpa={att_ratio:.3}");
     println!("results: {}", path.display());
@@ -198,20 +217,41 @@ fn perception(a: &Args) -> anyhow::Result<()> {
 /// The venv's python with PyTorch importable; creates the venv and installs torch on first use.
 fn ensure_torch(venv: &Path) -> anyhow::Result<PathBuf> {
     let python = venv.join("bin").join("python");
-    let has_torch = |p: &Path| Command::new(p).args(["-c", "import torch, numpy"]).output().map(|o| o.status.success()).unwrap_or(false);
+    let has_torch = |p: &Path| {
+        Command::new(p)
+            .args(["-c", "import torch, numpy"])
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false)
+    };
     if python.exists() && has_torch(&python) {
         return Ok(python);
     }
-    eprintln!("installing PyTorch {TORCH_VERSION} (CPU use of the PyPI build, about 5 GB) into {} ...", venv.display());
+    eprintln!(
+        "installing PyTorch {TORCH_VERSION} (CPU use of the PyPI build, about 5 GB) into {} ...",
+        venv.display()
+    );
     if !python.exists() {
-        let st = Command::new("python3").args(["-m", "venv"]).arg(venv).status().context("running python3 -m venv")?;
+        let st = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(venv)
+            .status()
+            .context("running python3 -m venv")?;
         if !st.success() {
             bail!("python3 -m venv {} failed", venv.display());
         }
     }
     // PyPI serves only the CUDA build; it imports only with its CUDA libraries present, and runs on the CPU.
     let st = Command::new(&python)
-        .args(["-m", "pip", "install", "--progress-bar", "on", &format!("torch=={TORCH_VERSION}"), "numpy"])
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--progress-bar",
+            "on",
+            &format!("torch=={TORCH_VERSION}"),
+            "numpy",
+        ])
         .status()
         .context("running pip")?;
     if !st.success() || !has_torch(&python) {
@@ -225,14 +265,25 @@ const LIDAR_SCENARIO: &str = "scenarios/intersection.yaml";
 const LIDAR_INSTANT: f64 = 15.0;
 
 fn lidar(a: &Args) -> anyhow::Result<()> {
-    let load = std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_default();
-    let sc = sim::scenario::Scenario::load(Path::new(LIDAR_SCENARIO), &[format!("duration={}", LIDAR_INSTANT + 1.0)])?;
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default();
+    let sc = sim::scenario::Scenario::load(
+        Path::new(LIDAR_SCENARIO),
+        &[format!("duration={}", LIDAR_INSTANT + 1.0)],
+    )?;
     eprintln!("simulating {LIDAR_SCENARIO} to t = {LIDAR_INSTANT} s ...");
-    let (store, _) = sim::traffic::simulate(&sc, None, true).context("simulating the bench traffic")?;
+    let (store, _) =
+        sim::traffic::simulate(&sc, None, true).context("simulating the bench traffic")?;
     let env = sim::python_env::PythonEnv::ensure().context("preparing the Python environment")?;
-    eprintln!("installing {} into {} (first use only) ...", sim::lidar::bench::OPEN3D_PACKAGES.join(" "), env.root.display());
+    eprintln!(
+        "installing {} into {} (first use only) ...",
+        sim::lidar::bench::OPEN3D_PACKAGES.join(" "),
+        env.root.display()
+    );
     env.ensure_extra("open3d", &sim::lidar::bench::OPEN3D_PACKAGES).context("installing Open3D")?;
-    let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).context("building the bench world")?;
+    let world =
+        sim::world::World::build(&sc, Some(&env.mesh_dir())).context("building the bench world")?;
     let mut scene = sim::lidar::bench::BenchScene::new(&sc, store, world, LIDAR_INSTANT)?;
     use sim::lidar::caster::Isa;
     if let Some(i) = a.isa {
@@ -242,19 +293,35 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
             IsaArg::V4 => Isa::V4,
         };
         if !Isa::available().contains(&isa) {
-            return Err(super::BadInput(format!("--isa {isa:?}: this CPU runs {:?}", Isa::available())).into());
+            return Err(super::BadInput(format!(
+                "--isa {isa:?}: this CPU runs {:?}",
+                Isa::available()
+            ))
+            .into());
         }
         scene.isa = isa;
     }
-    eprintln!("casting {} sensors x {} rays ...", scene.rigs.len(), scene.rays() / scene.rigs.len() as u64);
-    let r = scene.compare_open3d(&env.python, a.threads, a.reps).context("(Open3D needs libusb-1.0: apt-get install libusb-1.0-0)")?;
+    eprintln!(
+        "casting {} sensors x {} rays ...",
+        scene.rigs.len(),
+        scene.rays() / scene.rigs.len() as u64
+    );
+    let r = scene
+        .compare_open3d(&env.python, a.threads, a.reps)
+        .context("(Open3D needs libusb-1.0: apt-get install libusb-1.0-0)")?;
     let m = |v: f64| v / 1e6;
     let table = format!(
         "| caster | timing | 1 thread (M rays/s) | {t} threads (M rays/s) |\n|---|---|---:|---:|\n\
          | ours | exact (each column at its own time, moving traffic) | {:.1} | {:.1} |\n\
          | ours | frozen instant | {:.1} | {:.1} |\n\
          | Open3D {} RaycastingScene | frozen instant, same rays and triangles | {:.1} | {:.1} |\n",
-        m(r.exact_single), m(r.exact_all), m(r.frozen_single), m(r.frozen_all), r.open3d_version, m(r.open3d_single), m(r.open3d_all),
+        m(r.exact_single),
+        m(r.exact_all),
+        m(r.frozen_single),
+        m(r.frozen_all),
+        r.open3d_version,
+        m(r.open3d_single),
+        m(r.open3d_all),
         t = a.threads,
     );
     // The goal is stated for the exact per-column posing (with noise and dropout); the frozen
@@ -271,9 +338,11 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_lidar.md"));
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
     }
-    sim::export::atomic_write(&path, report.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    sim::export::atomic_write(&path, report.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     print!("{table}");
     println!("agreement_with_open3d={:.6}", r.agreement);
     println!("results: {}", path.display());
@@ -284,11 +353,21 @@ fn lidar(a: &Args) -> anyhow::Result<()> {
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
     let mem_gib = std::fs::read_to_string("/proc/meminfo")
         .ok()
-        .and_then(|s| s.lines().next().and_then(|l| l.split_whitespace().nth(1)).and_then(|k| k.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .next()
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|k| k.parse::<f64>().ok())
+        })
         .map(|kib| kib / 1024.0 / 1024.0)
         .unwrap_or(0.0);
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0);

@@ -19,12 +19,18 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
     if let Some(dir) = &a.scenario.out {
         let path = dir.join("scenario.yaml");
-        sim::export::atomic_write(&path, sc.resolved_yaml().as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        sim::export::atomic_write(&path, sc.resolved_yaml().as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     if a.print {
         print!("{}", sc.resolved_yaml());
     } else {
-        println!("{}: ok ({} agents, {} s)", a.scenario.scenario.display(), sc.agents.len(), sc.duration);
+        println!(
+            "{}: ok ({} agents, {} s)",
+            a.scenario.scenario.display(),
+            sc.agents.len(),
+            sc.duration
+        );
     }
     Ok(())
 }

@@ -33,13 +33,21 @@ pub struct Args {
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     if !(0.0..=1.0).contains(&a.score_threshold) {
-        return Err(BadInput(format!("--score-threshold {}: expected a score in [0, 1]", a.score_threshold)).into());
+        return Err(BadInput(format!(
+            "--score-threshold {}: expected a score in [0, 1]",
+            a.score_threshold
+        ))
+        .into());
     }
     let bad = |e: eval::InputError| BadInput(e.to_string());
     let gt = eval::load_ground_truth(&a.data).map_err(bad)?;
     let dets = eval::read_detections(&a.detections).map_err(bad)?;
     let frames = eval::pair_frames(&gt, &dets).map_err(|k| {
-        BadInput(format!("{}: frame {k} has no ground truth in {}", a.detections.display(), a.data.display()))
+        BadInput(format!(
+            "{}: frame {k} has no ground truth in {}",
+            a.detections.display(),
+            a.data.display()
+        ))
     })?;
     let mut cfg = EvalConfig { range: a.range, ..EvalConfig::default() };
     cfg.nms.score_threshold = a.score_threshold;
@@ -57,7 +65,8 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", metrics_path.display()))?;
     let plot_path = out.join("pr_curve.png");
     let png = eval::plot::pr_plot_png(&metrics)?;
-    sim::export::atomic_write(&plot_path, &png).with_context(|| format!("writing {}", plot_path.display()))?;
+    sim::export::atomic_write(&plot_path, &png)
+        .with_context(|| format!("writing {}", plot_path.display()))?;
 
     let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.2}"));
     println!(

@@ -37,9 +37,10 @@ pub enum Format {
 
 fn user_error(e: DatasetError) -> anyhow::Error {
     match e {
-        DatasetError::AlreadyComplete(_) | DatasetError::Mismatch { .. } | DatasetError::BadName(_) | DatasetError::Rig(_) => {
-            BadInput(e.to_string()).into()
-        }
+        DatasetError::AlreadyComplete(_)
+        | DatasetError::Mismatch { .. }
+        | DatasetError::BadName(_)
+        | DatasetError::Rig(_) => BadInput(e.to_string()).into(),
         other => other.into(),
     }
 }
@@ -53,15 +54,19 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     if dir.join("frames.jsonl").exists() {
         return Err(user_error(DatasetError::AlreadyComplete(dir)));
     }
-    let (store, _) = sim::traffic::simulate(&sc, None, !a.quiet).with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
+    let (store, _) = sim::traffic::simulate(&sc, None, !a.quiet)
+        .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
     let env = sim::python_env::PythonEnv::ensure().context("locating the SUMO meshes")?;
-    let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).with_context(|| format!("building the world of {}", sc.name))?;
+    let world = sim::world::World::build(&sc, Some(&env.mesh_dir()))
+        .with_context(|| format!("building the world of {}", sc.name))?;
     let opts = dataset::Options { split: a.split.clone(), progress: !a.quiet, render: a.render };
     let s = dataset::write(&sc, &store, &world, &out, &opts).map_err(user_error)?;
     for f in &a.formats {
         let written = match f {
             Format::Opv2v => sim::export::opv2v::export(&s.dir, &out.join("opv2v").join(&a.split)),
-            Format::Cosense3d => sim::export::cosense3d::export(&s.dir, &out.join("cosense3d").join(&a.split)),
+            Format::Cosense3d => {
+                sim::export::cosense3d::export(&s.dir, &out.join("cosense3d").join(&a.split))
+            }
         }
         .with_context(|| format!("exporting {} as {f:?}", s.dir.display()))?;
         println!("{f:?} export: {}", written.display());

@@ -38,7 +38,8 @@ impl ScenarioArgs {
 /// Bad input exits with 2, anything else with 1.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
     let bad_input = e.chain().any(|c| {
-        c.downcast_ref::<sim::scenario::ScenarioError>().is_some() || c.downcast_ref::<BadInput>().is_some()
+        c.downcast_ref::<sim::scenario::ScenarioError>().is_some()
+            || c.downcast_ref::<BadInput>().is_some()
     });
     if bad_input {
         2

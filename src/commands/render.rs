@@ -37,7 +37,9 @@ fn parse_frames(spec: &str, have: &BTreeSet<i64>) -> Result<BTreeSet<i64>, Strin
     }
     let mut out = BTreeSet::new();
     for part in spec.split(',').map(str::trim) {
-        let num = |s: &str| s.trim().parse::<i64>().map_err(|_| format!("--frames `{spec}`: `{s}` is not a frame number (expected e.g. 12, 3,8, 10-20 or all)"));
+        let num = |s: &str| {
+            s.trim().parse::<i64>().map_err(|_| format!("--frames `{spec}`: `{s}` is not a frame number (expected e.g. 12, 3,8, 10-20 or all)"))
+        };
         match part.split_once('-') {
             Some((a, b)) => {
                 let (a, b) = (num(a)?, num(b)?);
@@ -56,7 +58,11 @@ fn parse_frames(spec: &str, have: &BTreeSet<i64>) -> Result<BTreeSet<i64>, Strin
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     if !(0.0..=1.0).contains(&a.score_threshold) {
-        return Err(BadInput(format!("--score-threshold {}: expected a score in [0, 1]", a.score_threshold)).into());
+        return Err(BadInput(format!(
+            "--score-threshold {}: expected a score in [0, 1]",
+            a.score_threshold
+        ))
+        .into());
     }
     let data = SavedDataset::open(&a.data).map_err(|e| BadInput(e.to_string()))?;
     let have: BTreeSet<i64> = data.frames.iter().map(|f| f.frame).collect();
@@ -65,13 +71,27 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     };
     let wanted = match &a.frames {
         Some(spec) => parse_frames(spec, &have).map_err(BadInput)?,
-        None => data.frames.iter().max_by_key(|f| f.objects.len()).map(|f| f.frame).into_iter().collect(),
+        None => data
+            .frames
+            .iter()
+            .max_by_key(|f| f.objects.len())
+            .map(|f| f.frame)
+            .into_iter()
+            .collect(),
     };
     if let Some(k) = wanted.iter().find(|k| !have.contains(k)) {
-        return Err(BadInput(format!("--frames: frame {k} is not in {} (frames {first} to {last})", a.data.join("frames.jsonl").display())).into());
+        return Err(BadInput(format!(
+            "--frames: frame {k} is not in {} (frames {first} to {last})",
+            a.data.join("frames.jsonl").display()
+        ))
+        .into());
     }
     if wanted.is_empty() {
-        return Err(BadInput(format!("--frames: no frame of {} selected (frames {first} to {last})", a.data.display())).into());
+        return Err(BadInput(format!(
+            "--frames: no frame of {} selected (frames {first} to {last})",
+            a.data.display()
+        ))
+        .into());
     }
     let detections = match &a.detections {
         Some(p) => Some(perception::eval::read_detections(p).map_err(|e| BadInput(e.to_string()))?),
@@ -80,7 +100,11 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.data.join("render"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let bar = indicatif::ProgressBar::new(wanted.len() as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("render [{bar:40}] {pos}/{len} frames, eta {eta}").expect("valid template").progress_chars("=> "));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("render [{bar:40}] {pos}/{len} frames, eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
     let mut written = 0;
     for f in data.frames.iter().filter(|f| wanted.contains(&f.frame)) {
         let dets = detections.as_ref().map(|d| {
@@ -91,10 +115,13 @@ pub fn main(a: Args) -> anyhow::Result<()> {
                 .map(|(b, _)| b.from_frame(&f.ego_pose_aligned))
                 .collect::<Vec<_>>()
         });
-        let pngs = data.render(f, dets.as_deref()).with_context(|| format!("rendering frame {}", f.frame))?;
+        let pngs = data
+            .render(f, dets.as_deref())
+            .with_context(|| format!("rendering frame {}", f.frame))?;
         for (name, png) in pngs {
             let path = out.join(format!("{:06}_{name}.png", f.frame));
-            sim::export::atomic_write(&path, &png).with_context(|| format!("writing {}", path.display()))?;
+            sim::export::atomic_write(&path, &png)
+                .with_context(|| format!("writing {}", path.display()))?;
             written += 1;
         }
         bar.inc(1);

@@ -23,7 +23,8 @@ pub struct Args {
 pub fn main(a: Args) -> anyhow::Result<()> {
     let sc = a.scenario.load()?;
     let out = a.scenario.out_dir(&sc);
-    std::fs::create_dir_all(&out).with_context(|| format!("creating output folder {}", out.display()))?;
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("creating output folder {}", out.display()))?;
     let started = std::time::Instant::now();
     let report = perception::closed_loop::run(&sc, &out, !a.quiet)
         .with_context(|| format!("running {}", a.scenario.scenario.display()))?;
@@ -36,13 +37,22 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         println!("frames: reused from {} (identical scenario)", report.dataset.display());
     }
     if let Some(g) = &report.generated {
-        println!("lidar: {} frames, {} revolutions, {} points in {:.2} s of casting", g.frames, g.revolutions_cast, g.points, g.cast_seconds);
+        println!(
+            "lidar: {} frames, {} revolutions, {} points in {:.2} s of casting",
+            g.frames, g.revolutions_cast, g.points, g.cast_seconds
+        );
     }
     if let Some(m) = &report.metrics {
         let f = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{v:.2}"));
         println!(
             "{:?} at latency {} s: AP@0.3 {} AP@0.5 {} AP@0.7 {} ({} frames, {} objects)",
-            sc.perception.model, sc.communication.latency, f(m.ap(0.3)), f(m.ap(0.5)), f(m.ap(0.7)), m.num_frames, m.num_gt
+            sc.perception.model,
+            sc.communication.latency,
+            f(m.ap(0.3)),
+            f(m.ap(0.5)),
+            f(m.ap(0.7)),
+            m.num_frames,
+            m.num_gt
         );
     }
     sim::export::atomic_write(&out.join("scenario.yaml"), sc.resolved_yaml().as_bytes())?;

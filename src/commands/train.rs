@@ -31,7 +31,13 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     if a.steps == Some(0) {
         return Err(BadInput("--steps 0: expected at least one update".into()).into());
     }
-    let opts = TrainOptions { config: a.config, out: a.out, steps: a.steps, resume: a.resume, progress: true };
+    let opts = TrainOptions {
+        config: a.config,
+        out: a.out,
+        steps: a.steps,
+        resume: a.resume,
+        progress: true,
+    };
     let r = train(&opts).map_err(|e| match e {
         DetectorError::Config(_) | DetectorError::OutputInUse(_) | DetectorError::Data(_) => {
             anyhow::Error::new(BadInput(with_causes(&e)))

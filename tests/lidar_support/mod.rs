@@ -69,25 +69,60 @@ pub fn busy_objects() -> Vec<Obj> {
         car("south", Box::new(|t| (-1.6, 35.0 - 12.0 * t, -std::f64::consts::FRAC_PI_2))),
         car("follower", Box::new(|t| (-42.0 + 15.0 * t, -1.6, 0.0))),
         // Circling the junction counter-clockwise on a 12 m radius at 8 m/s (yaw changing).
-        car("turner", Box::new(|t| {
-            let a = -std::f64::consts::FRAC_PI_2 + t * 8.0 / 12.0;
-            (12.0 * a.cos(), 12.0 * a.sin(), a + std::f64::consts::FRAC_PI_2)
-        })),
-        Obj { name: "bus", vclass: "bus", size: [12.0, 2.5, 3.4], span: (0.0, 10.0), motion: Box::new(|t| (60.0 - 10.0 * t, 5.0, std::f64::consts::PI)) },
-        Obj { name: "walker", vclass: "pedestrian", size: [0.5, 0.7, 1.75], span: (0.0, 10.0), motion: Box::new(|t| (8.0, -8.0 + 1.3 * t, std::f64::consts::FRAC_PI_2)) },
-        Obj { name: "walker2", vclass: "pedestrian", size: [0.5, 0.7, 1.75], span: (0.0, 10.0), motion: Box::new(|t| (-7.0 + 1.1 * t, 7.5, 0.0)) },
+        car(
+            "turner",
+            Box::new(|t| {
+                let a = -std::f64::consts::FRAC_PI_2 + t * 8.0 / 12.0;
+                (12.0 * a.cos(), 12.0 * a.sin(), a + std::f64::consts::FRAC_PI_2)
+            }),
+        ),
+        Obj {
+            name: "bus",
+            vclass: "bus",
+            size: [12.0, 2.5, 3.4],
+            span: (0.0, 10.0),
+            motion: Box::new(|t| (60.0 - 10.0 * t, 5.0, std::f64::consts::PI)),
+        },
+        Obj {
+            name: "walker",
+            vclass: "pedestrian",
+            size: [0.5, 0.7, 1.75],
+            span: (0.0, 10.0),
+            motion: Box::new(|t| (8.0, -8.0 + 1.3 * t, std::f64::consts::FRAC_PI_2)),
+        },
+        Obj {
+            name: "walker2",
+            vclass: "pedestrian",
+            size: [0.5, 0.7, 1.75],
+            span: (0.0, 10.0),
+            motion: Box::new(|t| (-7.0 + 1.1 * t, 7.5, 0.0)),
+        },
     ];
     for i in 0..6 {
         let x = -25.0 + 9.0 * i as f64;
-        v.push(Obj { name: ["p0", "p1", "p2", "p3", "p4", "p5"][i], vclass: "passenger", size: [4.2, 1.8, 1.5], span: (0.0, 10.0), motion: Box::new(move |_| (x, -6.5, 0.0)) });
+        v.push(Obj {
+            name: ["p0", "p1", "p2", "p3", "p4", "p5"][i],
+            vclass: "passenger",
+            size: [4.2, 1.8, 1.5],
+            span: (0.0, 10.0),
+            motion: Box::new(move |_| (x, -6.5, 0.0)),
+        });
     }
     v
 }
 
 pub fn busy_world() -> World {
     let mut w = World::flat(0.0);
-    for (x, y, l, wd, h) in [(-20.0, 20.0, 14.0, 12.0, 12.0), (22.0, 22.0, 16.0, 16.0, 20.0), (22.0, -22.0, 12.0, 18.0, 8.0), (-22.0, -22.0, 14.0, 10.0, 15.0)] {
-        w.statics.push(StaticBlock::solid(Box3 { x, y, z: h / 2.0, l, w: wd, h, yaw: 0.1 }, Surface::Building));
+    for (x, y, l, wd, h) in [
+        (-20.0, 20.0, 14.0, 12.0, 12.0),
+        (22.0, 22.0, 16.0, 16.0, 20.0),
+        (22.0, -22.0, 12.0, 18.0, 8.0),
+        (-22.0, -22.0, 14.0, 10.0, 15.0),
+    ] {
+        w.statics.push(StaticBlock::solid(
+            Box3 { x, y, z: h / 2.0, l, w: wd, h, yaw: 0.1 },
+            Surface::Building,
+        ));
     }
     w
 }
@@ -100,7 +135,13 @@ pub fn noiseless() -> SensorOverrides {
     SensorOverrides { range_noise: Some(0.0), ..Default::default() }
 }
 
-pub fn cav(store: &TrajectoryStore, vehicle: &str, index: usize, spec: SensorSpec, phase: f64) -> SensorRig {
+pub fn cav(
+    store: &TrajectoryStore,
+    vehicle: &str,
+    index: usize,
+    spec: SensorSpec,
+    phase: f64,
+) -> SensorRig {
     SensorRig {
         agent: format!("cav{index}"),
         kind: AgentKind::Cav,
@@ -119,7 +160,12 @@ pub fn rsu(index: usize, spec: SensorSpec, at: [f64; 3], phase: f64) -> SensorRi
         index,
         spec,
         mount: Pose { z: 4.0, ..Default::default() },
-        mounting: Mounting::Fixed(Pose { x: at[0], y: at[1], z: at[2] + 4.0, ..Default::default() }),
+        mounting: Mounting::Fixed(Pose {
+            x: at[0],
+            y: at[1],
+            z: at[2] + 4.0,
+            ..Default::default()
+        }),
         phase,
     }
 }

@@ -14,7 +14,14 @@ pub struct ConvBlock {
 
 impl ConvBlock {
     /// Parameters under `conv.weight` and `norm.*`.
-    pub fn new(vb: VarBuilder, c_in: usize, c_out: usize, kind: MapKind, dim: usize, slope: f64) -> Result<Self> {
+    pub fn new(
+        vb: VarBuilder,
+        c_in: usize,
+        c_out: usize,
+        kind: MapKind,
+        dim: usize,
+        slope: f64,
+    ) -> Result<Self> {
         Ok(Self {
             conv: SparseConv::new(vb.pp("conv"), c_in, c_out, kind, dim)?,
             norm: BatchNorm::new(vb.pp("norm"), c_out)?,
@@ -27,7 +34,12 @@ impl ConvBlock {
     }
 
     /// For transposed (`Up`) blocks: onto the finer set `target`.
-    pub fn forward_to(&self, x: &SparseTensor, target: CoordKey, train: bool) -> Result<SparseTensor> {
+    pub fn forward_to(
+        &self,
+        x: &SparseTensor,
+        target: CoordKey,
+        train: bool,
+    ) -> Result<SparseTensor> {
         self.finish(self.conv.forward_to(x, target)?, train)
     }
 

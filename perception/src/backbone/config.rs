@@ -41,25 +41,32 @@ pub enum ConfigError {
 impl Config {
     /// The `backbone:` section of the YAML file at `path` (other sections are other modules').
     pub fn from_yaml_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.into(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.into(), source })?;
         let parse = |message: String| ConfigError::Parse { path: path.into(), message };
-        let doc: serde_norway::Value = serde_norway::from_str(&text).map_err(|e| parse(e.to_string()))?;
-        let section = doc.get("backbone").ok_or_else(|| parse("missing the `backbone:` section".into()))?;
-        let cfg: Config =
-            serde_path_to_error::deserialize(section.clone()).map_err(|e| parse(format!("backbone.{}: {}", e.path(), e.inner())))?;
+        let doc: serde_norway::Value =
+            serde_norway::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        let section =
+            doc.get("backbone").ok_or_else(|| parse("missing the `backbone:` section".into()))?;
+        let cfg: Config = serde_path_to_error::deserialize(section.clone())
+            .map_err(|e| parse(format!("backbone.{}: {}", e.path(), e.inner())))?;
         cfg.validate(path)?;
         Ok(cfg)
     }
 
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let bad = |field, message: &str| Err(ConfigError::Invalid { path: path.into(), field, message: message.into() });
+        let bad = |field, message: &str| {
+            Err(ConfigError::Invalid { path: path.into(), field, message: message.into() })
+        };
         if !matches!(self.down_kernel, 2 | 3) {
             return bad("down_kernel", "must be 2 or 3");
         }
         if self.blocks_per_stage == 0 {
             return bad("blocks_per_stage", "must be at least 1");
         }
-        if [self.point_channels, self.enc_channels, self.local_channels, self.global_channels].contains(&0) {
+        if [self.point_channels, self.enc_channels, self.local_channels, self.global_channels]
+            .contains(&0)
+        {
             return bad("channels", "every channel count must be positive");
         }
         let g = &self.grid;

@@ -17,7 +17,16 @@ impl DilationConv {
     pub fn new(vb: VarBuilder, cfg: &Config) -> Result<Self> {
         let c = cfg.local_channels;
         let blocks = (0..cfg.dilation_convs)
-            .map(|i| ConvBlock::new(vb.pp(i.to_string()), c, c, MapKind::Dilate { kernel: 3 }, 2, cfg.leaky_slope))
+            .map(|i| {
+                ConvBlock::new(
+                    vb.pp(i.to_string()),
+                    c,
+                    c,
+                    MapKind::Dilate { kernel: 3 },
+                    2,
+                    cfg.leaky_slope,
+                )
+            })
             .collect::<Result<_>>()?;
         Ok(Self { blocks })
     }

@@ -16,10 +16,25 @@ struct Stage {
 }
 
 impl Stage {
-    fn new(vb: VarBuilder, c_in: usize, c_out: usize, entry: MapKind, cfg: &Config) -> Result<Self> {
+    fn new(
+        vb: VarBuilder,
+        c_in: usize,
+        c_out: usize,
+        entry: MapKind,
+        cfg: &Config,
+    ) -> Result<Self> {
         let s = cfg.leaky_slope;
         let blocks = (0..cfg.blocks_per_stage)
-            .map(|i| ConvBlock::new(vb.pp(format!("subm{i}")), c_out, c_out, MapKind::Submanifold { kernel: 3 }, 3, s))
+            .map(|i| {
+                ConvBlock::new(
+                    vb.pp(format!("subm{i}")),
+                    c_out,
+                    c_out,
+                    MapKind::Submanifold { kernel: 3 },
+                    3,
+                    s,
+                )
+            })
             .collect::<Result<_>>()?;
         Ok(Self { entry: ConvBlock::new(vb.pp("entry"), c_in, c_out, entry, 3, s)?, blocks })
     }
@@ -89,8 +104,22 @@ impl MinkUnet {
             stages,
             up4,
             up2,
-            to_local: ConvBlock::new(vb.pp("to_local"), 2 * e, cfg.local_channels, levels(2), 3, s)?,
-            to_global: ConvBlock::new(vb.pp("to_global"), 4 * e, cfg.global_channels, levels(8), 3, s)?,
+            to_local: ConvBlock::new(
+                vb.pp("to_local"),
+                2 * e,
+                cfg.local_channels,
+                levels(2),
+                3,
+                s,
+            )?,
+            to_global: ConvBlock::new(
+                vb.pp("to_global"),
+                4 * e,
+                cfg.global_channels,
+                levels(8),
+                3,
+                s,
+            )?,
         })
     }
 
@@ -107,6 +136,9 @@ impl MinkUnet {
         }
         let d4 = self.up4.forward(&skips[3], &skips[2], train)?;
         let d2 = self.up2.forward(&d4, &skips[1], train)?;
-        Ok(UnetOutput { local: self.to_local.forward(&d2, train)?, global: self.to_global.forward(&skips[3], train)? })
+        Ok(UnetOutput {
+            local: self.to_local.forward(&d2, train)?,
+            global: self.to_global.forward(&skips[3], train)?,
+        })
     }
 }

@@ -48,7 +48,12 @@ impl Backbone {
         })
     }
 
-    pub fn forward(&self, voxels: &Voxelized, device: &Device, train: bool) -> Result<BackboneOutput> {
+    pub fn forward(
+        &self,
+        voxels: &Voxelized,
+        device: &Device,
+        train: bool,
+    ) -> Result<BackboneOutput> {
         let x = self.point_mlp.forward(voxels, device, train)?;
         let u = self.unet.forward(&x, train)?;
         let local = self.dilation.forward(&u.local, train)?;

@@ -24,8 +24,17 @@ impl PointMlp {
     }
 
     /// Stride-1 voxel features `[V, point_channels]`.
-    pub fn forward(&self, voxels: &Voxelized, device: &Device, train: bool) -> Result<SparseTensor> {
-        let p = Tensor::from_slice(&voxels.point_features, (voxels.num_points(), POINT_FEATURES), device)?;
+    pub fn forward(
+        &self,
+        voxels: &Voxelized,
+        device: &Device,
+        train: bool,
+    ) -> Result<SparseTensor> {
+        let p = Tensor::from_slice(
+            &voxels.point_features,
+            (voxels.num_points(), POINT_FEATURES),
+            device,
+        )?;
         let h = self.norm.forward(&self.linear.forward(&p)?, train)?.relu()?;
         let v = scatter_mean(&h, voxels.assignment.clone())?;
         Ok(SparseTensor::new(v, voxels.key(), voxels.cache.clone())?)

@@ -30,7 +30,12 @@ fn scene(seed: u64) -> Vec<Vec<[f32; 4]>> {
         .map(|_| {
             let mut pts = Vec::new();
             for _ in 0..1500 {
-                pts.push([rng.random_range(-12.0..12.0), rng.random_range(-12.0..12.0), -1.8, rng.random_range(0.0..1.0)]);
+                pts.push([
+                    rng.random_range(-12.0..12.0),
+                    rng.random_range(-12.0..12.0),
+                    -1.8,
+                    rng.random_range(0.0..1.0),
+                ]);
             }
             for _ in 0..4 {
                 let (cx, cy) = (rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
@@ -61,7 +66,9 @@ fn shipped_configs_parse() {
 fn unknown_field_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("m.yaml");
-    let text = std::fs::read_to_string(config_path("cpu.yaml")).unwrap().replace("enc_channels", "enc_chanels");
+    let text = std::fs::read_to_string(config_path("cpu.yaml"))
+        .unwrap()
+        .replace("enc_channels", "enc_chanels");
     std::fs::write(&p, text).unwrap();
     let e = Config::from_yaml_file(&p).unwrap_err().to_string();
     assert!(e.contains("enc_chanels") && e.contains("m.yaml"), "{e}");
@@ -87,7 +94,13 @@ fn forward_shapes_and_every_parameter_gets_a_gradient() {
     assert!(out.local.len() > p_tilde.len());
     let dims = cfg.grid.dims();
     for c in out.global.coords().coords() {
-        assert!(c[1] >= 0 && c[1] < (dims[0] + 7) / 8 && c[2] >= 0 && c[2] < (dims[1] + 7) / 8 && c[3] == 0);
+        assert!(
+            c[1] >= 0
+                && c[1] < (dims[0] + 7) / 8
+                && c[2] >= 0
+                && c[2] < (dims[1] + 7) / 8
+                && c[3] == 0
+        );
     }
 
     let loss = (out.local.features().sqr().unwrap().mean_all().unwrap()
@@ -117,6 +130,15 @@ fn evaluation_is_deterministic() {
     let vm = VarMap::new();
     let dev = Device::Cpu;
     let net = Backbone::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), &cfg).unwrap();
-    let run = || -> Vec<f32> { net.forward(&voxelize(&cfg.grid, &refs), &dev, false).unwrap().local.features().flatten_all().unwrap().to_vec1().unwrap() };
+    let run = || -> Vec<f32> {
+        net.forward(&voxelize(&cfg.grid, &refs), &dev, false)
+            .unwrap()
+            .local
+            .features()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap()
+    };
     assert_eq!(run(), run());
 }

@@ -88,9 +88,13 @@ mod tests {
     #[test]
     fn iou_is_symmetric_and_blind_to_half_turns() {
         let a = b(0.0, 0.0, 4.6, 1.9, 0.4);
-        for (i, o) in [b(1.0, 0.5, 4.0, 2.0, -0.7), b(-0.4, 0.9, 2.0, 2.0, 2.9), b(2.0, 0.0, 5.0, 1.5, FRAC_PI_2)]
-            .iter()
-            .enumerate()
+        for (i, o) in [
+            b(1.0, 0.5, 4.0, 2.0, -0.7),
+            b(-0.4, 0.9, 2.0, 2.0, 2.9),
+            b(2.0, 0.0, 5.0, 1.5, FRAC_PI_2),
+        ]
+        .iter()
+        .enumerate()
         {
             let (ab, ba) = (rotated_bev_iou(&a, o), rotated_bev_iou(o, &a));
             assert!(ab > 0.0 && (ab - ba).abs() < 1e-12, "case {i}: {ab} vs {ba}");

@@ -23,14 +23,23 @@ impl Default for NmsConfig {
 
 /// Greedy rotated BEV NMS. Returns the indices of the kept boxes in descending score (ties in
 /// index order), at most `max_out` of them. Panics if the slices differ in length.
-pub fn nms<S: Copy + Into<f64>>(boxes: &[Box3], scores: &[S], iou_thr: f64, max_out: usize) -> Vec<usize> {
+pub fn nms<S: Copy + Into<f64>>(
+    boxes: &[Box3],
+    scores: &[S],
+    iou_thr: f64,
+    max_out: usize,
+) -> Vec<usize> {
     assert_eq!(boxes.len(), scores.len(), "nms: one score per box");
     let order = by_descending_score(scores, (0..boxes.len()).collect());
     suppress(boxes, order, iou_thr, max_out)
 }
 
 /// Score filter (`> score_threshold`), then [`nms`] with the config's IoU and cap.
-pub fn postprocess<S: Copy + Into<f64>>(boxes: &[Box3], scores: &[S], cfg: &NmsConfig) -> Vec<usize> {
+pub fn postprocess<S: Copy + Into<f64>>(
+    boxes: &[Box3],
+    scores: &[S],
+    cfg: &NmsConfig,
+) -> Vec<usize> {
     assert_eq!(boxes.len(), scores.len(), "postprocess: one score per box");
     let confident = (0..boxes.len()).filter(|&i| scores[i].into() > cfg.score_threshold).collect();
     let order = by_descending_score(scores, confident);
@@ -66,7 +75,8 @@ mod tests {
 
     #[test]
     fn overlapping_lower_scores_are_suppressed_and_disjoint_kept() {
-        let boxes = [car(0.0, 0.0, 0.0), car(0.3, 0.1, 0.1), car(20.0, 0.0, 0.0), car(20.5, 0.0, 0.0)];
+        let boxes =
+            [car(0.0, 0.0, 0.0), car(0.3, 0.1, 0.1), car(20.0, 0.0, 0.0), car(20.5, 0.0, 0.0)];
         let scores = [0.6f32, 0.9, 0.7, 0.4];
         // Box 1 outranks its neighbour 0; box 2 outranks 3.
         assert_eq!(nms(&boxes, &scores, 0.1, 500), vec![1, 2]);

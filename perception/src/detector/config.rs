@@ -49,7 +49,9 @@ pub use crate::train::dataset::EgoMotion;
 impl DataConfig {
     pub fn augment(&self) -> bool {
         match self {
-            DataConfig::Synthetic { augment, .. } | DataConfig::Generated { augment, .. } => *augment,
+            DataConfig::Synthetic { augment, .. } | DataConfig::Generated { augment, .. } => {
+                *augment
+            }
         }
     }
 }
@@ -70,13 +72,21 @@ pub struct InferenceConfig {
 impl Default for InferenceConfig {
     fn default() -> Self {
         let n = NmsConfig::default();
-        InferenceConfig { score_threshold: n.score_threshold, iou_threshold: n.iou_threshold, max_boxes: n.max_boxes }
+        InferenceConfig {
+            score_threshold: n.score_threshold,
+            iou_threshold: n.iou_threshold,
+            max_boxes: n.max_boxes,
+        }
     }
 }
 
 impl InferenceConfig {
     pub fn nms(&self) -> NmsConfig {
-        NmsConfig { score_threshold: self.score_threshold, iou_threshold: self.iou_threshold, max_boxes: self.max_boxes }
+        NmsConfig {
+            score_threshold: self.score_threshold,
+            iou_threshold: self.iou_threshold,
+            max_boxes: self.max_boxes,
+        }
     }
 }
 
@@ -113,7 +123,14 @@ impl DetectorConfig {
             let (path, inner) = (e.path().to_string(), e.inner().to_string());
             err(if inner.starts_with(&path) { inner } else { format!("{path}: {inner}") })
         })?;
-        let cfg = DetectorConfig { backbone, head: s.head, loss: s.loss, train: s.train, data: s.data, inference: s.inference };
+        let cfg = DetectorConfig {
+            backbone,
+            head: s.head,
+            loss: s.loss,
+            train: s.train,
+            data: s.data,
+            inference: s.inference,
+        };
         cfg.validate().map_err(err)?;
         Ok(cfg)
     }
@@ -121,7 +138,9 @@ impl DetectorConfig {
     fn validate(&self) -> Result<(), String> {
         let t = &self.train;
         if t.batch_size == 0 || t.checkpoint_every == 0 || t.steps == 0 {
-            return Err("train.batch_size, train.steps and train.checkpoint_every must be positive".into());
+            return Err(
+                "train.batch_size, train.steps and train.checkpoint_every must be positive".into(),
+            );
         }
         let lr = t.schedule.peak_lr;
         if lr.is_nan() || lr <= 0.0 {
@@ -132,8 +151,11 @@ impl DetectorConfig {
             return Err("head.hidden must be positive and head.prior in (0, 1)".into());
         }
         match &self.data {
-            DataConfig::Synthetic { scenes, .. } if scenes.train_scenes == 0 || scenes.boxes[0] > scenes.boxes[1] => {
-                Err("data.scenes: train_scenes must be positive and boxes [min, max] ordered".into())
+            DataConfig::Synthetic { scenes, .. }
+                if scenes.train_scenes == 0 || scenes.boxes[0] > scenes.boxes[1] =>
+            {
+                Err("data.scenes: train_scenes must be positive and boxes [min, max] ordered"
+                    .into())
             }
             DataConfig::Generated { train, .. } if train.is_empty() => {
                 Err("data.train: list at least one scenario folder".into())

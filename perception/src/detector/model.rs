@@ -47,16 +47,25 @@ impl Detector {
     pub fn forward(&self, points: &[[f32; 4]], train: bool) -> Result<DetectorOutput> {
         let voxels = voxelize(&self.grid, &[points]);
         if voxels.num_voxels() == 0 {
-            candle_core::bail!("no point of the cloud lies inside the voxel grid {:?}", self.grid.range);
+            candle_core::bail!(
+                "no point of the cloud lies inside the voxel grid {:?}",
+                self.grid.range
+            );
         }
         let local = self.backbone.forward(&voxels, &self.device, train)?.local;
         let stride = local.key().stride;
-        let centres = local.coords().coords().iter().map(|c| self.cell_centre(c[1], c[2], stride)).collect();
+        let centres =
+            local.coords().coords().iter().map(|c| self.cell_centre(c[1], c[2], stride)).collect();
         Ok(DetectorOutput { head: self.head.forward(local.features())?, centres })
     }
 
     /// Training losses of one cloud against its boxes (same frame).
-    pub fn loss(&self, points: &[[f32; 4]], boxes: &[LabeledBox], cfg: &CenterLossConfig) -> Result<Losses> {
+    pub fn loss(
+        &self,
+        points: &[[f32; 4]],
+        boxes: &[LabeledBox],
+        cfg: &CenterLossConfig,
+    ) -> Result<Losses> {
         let out = self.forward(points, true)?;
         let targets = assign(&out.centres, boxes, cfg.min_radius);
         CenterHead::loss(&out.head, &targets, cfg)
@@ -68,11 +77,17 @@ impl Detector {
         let out = self.forward(points, false)?;
         let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
         let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
-        let keep: Vec<usize> = (0..scores.len()).filter(|&i| scores[i] as f64 > nms.score_threshold).collect();
-        let boxes: Vec<Box3> =
-            keep.iter().map(|&i| decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]).0).collect();
+        let keep: Vec<usize> =
+            (0..scores.len()).filter(|&i| scores[i] as f64 > nms.score_threshold).collect();
+        let boxes: Vec<Box3> = keep
+            .iter()
+            .map(|&i| decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]).0)
+            .collect();
         let kept_scores: Vec<f32> = keep.iter().map(|&i| scores[i]).collect();
-        Ok(postprocess(&boxes, &kept_scores, nms).into_iter().map(|k| (boxes[k], kept_scores[k] as f64)).collect())
+        Ok(postprocess(&boxes, &kept_scores, nms)
+            .into_iter()
+            .map(|k| (boxes[k], kept_scores[k] as f64))
+            .collect())
     }
 }
 
@@ -89,14 +104,19 @@ mod tests {
         let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
         let store = ParamStore::new(0);
         let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
-        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else { panic!("synthetic config") };
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
+            panic!("synthetic config")
+        };
         let s = scene(scenes, 0);
         let losses = det.loss(&s.points, &s.boxes, &cfg.loss).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();
         let mut checked = 0;
         for (name, v) in store.vars() {
             // Running statistics are not trained; P~g feeds TempFusion, which this detector lacks.
-            if name.ends_with("running_mean") || name.ends_with("running_var") || name.contains("to_global") {
+            if name.ends_with("running_mean")
+                || name.ends_with("running_var")
+                || name.contains("to_global")
+            {
                 continue;
             }
             let g = grads.get(&v).unwrap_or_else(|| panic!("{name} has no gradient"));
@@ -112,13 +132,17 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
         let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
         let det = Detector::new(&cfg, ParamStore::new(0).var_builder(&Device::Cpu)).unwrap();
-        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else { panic!("synthetic config") };
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
+            panic!("synthetic config")
+        };
         // An untrained head scores everything near the prior (0.01); with no threshold all cells
         // come through NMS, by descending score, each within a few metres of the grid.
         let nms = NmsConfig { score_threshold: 0.0, iou_threshold: 0.1, max_boxes: 50 };
         let d = det.detect(&scene(scenes, 1).points, &nms).unwrap();
         assert!(!d.is_empty() && d.len() <= 50);
         assert!(d.windows(2).all(|w| w[0].1 >= w[1].1));
-        assert!(d.iter().all(|(b, s)| *s < 0.2 && b.x.abs() < 20.0 && b.y.abs() < 20.0 && b.l > 0.0));
+        assert!(d
+            .iter()
+            .all(|(b, s)| *s < 0.2 && b.x.abs() < 20.0 && b.y.abs() < 20.0 && b.l > 0.0));
     }
 }

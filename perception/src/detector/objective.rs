@@ -4,7 +4,9 @@
 use super::config::DataConfig;
 use super::model::Detector;
 use crate::boxes::NmsConfig;
-use crate::eval::{evaluate, EvalConfig, EvalRange, FrameDetections, FramePair, GtFrame, GtObject, Metrics};
+use crate::eval::{
+    evaluate, EvalConfig, EvalRange, FrameDetections, FramePair, GtFrame, GtObject, Metrics,
+};
 use crate::heads::center_head::CenterLossConfig;
 use crate::heads::targets::LabeledBox;
 use crate::train::augment::Augmentation;
@@ -17,7 +19,10 @@ use rand_chacha::ChaCha8Rng;
 pub enum Frames {
     /// Scenes `0..train_scenes` train, the next `val_scenes` are held out.
     Synthetic(SyntheticConfig),
-    Generated { train: FrameDataset, val: FrameDataset },
+    Generated {
+        train: FrameDataset,
+        val: FrameDataset,
+    },
 }
 
 /// Points and training boxes of one frame.
@@ -27,9 +32,10 @@ impl Frames {
     pub fn open(cfg: &DataConfig) -> Result<Self, DatasetError> {
         Ok(match cfg {
             DataConfig::Synthetic { scenes, .. } => Frames::Synthetic(scenes.clone()),
-            DataConfig::Generated { train, val, ego_motion, .. } => {
-                Frames::Generated { train: FrameDataset::open(train, *ego_motion)?, val: FrameDataset::open(val, *ego_motion)? }
-            }
+            DataConfig::Generated { train, val, ego_motion, .. } => Frames::Generated {
+                train: FrameDataset::open(train, *ego_motion)?,
+                val: FrameDataset::open(val, *ego_motion)?,
+            },
         })
     }
 
@@ -65,7 +71,10 @@ impl Frames {
         match self {
             Frames::Synthetic(s) => {
                 let sc = scene(s, s.train_scenes + i);
-                Ok((sc.points, sc.boxes.iter().map(|b| GtObject { bbox: b.bbox, speed: 0.0 }).collect()))
+                Ok((
+                    sc.points,
+                    sc.boxes.iter().map(|b| GtObject { bbox: b.bbox, speed: 0.0 }).collect(),
+                ))
             }
             Frames::Generated { val, .. } => {
                 let f = val.load(i)?;
@@ -89,7 +98,8 @@ impl Objective for DetectorObjective<'_> {
     }
 
     fn loss(&self, index: usize, rng: &mut ChaCha8Rng) -> candle_core::Result<Losses> {
-        let (mut points, mut boxes) = self.frames.train_frame(index).map_err(candle_core::Error::wrap)?;
+        let (mut points, mut boxes) =
+            self.frames.train_frame(index).map_err(candle_core::Error::wrap)?;
         if self.augment {
             let a = Augmentation::sample(rng);
             a.apply_points(&mut points);
@@ -122,7 +132,13 @@ pub fn detect_held_out(
 }
 
 /// Score detections with the project's protocol (AP@0.3/0.5/0.7) over `range`.
-pub fn score(gts: &[GtFrame], dets: &[FrameDetections], nms: &NmsConfig, range: EvalRange) -> Metrics {
-    let pairs: Vec<FramePair> = gts.iter().zip(dets).map(|(gt, d)| FramePair { gt, detections: d }).collect();
+pub fn score(
+    gts: &[GtFrame],
+    dets: &[FrameDetections],
+    nms: &NmsConfig,
+    range: EvalRange,
+) -> Metrics {
+    let pairs: Vec<FramePair> =
+        gts.iter().zip(dets).map(|(gt, d)| FramePair { gt, detections: d }).collect();
     evaluate(&pairs, &EvalConfig { nms: *nms, range, iou_thresholds: vec![0.3, 0.5, 0.7] })
 }

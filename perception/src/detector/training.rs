@@ -4,8 +4,8 @@
 use super::config::{ConfigError, DetectorConfig};
 use super::model::Detector;
 use super::objective::{detect_held_out, score, DetectorObjective, Frames};
-use crate::train::dataset::DatasetError;
 use crate::eval::{write_detections, EvalRange, Metrics};
+use crate::train::dataset::DatasetError;
 use crate::train::log::plot_losses;
 use crate::train::memory::peak_rss_bytes;
 use crate::train::{ParamStore, TrainError, Trainer};
@@ -83,7 +83,12 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     }
     let resumed_from = if opts.resume { trainer.resume()? } else { None };
     let frames = Frames::open(&cfg.data)?;
-    let objective = DetectorObjective { detector: &detector, frames: &frames, loss: &cfg.loss, augment: cfg.data.augment() };
+    let objective = DetectorObjective {
+        detector: &detector,
+        frames: &frames,
+        loss: &cfg.loss,
+        augment: cfg.data.augment(),
+    };
     let rows = trainer.train_until(&objective, cfg.train.steps, opts.progress)?;
 
     let plot = opts.out.join("loss.png");
@@ -93,7 +98,8 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let dets_path = opts.out.join("detections.jsonl");
     write_detections(&dets_path, &dets).map_err(io(&dets_path))?;
     let g = cfg.backbone.grid.range.map(f64::from);
-    let metrics = score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });
+    let metrics =
+        score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });
     let metrics_path = opts.out.join("metrics.json");
     let json = serde_json::to_vec_pretty(&metrics.to_json()).expect("metrics serialise");
     atomic_write(&metrics_path, &json).map_err(io(&metrics_path))?;
@@ -103,7 +109,8 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
         steps_done: trainer.step(),
         first_loss: rows.first().map(|r| r.total),
         last_loss: rows.last().map(|r| r.total),
-        seconds_per_step: (!rows.is_empty()).then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
+        seconds_per_step: (!rows.is_empty())
+            .then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
         peak_rss_bytes: peak_rss_bytes(),
         num_parameters: store.num_parameters(),
         metrics,
@@ -127,14 +134,26 @@ mod tests {
     #[test]
     fn tiny_run_lowers_the_loss_and_writes_its_outputs() {
         let out = tempfile::tempdir().unwrap();
-        let opts = TrainOptions { config: tiny(), out: out.path().into(), steps: None, resume: false, progress: false };
+        let opts = TrainOptions {
+            config: tiny(),
+            out: out.path().into(),
+            steps: None,
+            resume: false,
+            progress: false,
+        };
         let r = train(&opts).unwrap();
         assert_eq!(r.steps_done, 12);
         let (_, rows) = crate::train::log::TrainLog::read(&r.log).unwrap();
         let mean = |s: &[Vec<f64>]| s.iter().map(|r| r[1]).sum::<f64>() / s.len() as f64;
         // 4 scenes, no augmentation: the last epoch's mean loss is below the first's.
         assert!(mean(&rows[8..12]) < mean(&rows[0..4]), "{rows:?}");
-        for f in ["loss.png", "metrics.json", "detections.jsonl", "config.yaml", "checkpoints/step-000012/state.json"] {
+        for f in [
+            "loss.png",
+            "metrics.json",
+            "detections.jsonl",
+            "config.yaml",
+            "checkpoints/step-000012/state.json",
+        ] {
             assert!(out.path().join(f).exists(), "{f} missing");
         }
         // Resuming a finished run trains nothing more and keeps the log.
@@ -142,7 +161,10 @@ mod tests {
         assert_eq!((again.resumed_from, again.steps_done, again.first_loss), (Some(12), 12, None));
         assert_eq!(crate::train::log::TrainLog::read(&r.log).unwrap().1.len(), 12);
         // Starting afresh over a run's checkpoints is refused.
-        assert!(matches!(train(&TrainOptions { resume: false, ..again_opts(out.path()) }), Err(DetectorError::OutputInUse(_))));
+        assert!(matches!(
+            train(&TrainOptions { resume: false, ..again_opts(out.path()) }),
+            Err(DetectorError::OutputInUse(_))
+        ));
     }
 }
 
@@ -170,7 +192,12 @@ mod resume_tests {
             if resume {
                 assert_eq!(t.resume().unwrap(), Some(6));
             }
-            let obj = DetectorObjective { detector: &det, frames: &frames, loss: &cfg.loss, augment: true };
+            let obj = DetectorObjective {
+                detector: &det,
+                frames: &frames,
+                loss: &cfg.loss,
+                augment: true,
+            };
             t.train_until(&obj, until, false).unwrap();
             store
         };
@@ -183,7 +210,11 @@ mod resume_tests {
                 run(true, 10)
             }
         };
-        store.vars().into_iter().map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1().unwrap())).collect()
+        store
+            .vars()
+            .into_iter()
+            .map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1().unwrap()))
+            .collect()
     }
 
     #[test]

@@ -22,12 +22,17 @@ pub fn pr_curve(is_tp: &[bool], num_gt: usize) -> PrCurve {
 /// VOC all-point interpolated AP in [0, 1]: the area under the precision envelope (precision
 /// made non-increasing in recall) over recall from 0 to 1.
 pub fn voc_ap(curve: &PrCurve) -> f64 {
-    let mrec: Vec<f64> = [0.0].into_iter().chain(curve.recall.iter().copied()).chain([1.0]).collect();
-    let mut mpre: Vec<f64> = [0.0].into_iter().chain(curve.precision.iter().copied()).chain([0.0]).collect();
+    let mrec: Vec<f64> =
+        [0.0].into_iter().chain(curve.recall.iter().copied()).chain([1.0]).collect();
+    let mut mpre: Vec<f64> =
+        [0.0].into_iter().chain(curve.precision.iter().copied()).chain([0.0]).collect();
     for i in (0..mpre.len() - 1).rev() {
         mpre[i] = mpre[i].max(mpre[i + 1]);
     }
-    (1..mrec.len()).filter(|&i| mrec[i] != mrec[i - 1]).map(|i| (mrec[i] - mrec[i - 1]) * mpre[i]).sum()
+    (1..mrec.len())
+        .filter(|&i| mrec[i] != mrec[i - 1])
+        .map(|i| (mrec[i] - mrec[i - 1]) * mpre[i])
+        .sum()
 }
 
 /// AP in percent of TP/FP-labelled detections sorted by descending score; `None` without
@@ -58,7 +63,10 @@ mod tests {
         // Half the objects found, without FPs: 50.
         assert!(close(average_precision(&[true, true], 4), 50.0));
         // TP FP FP TP of 3 GT: 1/3 * 1 + 1/3 * 1/2, the last third never recalled.
-        assert!(close(average_precision(&[true, false, false, true], 3), 100.0 * (1.0 / 3.0 + 1.0 / 6.0)));
+        assert!(close(
+            average_precision(&[true, false, false, true], 3),
+            100.0 * (1.0 / 3.0 + 1.0 / 6.0)
+        ));
     }
 
     #[test]

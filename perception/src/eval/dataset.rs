@@ -69,12 +69,17 @@ pub fn load_ground_truth(data: &Path) -> Result<Vec<GtFrame>, InputError> {
         let mut objects = Vec::new();
         for (i, o) in parsed.objects.into_iter().filter(|o| !o.is_ego).enumerate() {
             let b: [f64; 7] = o.box_aligned_ego.into();
-            if b.iter().chain(&o.velocity).any(|v| !v.is_finite()) || b[3..6].iter().any(|&s| s < 0.0) {
+            if b.iter().chain(&o.velocity).any(|v| !v.is_finite())
+                || b[3..6].iter().any(|&s| s < 0.0)
+            {
                 return Err(bad(format!(
                     "object {i} (non-ego): box_aligned_ego and velocity must be finite, sizes >= 0"
                 )));
             }
-            objects.push(GtObject { bbox: o.box_aligned_ego, speed: o.velocity[0].hypot(o.velocity[1]) });
+            objects.push(GtObject {
+                bbox: o.box_aligned_ego,
+                speed: o.velocity[0].hypot(o.velocity[1]),
+            });
         }
         frames.push(GtFrame { frame: parsed.frame, objects });
     }
@@ -95,7 +100,8 @@ mod tests {
     #[test]
     fn reads_scored_objects_and_skips_the_ego_carrier() {
         let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("frames.jsonl"), format!("{}\n\n", LINE.replace('\n', ""))).unwrap();
+        std::fs::write(dir.path().join("frames.jsonl"), format!("{}\n\n", LINE.replace('\n', "")))
+            .unwrap();
         let frames = load_ground_truth(dir.path()).unwrap();
         assert_eq!(frames.len(), 1);
         assert_eq!(frames[0].frame, 3);

@@ -20,7 +20,9 @@ pub struct FrameDetections {
 pub fn detections_jsonl(frames: &[FrameDetections]) -> String {
     let mut out = String::new();
     for f in frames {
-        out.push_str(&serde_json::to_string(f).expect("detections serialise: plain numbers and lists"));
+        out.push_str(
+            &serde_json::to_string(f).expect("detections serialise: plain numbers and lists"),
+        );
         out.push('\n');
     }
     out
@@ -38,14 +40,21 @@ pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> 
     let mut frames = Vec::new();
     for (line_no, line) in read_lines(path)? {
         let f: FrameDetections = parse_line(path, line_no, &line)?;
-        let bad = |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
+        let bad =
+            |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
         if f.boxes.len() != f.scores.len() {
-            return Err(bad(format!("{} boxes but {} scores: need one score per box", f.boxes.len(), f.scores.len())));
+            return Err(bad(format!(
+                "{} boxes but {} scores: need one score per box",
+                f.boxes.len(),
+                f.scores.len()
+            )));
         }
         for (i, b) in f.boxes.iter().enumerate() {
             let v: [f64; 7] = (*b).into();
             if v.iter().any(|x| !x.is_finite()) || v[3..6].iter().any(|&s| s < 0.0) {
-                return Err(bad(format!("boxes[{i}]: expected finite [x,y,z,l,w,h,yaw] with l, w, h >= 0")));
+                return Err(bad(format!(
+                    "boxes[{i}]: expected finite [x,y,z,l,w,h,yaw] with l, w, h >= 0"
+                )));
             }
         }
         if let Some(i) = f.scores.iter().position(|s| !(0.0..=1.0).contains(s)) {
@@ -70,14 +79,24 @@ mod tests {
         let frames = vec![
             FrameDetections {
                 frame: 0,
-                boxes: vec![Box3 { x: 1.5, y: -2.0, z: -1.0, l: 4.4, w: 1.9, h: 1.6, yaw: 0.123456789 }],
+                boxes: vec![Box3 {
+                    x: 1.5,
+                    y: -2.0,
+                    z: -1.0,
+                    l: 4.4,
+                    w: 1.9,
+                    h: 1.6,
+                    yaw: 0.123456789,
+                }],
                 scores: vec![0.875],
             },
             FrameDetections { frame: 1, boxes: vec![], scores: vec![] },
         ];
         write_detections(&path, &frames).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
-        assert!(text.starts_with(r#"{"frame":0,"boxes":[[1.5,-2.0,-1.0,4.4,1.9,1.6,0.123456789]],"scores":[0.875]}"#));
+        assert!(text.starts_with(
+            r#"{"frame":0,"boxes":[[1.5,-2.0,-1.0,4.4,1.9,1.6,0.123456789]],"scores":[0.875]}"#
+        ));
         assert_eq!(read_detections(&path).unwrap(), frames);
     }
 

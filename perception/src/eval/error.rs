@@ -31,6 +31,12 @@ pub(crate) fn parse_line<T: serde::de::DeserializeOwned>(
 
 /// The non-blank lines of a JSON-lines file with their 1-based line numbers.
 pub(crate) fn read_lines(path: &std::path::Path) -> Result<Vec<(usize, String)>, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io { path: path.to_path_buf(), source })?;
-    Ok(text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, l)| (i + 1, l.to_string())).collect())
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| InputError::Io { path: path.to_path_buf(), source })?;
+    Ok(text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| (i + 1, l.to_string()))
+        .collect())
 }

@@ -15,10 +15,14 @@ pub fn match_greedy(ious: &[Vec<f64>], num_gt: usize, thr: f64) -> Vec<Option<us
     let mut taken = vec![false; num_gt];
     ious.iter()
         .map(|row| {
-            let best = (0..num_gt).filter(|&g| !taken[g]).fold(None, |best: Option<usize>, g| match best {
-                Some(b) if row[b] >= row[g] => Some(b),
-                _ => Some(g),
-            });
+            let best =
+                (0..num_gt).filter(|&g| !taken[g]).fold(
+                    None,
+                    |best: Option<usize>, g| match best {
+                        Some(b) if row[b] >= row[g] => Some(b),
+                        _ => Some(g),
+                    },
+                );
             let hit = best.filter(|&g| row[g] >= thr);
             if let Some(g) = hit {
                 taken[g] = true;

@@ -18,7 +18,8 @@ pub fn pr_plot_png(metrics: &Metrics) -> Result<Vec<u8>, PlotError> {
     {
         let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let title = format!("precision-recall, {} frames, {} objects", metrics.num_frames, metrics.num_gt);
+        let title =
+            format!("precision-recall, {} frames, {} objects", metrics.num_frames, metrics.num_gt);
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 24))
             .margin(16)
@@ -31,7 +32,9 @@ pub fn pr_plot_png(metrics: &Metrics) -> Result<Vec<u8>, PlotError> {
             let Some(curve) = &t.curve else { continue };
             // Start at recall 0 with the first detection's precision, as the envelope does.
             let first = curve.precision.first().map(|&p| (0.0, p));
-            let points = first.into_iter().chain(curve.recall.iter().copied().zip(curve.precision.iter().copied()));
+            let points = first
+                .into_iter()
+                .chain(curve.recall.iter().copied().zip(curve.precision.iter().copied()));
             let label = match t.ap {
                 Some(ap) => format!("IoU {}: AP {ap:.1}", t.iou),
                 None => format!("IoU {}", t.iou),
@@ -40,7 +43,9 @@ pub fn pr_plot_png(metrics: &Metrics) -> Result<Vec<u8>, PlotError> {
                 .draw_series(LineSeries::new(points, color.stroke_width(2)))
                 .map_err(|e| err(&e))?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -75,7 +80,10 @@ mod tests {
         let img = image::load_from_memory(&png).unwrap().to_rgb8();
         assert_eq!(img.dimensions(), SIZE);
         // The curves are drawn in saturated colours; the background and axes are grey levels.
-        let coloured = img.pixels().filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 100).count();
+        let coloured = img
+            .pixels()
+            .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 100)
+            .count();
         assert!(coloured > 500, "only {coloured} coloured pixels");
     }
 }

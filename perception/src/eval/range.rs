@@ -16,7 +16,10 @@ impl EvalRange {
     pub const OPV2VT: EvalRange = EvalRange { min: [-140.8, -38.4, -3.0], max: [140.8, 38.4, 1.0] };
 
     pub fn contains(&self, b: &Box3) -> bool {
-        [b.x, b.y, b.z].iter().zip(self.min.iter().zip(&self.max)).all(|(c, (lo, hi))| lo <= c && c <= hi)
+        [b.x, b.y, b.z]
+            .iter()
+            .zip(self.min.iter().zip(&self.max))
+            .all(|(c, (lo, hi))| lo <= c && c <= hi)
     }
 
     /// `[x0, y0, z0, x1, y1, z1]`.
@@ -49,7 +52,9 @@ impl FromStr for EvalRange {
         }
         let r = EvalRange { min: [v[0], v[1], v[2]], max: [v[3], v[4], v[5]] };
         if (0..3).any(|i| r.min[i] >= r.max[i]) {
-            return Err("each lower bound (x0, y0, z0) must be below its upper bound (x1, y1, z1)".into());
+            return Err(
+                "each lower bound (x0, y0, z0) must be below its upper bound (x1, y1, z1)".into()
+            );
         }
         Ok(r)
     }

@@ -31,7 +31,11 @@ pub struct EvalConfig {
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        EvalConfig { nms: NmsConfig::default(), range: EvalRange::default(), iou_thresholds: vec![0.3, 0.5, 0.7] }
+        EvalConfig {
+            nms: NmsConfig::default(),
+            range: EvalRange::default(),
+            iou_thresholds: vec![0.3, 0.5, 0.7],
+        }
     }
 }
 
@@ -45,9 +49,15 @@ pub struct FramePair<'a> {
 /// Pair each detections frame with its ground truth. The detections file decides which frames
 /// are evaluated (a detector may skip warm-up frames); a frame missing from the ground truth is
 /// an error, returned as its number.
-pub fn pair_frames<'a>(gt: &'a [GtFrame], dets: &'a [FrameDetections]) -> Result<Vec<FramePair<'a>>, u64> {
-    let by_frame: std::collections::HashMap<u64, &GtFrame> = gt.iter().map(|f| (f.frame, f)).collect();
-    dets.iter().map(|d| by_frame.get(&d.frame).map(|&g| FramePair { gt: g, detections: d }).ok_or(d.frame)).collect()
+pub fn pair_frames<'a>(
+    gt: &'a [GtFrame],
+    dets: &'a [FrameDetections],
+) -> Result<Vec<FramePair<'a>>, u64> {
+    let by_frame: std::collections::HashMap<u64, &GtFrame> =
+        gt.iter().map(|f| (f.frame, f)).collect();
+    dets.iter()
+        .map(|d| by_frame.get(&d.frame).map(|&g| FramePair { gt: g, detections: d }).ok_or(d.frame))
+        .collect()
 }
 
 /// Results at one IoU threshold.
@@ -116,18 +126,22 @@ pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
     let num_gt = prepared.iter().map(|f| f.gts.len()).sum();
     let num_gt_by_speed: Vec<(SpeedBin, usize)> = SpeedBin::ALL
         .iter()
-        .map(|&b| (b, prepared.iter().flat_map(|f| &f.gts).filter(|g| SpeedBin::of(g.speed) == b).count()))
+        .map(|&b| {
+            (b, prepared.iter().flat_map(|f| &f.gts).filter(|g| SpeedBin::of(g.speed) == b).count())
+        })
         .collect();
     let thresholds = cfg
         .iou_thresholds
         .iter()
         .map(|&iou| {
             let ranked = rank(&prepared, iou);
-            let overall: Vec<bool> = ranked.iter().map(|r| matches!(r.outcome, Outcome::Matched(_))).collect();
+            let overall: Vec<bool> =
+                ranked.iter().map(|r| matches!(r.outcome, Outcome::Matched(_))).collect();
             let ap_by_speed = num_gt_by_speed
                 .iter()
                 .map(|&(bin, n)| {
-                    let is_tp: Vec<bool> = ranked.iter().filter_map(|r| r.outcome.in_bin(bin)).collect();
+                    let is_tp: Vec<bool> =
+                        ranked.iter().filter_map(|r| r.outcome.in_bin(bin)).collect();
                     (bin, average_precision(&is_tp, n))
                 })
                 .collect();
@@ -143,15 +157,15 @@ pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
         .iter()
         .flat_map(|f| {
             let matches = match_greedy(&f.ious, f.gts.len(), CENTER_ERROR_IOU);
-            matches
-                .into_iter()
-                .zip(&f.preds)
-                .filter_map(|(m, (p, _))| m.map(|g| (p.x - f.gts[g].bbox.x).hypot(p.y - f.gts[g].bbox.y)))
+            matches.into_iter().zip(&f.preds).filter_map(|(m, (p, _))| {
+                m.map(|g| (p.x - f.gts[g].bbox.x).hypot(p.y - f.gts[g].bbox.y))
+            })
         })
         .collect();
     Metrics {
         thresholds,
-        mean_center_error: (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64),
+        mean_center_error: (!errors.is_empty())
+            .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
         num_frames: frames.len(),
         num_gt,
         num_gt_by_speed,
@@ -167,7 +181,8 @@ fn prepare(f: &FramePair, cfg: &EvalConfig) -> Frame {
         .map(|i| (d.boxes[i], d.scores[i]))
         .filter(|(b, _)| cfg.range.contains(b))
         .collect();
-    let gts: Vec<GtObject> = f.gt.objects.iter().filter(|g| cfg.range.contains(&g.bbox)).copied().collect();
+    let gts: Vec<GtObject> =
+        f.gt.objects.iter().filter(|g| cfg.range.contains(&g.bbox)).copied().collect();
     let pred_boxes: Vec<Box3> = preds.iter().map(|p| p.0).collect();
     let gt_boxes: Vec<Box3> = gts.iter().map(|g| g.bbox).collect();
     let ious = iou_matrix(&pred_boxes, &gt_boxes);
@@ -185,7 +200,9 @@ fn rank(frames: &[Frame], thr: f64) -> Vec<Ranked> {
             matches.into_iter().zip(&f.ious).zip(&f.preds).map(move |((m, row), &(_, score))| {
                 let outcome = match m {
                     Some(g) => Outcome::Matched(bin(g)),
-                    None => most_overlapped(row).map_or(Outcome::FalseAlarm, |g| Outcome::Near(bin(g))),
+                    None => {
+                        most_overlapped(row).map_or(Outcome::FalseAlarm, |g| Outcome::Near(bin(g)))
+                    }
                 };
                 Ranked { score, outcome }
             })
@@ -250,7 +267,10 @@ mod tests {
     }
 
     fn gt(frame: u64, objects: &[(Box3, f64)]) -> GtFrame {
-        GtFrame { frame, objects: objects.iter().map(|&(bbox, speed)| GtObject { bbox, speed }).collect() }
+        GtFrame {
+            frame,
+            objects: objects.iter().map(|&(bbox, speed)| GtObject { bbox, speed }).collect(),
+        }
     }
 
     fn dets(frame: u64, boxes: &[(Box3, f64)]) -> FrameDetections {
@@ -267,9 +287,14 @@ mod tests {
 
     #[test]
     fn detections_equal_to_ground_truth_score_100_at_every_threshold() {
-        let gts = [gt(0, &[(car(10.0, 0.0), 0.0), (car(20.0, 5.0), 12.0)]), gt(1, &[(car(-30.0, 3.0), 5.0)])];
-        let ds: Vec<_> =
-            gts.iter().map(|g| dets(g.frame, &g.objects.iter().map(|o| (o.bbox, 0.9)).collect::<Vec<_>>())).collect();
+        let gts = [
+            gt(0, &[(car(10.0, 0.0), 0.0), (car(20.0, 5.0), 12.0)]),
+            gt(1, &[(car(-30.0, 3.0), 5.0)]),
+        ];
+        let ds: Vec<_> = gts
+            .iter()
+            .map(|g| dets(g.frame, &g.objects.iter().map(|o| (o.bbox, 0.9)).collect::<Vec<_>>()))
+            .collect();
         let m = run(&gts, &ds);
         for t in &m.thresholds {
             assert_eq!(t.ap, Some(100.0), "AP@{}", t.iou);
@@ -284,7 +309,10 @@ mod tests {
         // Ranked: 0.9 TP (frame 0), 0.8 FP (frame 1, far from any GT),
         // 0.7 TP (frame 1): TP FP TP of 2 GT -> AP 83.33 at 0.5.
         let gts = [gt(0, &[(car(0.0, 0.0), 0.0)]), gt(1, &[(car(50.0, 0.0), 0.0)])];
-        let ds = [dets(0, &[(car(0.0, 0.0), 0.9)]), dets(1, &[(car(50.0, 0.0), 0.7), (car(60.0, 0.0), 0.8)])];
+        let ds = [
+            dets(0, &[(car(0.0, 0.0), 0.9)]),
+            dets(1, &[(car(50.0, 0.0), 0.7), (car(60.0, 0.0), 0.8)]),
+        ];
         let m = run(&gts, &ds);
         assert!((m.ap(0.5).unwrap() - 100.0 * (0.5 + 1.0 / 3.0)).abs() < 1e-9);
     }
@@ -317,8 +345,8 @@ mod tests {
             0,
             &[
                 (car(0.0, 0.0), 0.9),
-                (car(0.2, 0.0), 0.8),                       // suppressed by NMS, not a FP
-                (car(30.0, 0.0), 0.4),                      // below the score threshold
+                (car(0.2, 0.0), 0.8),  // suppressed by NMS, not a FP
+                (car(30.0, 0.0), 0.4), // below the score threshold
                 (Box3 { z: 2.0, ..car(-20.0, 0.0) }, 0.95), // above the z range
             ],
         )];
@@ -333,9 +361,13 @@ mod tests {
         // Ranked: fast TP 0.95, FP 0.9, static TP 0.8; the slow object is missed.
         let ds = [dets(0, &[(car(20.0, 0.0), 0.95), (car(-40.0, 0.0), 0.9), (car(0.0, 0.0), 0.8)])];
         let m = run(&gts, &ds);
-        let by = |bin| m.thresholds[1].ap_by_speed.iter().find(|(b, _)| *b == bin).unwrap().1.unwrap();
+        let by =
+            |bin| m.thresholds[1].ap_by_speed.iter().find(|(b, _)| *b == bin).unwrap().1.unwrap();
         assert!((by(SpeedBin::Fast) - 100.0).abs() < 1e-9, "fast: TP then FP");
-        assert!((by(SpeedBin::Static) - 50.0).abs() < 1e-9, "static: FP then TP, the fast TP ignored");
+        assert!(
+            (by(SpeedBin::Static) - 50.0).abs() < 1e-9,
+            "static: FP then TP, the fast TP ignored"
+        );
         assert_eq!(by(SpeedBin::Slow), 0.0);
         assert!((m.ap(0.5).unwrap() - 100.0 * (1.0 / 3.0 + 2.0 / 9.0)).abs() < 1e-9);
         assert_eq!(m.to_json()["num_gt/slow"], 1);
@@ -347,7 +379,8 @@ mod tests {
         // Ranked: static TP 0.9, the fast car found 2.5 m behind (IoU 0.23 < 0.5) 0.8.
         let ds = [dets(0, &[(car(0.0, 0.0), 0.9), (car(17.5, 0.0), 0.8)])];
         let m = run(&gts, &ds);
-        let by = |bin| m.thresholds[1].ap_by_speed.iter().find(|(b, _)| *b == bin).unwrap().1.unwrap();
+        let by =
+            |bin| m.thresholds[1].ap_by_speed.iter().find(|(b, _)| *b == bin).unwrap().1.unwrap();
         assert_eq!((by(SpeedBin::Static), by(SpeedBin::Fast)), (100.0, 0.0));
         assert_eq!(m.ap(0.5), Some(50.0));
         // IoU 0.23 misses at 0.3 too.

@@ -99,19 +99,30 @@ mod tests {
             for (x, y) in <[f64; 7]>::from(b).iter().zip(<[f64; 7]>::from(d).iter()).take(6) {
                 assert!((x - y).abs() < 1e-5, "{b:?} vs {d:?}");
             }
-            assert!(sim::geometry::angle_diff(b.yaw, d.yaw).abs() < 1e-5, "yaw {} vs {}", b.yaw, d.yaw);
+            assert!(
+                sim::geometry::angle_diff(b.yaw, d.yaw).abs() < 1e-5,
+                "yaw {} vs {}",
+                b.yaw,
+                d.yaw
+            );
             assert!((dv[0] - v[0]).abs() < 1e-5 && (dv[1] - v[1]).abs() < 1e-5);
         }
     }
 
     #[test]
     fn bin_scores_peak_at_their_bin_and_vanish_opposite() {
-        let c = encode(&Box3 { x: 0.0, y: 0.0, z: 0.0, l: 1.0, w: 1.0, h: 1.0, yaw: FRAC_PI_2 }, [0.0; 2], [0.0; 2]);
+        let c = encode(
+            &Box3 { x: 0.0, y: 0.0, z: 0.0, l: 1.0, w: 1.0, h: 1.0, yaw: FRAC_PI_2 },
+            [0.0; 2],
+            [0.0; 2],
+        );
         let s = &c[group::DIR_SCORE];
         assert!((s[1] - 1.0).abs() < 1e-6 && s[3].abs() < 1e-6);
         assert!((s[0] - 0.5).abs() < 1e-6 && (s[2] - 0.5).abs() < 1e-6);
         // The offsets of the matching bin are zero: the box points exactly along a_1.
-        assert!(c[group::DIR_COS.start + 1].abs() < 1e-6 && c[group::DIR_SIN.start + 1].abs() < 1e-6);
+        assert!(
+            c[group::DIR_COS.start + 1].abs() < 1e-6 && c[group::DIR_SIN.start + 1].abs() < 1e-6
+        );
     }
 
     #[test]

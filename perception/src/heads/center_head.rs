@@ -4,9 +4,9 @@ use super::box_coding::{group, CODE_LEN};
 use super::focal_loss::FocalLoss;
 use super::smooth_l1::masked_smooth_l1;
 use super::targets::Targets;
+use crate::nn::{linear, Linear};
 use crate::train::Losses;
 use candle_core::{Result, Tensor};
-use crate::nn::{linear, Linear};
 use candle_nn::{Init, Module, VarBuilder};
 
 /// Sizes of the head.
@@ -38,7 +38,13 @@ pub struct CenterLossConfig {
 
 impl Default for CenterLossConfig {
     fn default() -> Self {
-        CenterLossConfig { focal: FocalLoss::default(), cls_weight: 2.0, reg_weight: 1.0, beta: 1.0, min_radius: 0.8 }
+        CenterLossConfig {
+            focal: FocalLoss::default(),
+            cls_weight: 2.0,
+            reg_weight: 1.0,
+            beta: 1.0,
+            min_radius: 0.8,
+        }
     }
 }
 
@@ -60,7 +66,11 @@ pub struct HeadOutput {
 impl CenterHead {
     pub fn new(in_channels: usize, cfg: &CenterHeadConfig, vb: VarBuilder) -> Result<Self> {
         let shared = linear(in_channels, cfg.hidden, vb.pp("shared"))?;
-        let cls_w = vb.pp("cls").get_with_hints((1, cfg.hidden), "weight", Init::Randn { mean: 0.0, stdev: 0.01 })?;
+        let cls_w = vb.pp("cls").get_with_hints(
+            (1, cfg.hidden),
+            "weight",
+            Init::Randn { mean: 0.0, stdev: 0.01 },
+        )?;
         let bias = -((1.0 - cfg.prior) / cfg.prior).ln();
         let cls_b = vb.pp("cls").get_with_hints(1, "bias", Init::Const(bias))?;
         let reg = linear(cfg.hidden, CODE_LEN, vb.pp("reg"))?;
@@ -83,7 +93,12 @@ impl CenterHead {
         losses.push("cls", (cfg.focal.forward(&out.cls, &cls_t)? * cfg.cls_weight)?);
         for (name, r) in group::ALL {
             let w = r.len();
-            let l = masked_smooth_l1(&out.reg.narrow(1, r.start, w)?, &reg_t.narrow(1, r.start, w)?, &valid, cfg.beta)?;
+            let l = masked_smooth_l1(
+                &out.reg.narrow(1, r.start, w)?,
+                &reg_t.narrow(1, r.start, w)?,
+                &valid,
+                cfg.beta,
+            )?;
             losses.push(name, (l * cfg.reg_weight)?);
         }
         Ok(losses)
@@ -100,8 +115,14 @@ mod tests {
     #[test]
     fn every_parameter_gets_a_gradient() {
         let store = ParamStore::new(7);
-        let head = CenterHead::new(8, &CenterHeadConfig { hidden: 16, prior: 0.01 }, store.var_builder(&Device::Cpu)).unwrap();
-        let queries: Vec<[f64; 2]> = (0..40).map(|i| [(i % 8) as f64 * 0.8, (i / 8) as f64 * 0.8]).collect();
+        let head = CenterHead::new(
+            8,
+            &CenterHeadConfig { hidden: 16, prior: 0.01 },
+            store.var_builder(&Device::Cpu),
+        )
+        .unwrap();
+        let queries: Vec<[f64; 2]> =
+            (0..40).map(|i| [(i % 8) as f64 * 0.8, (i / 8) as f64 * 0.8]).collect();
         let boxes = [LabeledBox {
             bbox: sim::geometry::Box3 { x: 2.0, y: 1.6, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.4 },
             velocity: [2.0, 1.0],
@@ -114,7 +135,15 @@ mod tests {
         let grads = losses.total().unwrap().backward().unwrap();
         for (name, v) in store.vars() {
             let g = grads.get(&v).unwrap_or_else(|| panic!("{name} has no gradient"));
-            let norm = g.sqr().unwrap().sum_all().unwrap().to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap();
+            let norm = g
+                .sqr()
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .to_dtype(DType::F64)
+                .unwrap()
+                .to_scalar::<f64>()
+                .unwrap();
             assert!(norm > 0.0, "{name} has a zero gradient");
         }
         assert_eq!(store.vars().len(), 6);

@@ -22,7 +22,8 @@ impl FocalLoss {
     pub fn forward(&self, logits: &Tensor, targets: &Tensor) -> Result<Tensor> {
         let y = targets.to_dtype(logits.dtype())?;
         // BCE with logits, stable form: max(x, 0) - x y + ln(1 + e^-|x|).
-        let ce = ((logits.relu()? - (logits * &y)?)? + (logits.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
+        let ce =
+            ((logits.relu()? - (logits * &y)?)? + (logits.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
         let p = candle_nn::ops::sigmoid(logits)?;
         let one_minus_y = y.affine(-1.0, 1.0)?;
         let p_t = ((&p * &y)? + (p.affine(-1.0, 1.0)? * &one_minus_y)?)?;

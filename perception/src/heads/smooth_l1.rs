@@ -12,7 +12,12 @@ pub fn smooth_l1(pred: &Tensor, target: &Tensor, beta: f64) -> Result<Tensor> {
 
 /// Smooth L1 of `pred` against `target` (both `[N, D]`) over the rows where `valid` (`[N]`, 0/1)
 /// is set: the sum over the D columns, averaged over valid rows (0 when none is valid).
-pub fn masked_smooth_l1(pred: &Tensor, target: &Tensor, valid: &Tensor, beta: f64) -> Result<Tensor> {
+pub fn masked_smooth_l1(
+    pred: &Tensor,
+    target: &Tensor,
+    valid: &Tensor,
+    beta: f64,
+) -> Result<Tensor> {
     let w = valid.to_dtype(pred.dtype())?.unsqueeze(1)?;
     let n = w.sum_all()?.to_scalar::<f32>()?.max(1.0);
     smooth_l1(pred, target, beta)?.broadcast_mul(&w)?.sum_all()? / n as f64

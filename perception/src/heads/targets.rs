@@ -42,7 +42,8 @@ pub fn regression_radius(b: &Box3, min_radius: f64) -> f64 {
 /// the code of the nearest box centre within its regression radius, if any.
 pub fn assign(queries: &[[f64; 2]], boxes: &[LabeledBox], min_radius: f64) -> Targets {
     let n = queries.len();
-    let mut t = Targets { cls: vec![0.0; n], reg: vec![0.0; n * CODE_LEN], reg_valid: vec![0.0; n] };
+    let mut t =
+        Targets { cls: vec![0.0; n], reg: vec![0.0; n * CODE_LEN], reg_valid: vec![0.0; n] };
     for (i, q) in queries.iter().enumerate() {
         if boxes.iter().any(|g| in_footprint(&g.bbox, *q)) {
             t.cls[i] = 1.0;
@@ -54,7 +55,8 @@ pub fn assign(queries: &[[f64; 2]], boxes: &[LabeledBox], min_radius: f64) -> Ta
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((g, _)) = nearest {
             t.reg_valid[i] = 1.0;
-            t.reg[i * CODE_LEN..(i + 1) * CODE_LEN].copy_from_slice(&encode(&g.bbox, g.velocity, *q));
+            t.reg[i * CODE_LEN..(i + 1) * CODE_LEN]
+                .copy_from_slice(&encode(&g.bbox, g.velocity, *q));
         }
     }
     t
@@ -65,7 +67,10 @@ mod tests {
     use super::*;
 
     fn car(x: f64, y: f64, yaw: f64) -> LabeledBox {
-        LabeledBox { bbox: Box3 { x, y, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw }, velocity: [1.0, 0.0] }
+        LabeledBox {
+            bbox: Box3 { x, y, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw },
+            velocity: [1.0, 0.0],
+        }
     }
 
     #[test]

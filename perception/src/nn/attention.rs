@@ -1,8 +1,8 @@
 //! Multi-head attention with q/k/v/output projections, on ops that all have a backward.
 
+use super::linear::{linear, Linear};
 use super::scaled_dot_product::scaled_dot_product_attention;
 use candle_core::{Result, Tensor};
-use super::linear::{linear, Linear};
 use candle_nn::{Module, VarBuilder};
 
 #[derive(Debug, Clone)]
@@ -31,11 +31,18 @@ impl MultiHeadAttention {
 
     /// `query [B, Lq, D]`, `key`/`value [B, Lk, D]`, optional additive `key_bias [B, Lk]` (0, or
     /// -inf at padded keys) -> `[B, Lq, D]`.
-    pub fn forward(&self, query: &Tensor, key: &Tensor, value: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        query: &Tensor,
+        key: &Tensor,
+        value: &Tensor,
+        key_bias: Option<&Tensor>,
+    ) -> Result<Tensor> {
         let (b, lq, d) = query.dims3()?;
         let lk = key.dim(1)?;
         let dh = d / self.heads;
-        let split = |x: Tensor, l: usize| x.reshape((b, l, self.heads, dh))?.transpose(1, 2)?.contiguous();
+        let split =
+            |x: Tensor, l: usize| x.reshape((b, l, self.heads, dh))?.transpose(1, 2)?.contiguous();
         let q = split(self.q.forward(query)?, lq)?;
         let k = split(self.k.forward(key)?, lk)?;
         let v = split(self.v.forward(value)?, lk)?;
@@ -54,7 +61,8 @@ mod tests {
     fn every_parameter_gets_a_gradient_and_mask_hides_keys() {
         let vm = VarMap::new();
         let dev = Device::Cpu;
-        let att = MultiHeadAttention::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), 16, 4).unwrap();
+        let att =
+            MultiHeadAttention::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), 16, 4).unwrap();
         let q = Tensor::randn(0f32, 1.0, (2, 5, 16), &dev).unwrap();
         let kv = Tensor::randn(0f32, 1.0, (2, 7, 16), &dev).unwrap();
         let y = att.forward(&q, &kv, &kv, None).unwrap();
@@ -72,7 +80,16 @@ mod tests {
         let a = att.forward(&q, &kv, &kv, Some(&mask)).unwrap();
         let kv4 = kv.narrow(1, 0, 4).unwrap();
         let b = att.forward(&q, &kv4, &kv4, None).unwrap();
-        let err: f32 = (a - b).unwrap().abs().unwrap().max_keepdim(D::Minus1).unwrap().max_all().unwrap().to_scalar().unwrap();
+        let err: f32 = (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_keepdim(D::Minus1)
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar()
+            .unwrap();
         assert!(err < 1e-5);
     }
 }

@@ -3,11 +3,11 @@
 //! broadcast gradients dominated the backbone's time); running statistics are variables without
 //! gradient, so they are saved with the model and left alone by the optimiser.
 
+use crate::nn::cpu::{slice, with_slices};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, Var, WithDType};
 use candle_nn::{Init, VarBuilder};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
-use crate::nn::cpu::{slice, with_slices};
 
 /// The op's name in errors.
 const OP: &str = "batch-norm";
@@ -28,8 +28,16 @@ impl BatchNorm {
         Ok(Self {
             weight: vb.get_with_hints(channels, "weight", Init::Const(1.0))?,
             bias: vb.get_with_hints(channels, "bias", Init::Const(0.0))?,
-            running_mean: Var::from_tensor(&vb.get_with_hints(channels, "running_mean", Init::Const(0.0))?)?,
-            running_var: Var::from_tensor(&vb.get_with_hints(channels, "running_var", Init::Const(1.0))?)?,
+            running_mean: Var::from_tensor(&vb.get_with_hints(
+                channels,
+                "running_mean",
+                Init::Const(0.0),
+            )?)?,
+            running_var: Var::from_tensor(&vb.get_with_hints(
+                channels,
+                "running_var",
+                Init::Const(1.0),
+            )?)?,
             momentum: 0.1,
             eps: 1e-5,
         })
@@ -41,19 +49,30 @@ impl BatchNorm {
         if train && n > 1 {
             let stats = Arc::new(Mutex::new(None));
             let op = BatchNormTrain { eps: self.eps, stats: stats.clone() };
-            let y = x.contiguous()?.apply_op3(&self.weight.contiguous()?, &self.bias.contiguous()?, op)?;
-            let (mean, var) = stats.lock().expect("batch-norm statistics").take().expect("forward ran");
+            let y = x.contiguous()?.apply_op3(
+                &self.weight.contiguous()?,
+                &self.bias.contiguous()?,
+                op,
+            )?;
+            let (mean, var) =
+                stats.lock().expect("batch-norm statistics").take().expect("forward ran");
             let dev = x.device();
             let c = mean.len();
             let mean = Tensor::from_vec(mean, c, dev)?.to_dtype(x.dtype())?;
-            let unbiased = (Tensor::from_vec(var, c, dev)?.to_dtype(x.dtype())? * (n as f64 / (n as f64 - 1.0)))?;
+            let unbiased = (Tensor::from_vec(var, c, dev)?.to_dtype(x.dtype())?
+                * (n as f64 / (n as f64 - 1.0)))?;
             let m = self.momentum;
-            self.running_mean.set(&((self.running_mean.as_tensor() * (1.0 - m))? + (mean * m)?)?)?;
-            self.running_var.set(&((self.running_var.as_tensor() * (1.0 - m))? + (unbiased * m)?)?)?;
+            self.running_mean
+                .set(&((self.running_mean.as_tensor() * (1.0 - m))? + (mean * m)?)?)?;
+            self.running_var
+                .set(&((self.running_var.as_tensor() * (1.0 - m))? + (unbiased * m)?)?)?;
             Ok(y)
         } else {
             let sd = (self.running_var.as_tensor() + self.eps)?.sqrt()?;
-            x.broadcast_sub(self.running_mean.as_tensor())?.broadcast_div(&sd)?.broadcast_mul(&self.weight)?.broadcast_add(&self.bias)
+            x.broadcast_sub(self.running_mean.as_tensor())?
+                .broadcast_div(&sd)?
+                .broadcast_mul(&self.weight)?
+                .broadcast_add(&self.bias)
         }
     }
 }
@@ -70,7 +89,6 @@ type MeanVar = (Vec<f64>, Vec<f64>);
 
 /// Rows per parallel block; partial sums are added in block order (deterministic).
 const ROWS: usize = 2048;
-
 
 /// Per-channel sums of `f(row)` over all rows, in f64, in a fixed order.
 fn channel_sums<T: WithDType>(x: &[T], c: usize, f: impl Fn(&[T], &mut [f64]) + Sync) -> Vec<f64> {
@@ -93,7 +111,11 @@ fn channel_sums<T: WithDType>(x: &[T], c: usize, f: impl Fn(&[T], &mut [f64]) + 
 
 fn mean_var<T: WithDType>(x: &[T], c: usize) -> (Vec<f64>, Vec<f64>) {
     let n = (x.len() / c) as f64;
-    let mean: Vec<f64> = channel_sums(x, c, |r, a| a.iter_mut().zip(r).for_each(|(a, v)| *a += v.to_f64())).iter().map(|s| s / n).collect();
+    let mean: Vec<f64> =
+        channel_sums(x, c, |r, a| a.iter_mut().zip(r).for_each(|(a, v)| *a += v.to_f64()))
+            .iter()
+            .map(|s| s / n)
+            .collect();
     let var = channel_sums(x, c, |r, a| {
         a.iter_mut().zip(r).zip(&mean).for_each(|((a, v), m)| {
             let d = v.to_f64() - m;
@@ -106,12 +128,22 @@ fn mean_var<T: WithDType>(x: &[T], c: usize) -> (Vec<f64>, Vec<f64>) {
     (mean, var)
 }
 
-fn forward<T: WithDType>(x: &[T], w: &[T], b: &[T], c: usize, eps: f64) -> (Vec<T>, Vec<f64>, Vec<f64>) {
+fn forward<T: WithDType>(
+    x: &[T],
+    w: &[T],
+    b: &[T],
+    c: usize,
+    eps: f64,
+) -> (Vec<T>, Vec<f64>, Vec<f64>) {
     let (mean, var) = mean_var(x, c);
     // y = x * scale + shift per channel.
     let scale: Vec<f64> = var.iter().zip(w).map(|(v, w)| w.to_f64() / (v + eps).sqrt()).collect();
-    let shift: Vec<f64> = mean.iter().zip(&scale).zip(b).map(|((m, s), b)| b.to_f64() - m * s).collect();
-    let (scale, shift): (Vec<T>, Vec<T>) = (scale.iter().map(|&v| T::from_f64(v)).collect(), shift.iter().map(|&v| T::from_f64(v)).collect());
+    let shift: Vec<f64> =
+        mean.iter().zip(&scale).zip(b).map(|((m, s), b)| b.to_f64() - m * s).collect();
+    let (scale, shift): (Vec<T>, Vec<T>) = (
+        scale.iter().map(|&v| T::from_f64(v)).collect(),
+        shift.iter().map(|&v| T::from_f64(v)).collect(),
+    );
     let mut y = vec![T::zero(); x.len()];
     y.par_chunks_mut(ROWS * c).zip(x.par_chunks(ROWS * c)).for_each(|(yb, xb)| {
         for (yr, xr) in yb.chunks_exact_mut(c).zip(xb.chunks_exact(c)) {
@@ -124,7 +156,13 @@ fn forward<T: WithDType>(x: &[T], w: &[T], b: &[T], c: usize, eps: f64) -> (Vec<
 }
 
 /// `(dx, dweight, dbias)` of the training-mode batch norm.
-fn backward<T: WithDType>(x: &[T], w: &[T], dy: &[T], c: usize, eps: f64) -> (Vec<T>, Vec<T>, Vec<T>) {
+fn backward<T: WithDType>(
+    x: &[T],
+    w: &[T],
+    dy: &[T],
+    c: usize,
+    eps: f64,
+) -> (Vec<T>, Vec<T>, Vec<T>) {
     let n = (x.len() / c) as f64;
     let (mean, var) = mean_var(x, c);
     let inv: Vec<f64> = var.iter().map(|v| 1.0 / (v + eps).sqrt()).collect();
@@ -158,36 +196,67 @@ fn backward<T: WithDType>(x: &[T], w: &[T], dy: &[T], c: usize, eps: f64) -> (Ve
         })
         .collect();
     let mut dx = vec![T::zero(); x.len()];
-    dx.par_chunks_mut(ROWS * c).zip(x.par_chunks(ROWS * c).zip(dy.par_chunks(ROWS * c))).for_each(|(db, (xb, gb))| {
-        for ((dr, xr), gr) in db.chunks_exact_mut(c).zip(xb.chunks_exact(c)).zip(gb.chunks_exact(c)) {
-            for j in 0..c {
-                let [a, b, k] = coef[j];
-                dr[j] = gr[j] * a + xr[j] * b + k;
+    dx.par_chunks_mut(ROWS * c).zip(x.par_chunks(ROWS * c).zip(dy.par_chunks(ROWS * c))).for_each(
+        |(db, (xb, gb))| {
+            for ((dr, xr), gr) in
+                db.chunks_exact_mut(c).zip(xb.chunks_exact(c)).zip(gb.chunks_exact(c))
+            {
+                for j in 0..c {
+                    let [a, b, k] = coef[j];
+                    dr[j] = gr[j] * a + xr[j] * b + k;
+                }
             }
-        }
-    });
-    (dx, sgx.iter().map(|&v| T::from_f64(v)).collect(), sg.iter().map(|&v| T::from_f64(v)).collect())
+        },
+    );
+    (
+        dx,
+        sgx.iter().map(|&v| T::from_f64(v)).collect(),
+        sg.iter().map(|&v| T::from_f64(v)).collect(),
+    )
 }
-
 
 impl CustomOp3 for BatchNormTrain {
     fn name(&self) -> &'static str {
         "batch-norm-train"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let dims = l1.dims();
         if dims.len() != 2 || l2.dims() != [dims[1]] || l3.dims() != [dims[1]] {
-            candle_core::bail!("batch-norm: x {dims:?}, weight {:?}, bias {:?}", l2.dims(), l3.dims());
+            candle_core::bail!(
+                "batch-norm: x {dims:?}, weight {:?}, bias {:?}",
+                l2.dims(),
+                l3.dims()
+            );
         }
         let c = dims[1];
         let (out, mean, var) = match (s1, s2, s3) {
             (CpuStorage::F32(_), CpuStorage::F32(_), CpuStorage::F32(_)) => {
-                let (y, m, v) = forward::<f32>(slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?, c, self.eps);
+                let (y, m, v) = forward::<f32>(
+                    slice(OP, s1, l1)?,
+                    slice(OP, s2, l2)?,
+                    slice(OP, s3, l3)?,
+                    c,
+                    self.eps,
+                );
                 (CpuStorage::F32(y), m, v)
             }
             (CpuStorage::F64(_), CpuStorage::F64(_), CpuStorage::F64(_)) => {
-                let (y, m, v) = forward::<f64>(slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?, c, self.eps);
+                let (y, m, v) = forward::<f64>(
+                    slice(OP, s1, l1)?,
+                    slice(OP, s2, l2)?,
+                    slice(OP, s3, l3)?,
+                    c,
+                    self.eps,
+                );
                 (CpuStorage::F64(y), m, v)
             }
             _ => candle_core::bail!("batch-norm supports f32 and f64 of one dtype"),
@@ -196,14 +265,27 @@ impl CustomOp3 for BatchNormTrain {
         Ok((out, l1.shape().clone()))
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, b: &Tensor, _res: &Tensor, dy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        b: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let dy = dy.contiguous()?;
         let c = w.elem_count();
         let dev = x.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(x, w, dy, c, self.eps))?;
-                (Tensor::from_vec(dx, x.shape(), dev)?, Tensor::from_vec(dw, c, dev)?, Tensor::from_vec(db, b.shape(), dev)?)
+                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| {
+                    backward(x, w, dy, c, self.eps)
+                })?;
+                (
+                    Tensor::from_vec(dx, x.shape(), dev)?,
+                    Tensor::from_vec(dw, c, dev)?,
+                    Tensor::from_vec(db, b.shape(), dev)?,
+                )
             }};
         }
         let (dx, dw, db) = match x.dtype() {
@@ -246,7 +328,12 @@ mod tests {
             let y = f(x.as_tensor(), w.as_tensor(), b.as_tensor()).unwrap();
             let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
             let v = |t: &Tensor| -> Vec<f64> { t.flatten_all().unwrap().to_vec1().unwrap() };
-            (v(&y), v(g.get(x.as_tensor()).unwrap()), v(g.get(w.as_tensor()).unwrap()), v(g.get(b.as_tensor()).unwrap()))
+            (
+                v(&y),
+                v(g.get(x.as_tensor()).unwrap()),
+                v(g.get(w.as_tensor()).unwrap()),
+                v(g.get(b.as_tensor()).unwrap()),
+            )
         };
         let (a, c) = (run(fused), run(composed));
         let close = |p: &[f64], q: &[f64], what: &str| {
@@ -261,7 +348,11 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        check_gradient(&[Shape::from((7, 3)), Shape::from(3), Shape::from(3)], |v| fused(&v[0], &v[1], &v[2]), 4);
+        check_gradient(
+            &[Shape::from((7, 3)), Shape::from(3), Shape::from(3)],
+            |v| fused(&v[0], &v[1], &v[2]),
+            4,
+        );
         let vm = VarMap::new();
         let bn = BatchNorm::new(VarBuilder::from_varmap(&vm, DType::F64, &Device::Cpu), 3).unwrap();
         check_gradient(&[(7, 3)], |v| bn.forward(&v[0], true), 5);
@@ -276,7 +367,10 @@ mod tests {
         let m: Vec<f32> = y.mean(0).unwrap().to_vec1().unwrap();
         assert!(m.iter().all(|m| m.abs() < 1e-4));
         let rm: Vec<f32> = bn.running_mean.as_tensor().to_vec1().unwrap();
-        assert!(rm.iter().all(|v| (v - 0.5).abs() < 0.1), "running mean moved by momentum 0.1 towards 5: {rm:?}");
+        assert!(
+            rm.iter().all(|v| (v - 0.5).abs() < 0.1),
+            "running mean moved by momentum 0.1 towards 5: {rm:?}"
+        );
         let rv: Vec<f32> = bn.running_var.as_tensor().to_vec1().unwrap();
         assert!(rv.iter().all(|v| (v - 1.8).abs() < 0.25), "running var moved towards 9: {rv:?}");
         // Evaluation uses the running statistics, so it does not centre the batch.

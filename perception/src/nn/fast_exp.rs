@@ -88,11 +88,14 @@ mod avx512 {
     #[target_feature(enable = "avx512f")]
     fn exp16(x: __m512) -> __m512 {
         let x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(-87.0)), _mm512_set1_ps(88.0));
-        let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(_mm512_mul_ps(
-            x,
-            _mm512_set1_ps(std::f32::consts::LOG2_E),
-        ));
-        let r = _mm512_fnmadd_ps(n, _mm512_set1_ps(LN2_LO), _mm512_fnmadd_ps(n, _mm512_set1_ps(LN2_HI), x));
+        let n = _mm512_roundscale_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(
+            _mm512_mul_ps(x, _mm512_set1_ps(std::f32::consts::LOG2_E)),
+        );
+        let r = _mm512_fnmadd_ps(
+            n,
+            _mm512_set1_ps(LN2_LO),
+            _mm512_fnmadd_ps(n, _mm512_set1_ps(LN2_HI), x),
+        );
         let mut p = _mm512_set1_ps(C[6]);
         for &c in C[..6].iter().rev() {
             p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(c));
@@ -113,7 +116,10 @@ mod avx512 {
             for i in (0..full).step_by(16) {
                 m = _mm512_max_ps(m, _mm512_loadu_ps(ptr.add(i)));
             }
-            m = _mm512_max_ps(m, _mm512_mask_loadu_ps(_mm512_set1_ps(f32::NEG_INFINITY), tail, ptr.add(full)));
+            m = _mm512_max_ps(
+                m,
+                _mm512_mask_loadu_ps(_mm512_set1_ps(f32::NEG_INFINITY), tail, ptr.add(full)),
+            );
             let m = _mm512_reduce_max_ps(m);
             if m == f32::NEG_INFINITY {
                 row.fill(0.0);
@@ -133,7 +139,11 @@ mod avx512 {
             for i in (0..full).step_by(16) {
                 _mm512_storeu_ps(ptr.add(i), _mm512_mul_ps(_mm512_loadu_ps(ptr.add(i)), inv));
             }
-            _mm512_mask_storeu_ps(ptr.add(full), tail, _mm512_mul_ps(_mm512_maskz_loadu_ps(tail, ptr.add(full)), inv));
+            _mm512_mask_storeu_ps(
+                ptr.add(full),
+                tail,
+                _mm512_mul_ps(_mm512_maskz_loadu_ps(tail, ptr.add(full)), inv),
+            );
         }
     }
 }

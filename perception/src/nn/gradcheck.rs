@@ -6,7 +6,11 @@ use rand_chacha::ChaCha8Rng;
 
 /// Random f64 inputs of `shapes`; every input must get a non-zero gradient that matches finite
 /// differences at a sample of entries.
-pub fn check_gradient<S: Into<Shape> + Clone>(shapes: &[S], f: impl Fn(&[Tensor]) -> Result<Tensor>, seed: u64) {
+pub fn check_gradient<S: Into<Shape> + Clone>(
+    shapes: &[S],
+    f: impl Fn(&[Tensor]) -> Result<Tensor>,
+    seed: u64,
+) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dev = Device::Cpu;
     let vars: Vec<Var> = shapes
@@ -21,11 +25,19 @@ pub fn check_gradient<S: Into<Shape> + Clone>(shapes: &[S], f: impl Fn(&[Tensor]
     let out = f(&inputs).unwrap();
     let r: Vec<f64> = (0..out.elem_count()).map(|_| rng.random_range(-1.0..1.0)).collect();
     let r = Tensor::from_vec(r, out.shape(), &dev).unwrap();
-    let loss = |xs: &[Tensor]| -> f64 { (f(xs).unwrap() * &r).unwrap().sum_all().unwrap().to_scalar().unwrap() };
+    let loss = |xs: &[Tensor]| -> f64 {
+        (f(xs).unwrap() * &r).unwrap().sum_all().unwrap().to_scalar().unwrap()
+    };
     let grads = (out * &r).unwrap().sum_all().unwrap().backward().unwrap();
     let eps = 1e-6;
     for (vi, var) in vars.iter().enumerate() {
-        let g: Vec<f64> = grads.get(var.as_tensor()).expect("input has no gradient").flatten_all().unwrap().to_vec1().unwrap();
+        let g: Vec<f64> = grads
+            .get(var.as_tensor())
+            .expect("input has no gradient")
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
         assert!(g.iter().any(|v| v.abs() > 1e-12), "input {vi} has an all-zero gradient");
         let base: Vec<f64> = var.as_tensor().flatten_all().unwrap().to_vec1().unwrap();
         for _ in 0..8 {
@@ -39,7 +51,11 @@ pub fn check_gradient<S: Into<Shape> + Clone>(shapes: &[S], f: impl Fn(&[Tensor]
             };
             let fd = (at(eps) - at(-eps)) / (2.0 * eps);
             let tol = 1e-5 * (1.0 + fd.abs());
-            assert!((fd - g[i]).abs() < tol, "input {vi}[{i}]: finite difference {fd} vs analytic {}", g[i]);
+            assert!(
+                (fd - g[i]).abs() < tol,
+                "input {vi}[{i}]: finite difference {fd} vs analytic {}",
+                g[i]
+            );
         }
     }
 }

@@ -41,7 +41,11 @@ mod tests {
 
     #[test]
     fn gradients_reach_input_weight_and_bias() {
-        check_gradient(&[(4, 6), (1, 6), (1, 6)], |v| layer_norm(&v[0], 1e-5)?.broadcast_mul(&v[1])?.broadcast_add(&v[2]), 3);
+        check_gradient(
+            &[(4, 6), (1, 6), (1, 6)],
+            |v| layer_norm(&v[0], 1e-5)?.broadcast_mul(&v[1])?.broadcast_add(&v[2]),
+            3,
+        );
     }
 
     #[test]

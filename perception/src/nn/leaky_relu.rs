@@ -1,7 +1,7 @@
 //! LeakyReLU as one op (candle-nn's is five ops, each a pass over the tensor).
 
-use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
 use crate::nn::cpu::slice;
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
 
 /// The op's name in errors.
 const OP: &str = "leaky-relu";
@@ -13,7 +13,6 @@ pub fn leaky_relu(x: &Tensor, slope: f64) -> Result<Tensor> {
 
 struct LeakyRelu(f64);
 struct LeakyReluGrad(f64);
-
 
 fn fwd<T: WithDType>(x: &[T], slope: f64) -> Vec<T> {
     let s = T::from_f64(slope);
@@ -34,7 +33,10 @@ impl CustomOp1 for LeakyRelu {
         let out = match s {
             CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(OP, s, l)?, self.0)),
             CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(OP, s, l)?, self.0)),
-            _ => candle_core::bail!("leaky-relu supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
+            _ => candle_core::bail!(
+                "leaky-relu supports f32 and f64, got {:?}",
+                candle_core::backend::BackendStorage::dtype(s)
+            ),
         };
         Ok((out, l.shape().clone()))
     }
@@ -49,10 +51,20 @@ impl CustomOp2 for LeakyReluGrad {
         "leaky-relu-grad"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let out = match (s1, s2) {
-            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(grad(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0)),
-            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(grad(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0)),
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => {
+                CpuStorage::F32(grad(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0))
+            }
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => {
+                CpuStorage::F64(grad(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, self.0))
+            }
             _ => candle_core::bail!("leaky-relu backward supports f32 and f64"),
         };
         Ok((out, l1.shape().clone()))

@@ -5,10 +5,10 @@
 //! initialisation), so checkpoints are unchanged.
 
 use super::matmul::{gemm, transpose};
+use crate::nn::cpu::{slice, with_slices};
 use candle_core::{CpuStorage, CustomOp2, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use candle_nn::{Module, VarBuilder};
 use rayon::prelude::*;
-use crate::nn::cpu::{slice, with_slices};
 
 /// The op's name in errors.
 const OP: &str = "linear";
@@ -50,7 +50,9 @@ impl Module for Linear {
     /// `x [..., in]` -> `[..., out]`.
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let dims = x.dims();
-        let (&i, lead) = dims.split_last().ok_or_else(|| candle_core::Error::msg("linear: input has no dims"))?;
+        let (&i, lead) = dims
+            .split_last()
+            .ok_or_else(|| candle_core::Error::msg("linear: input has no dims"))?;
         let (o, wi) = self.weight.dims2()?;
         if wi != i {
             candle_core::bail!("linear: input {dims:?} does not fit weight [{o}, {wi}]");
@@ -72,8 +74,14 @@ struct LinearOp;
 /// Rows per task: fixed by the sizes alone, so sums never depend on the thread count.
 const ROWS: usize = 256;
 
-
-fn forward<T: WithDType>(x: &[T], w: &[T], b: Option<&[T]>, n: usize, i: usize, o: usize) -> Vec<T> {
+fn forward<T: WithDType>(
+    x: &[T],
+    w: &[T],
+    b: Option<&[T]>,
+    n: usize,
+    i: usize,
+    o: usize,
+) -> Vec<T> {
     let wt = transpose(w, o, i);
     let mut y = vec![T::zero(); n * o];
     y.par_chunks_mut(ROWS * o).zip(x.par_chunks(ROWS * i)).for_each(|(yb, xb)| {
@@ -87,7 +95,14 @@ fn forward<T: WithDType>(x: &[T], w: &[T], b: Option<&[T]>, n: usize, i: usize, 
 }
 
 /// `(dx, dW, db)` for `dy [n, o]`.
-fn backward<T: WithDType>(x: &[T], w: &[T], dy: &[T], n: usize, i: usize, o: usize) -> (Vec<T>, Vec<T>, Vec<T>) {
+fn backward<T: WithDType>(
+    x: &[T],
+    w: &[T],
+    dy: &[T],
+    n: usize,
+    i: usize,
+    o: usize,
+) -> (Vec<T>, Vec<T>, Vec<T>) {
     let mut dx = vec![T::zero(); n * i];
     dx.par_chunks_mut(ROWS * i).zip(dy.par_chunks(ROWS * o)).for_each(|(dxb, gb)| {
         gemm(gb.len() / o, i, o, dxb, gb, (o as isize, 1), w, (i as isize, 1), false, T::one());
@@ -124,7 +139,12 @@ impl LinearOp {
         }
     }
 
-    fn fwd(&self, x: (&CpuStorage, &Layout), w: (&CpuStorage, &Layout), b: Option<(&CpuStorage, &Layout)>) -> Result<(CpuStorage, Shape)> {
+    fn fwd(
+        &self,
+        x: (&CpuStorage, &Layout),
+        w: (&CpuStorage, &Layout),
+        b: Option<(&CpuStorage, &Layout)>,
+    ) -> Result<(CpuStorage, Shape)> {
         let (n, i, o) = Self::dims(x.1.dims(), w.1.dims())?;
         if let Some((_, lb)) = b {
             if lb.dims() != [o] {
@@ -151,8 +171,14 @@ impl LinearOp {
         let dev = x.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward::<$t>(x, w, dy, n, i, o))?;
-                (Tensor::from_vec(dx, (n, i), dev)?, Tensor::from_vec(dw, (o, i), dev)?, Tensor::from_vec(db, o, dev)?)
+                let (dx, dw, db) = with_slices::<$t, _, 3>(OP, [x, w, &dy], |[x, w, dy]| {
+                    backward::<$t>(x, w, dy, n, i, o)
+                })?;
+                (
+                    Tensor::from_vec(dx, (n, i), dev)?,
+                    Tensor::from_vec(dw, (o, i), dev)?,
+                    Tensor::from_vec(db, o, dev)?,
+                )
             }};
         }
         Ok(match x.dtype() {
@@ -168,11 +194,23 @@ impl CustomOp2 for LinearOp {
         "linear"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         self.fwd((s1, l1), (s2, l2), None)
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, _res: &Tensor, dy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let (dx, dw, _) = LinearOp::bwd(self, x, w, dy)?;
         Ok((Some(dx), Some(dw)))
     }
@@ -183,11 +221,26 @@ impl CustomOp3 for LinearOp {
         "linear"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         self.fwd((s1, l1), (s2, l2), Some((s3, l3)))
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, _b: &Tensor, _res: &Tensor, dy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (dx, dw, db) = LinearOp::bwd(self, x, w, dy)?;
         Ok((Some(dx), Some(dw), Some(db)))
     }
@@ -230,7 +283,11 @@ mod tests {
     #[test]
     fn gradients_match_finite_differences_with_and_without_bias() {
         let shapes = [Shape::from((9, 4)), Shape::from((3, 4)), Shape::from(3)];
-        check_gradient(&shapes, |t| Linear::new(t[1].clone(), Some(t[2].clone())).forward(&t[0]), 7);
+        check_gradient(
+            &shapes,
+            |t| Linear::new(t[1].clone(), Some(t[2].clone())).forward(&t[0]),
+            7,
+        );
         check_gradient(&shapes[..2], |t| Linear::new(t[1].clone(), None).forward(&t[0]), 8);
     }
 }

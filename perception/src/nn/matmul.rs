@@ -21,8 +21,15 @@ pub(crate) fn gemm<T: WithDType>(
     if m == 0 || n == 0 {
         return;
     }
-    let reach = |(rs, cs): (isize, isize), rows: usize, cols: usize| (rows as isize - 1) * rs + (cols as isize - 1) * cs;
-    assert!(c.len() >= m * n && (k == 0 || (reach(a_strides, m, k) < a.len() as isize && reach(b_strides, k, n) < b.len() as isize)));
+    let reach = |(rs, cs): (isize, isize), rows: usize, cols: usize| {
+        (rows as isize - 1) * rs + (cols as isize - 1) * cs
+    };
+    assert!(
+        c.len() >= m * n
+            && (k == 0
+                || (reach(a_strides, m, k) < a.len() as isize
+                    && reach(b_strides, k, n) < b.len() as isize))
+    );
     // SAFETY: the assert above keeps every element the strides reach inside the slices (all
     // strides are non-negative), and c is m x n row-major.
     unsafe {

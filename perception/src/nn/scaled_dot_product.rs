@@ -4,10 +4,10 @@
 
 use super::fast_exp::FastExp;
 use super::matmul::{gemm, transpose};
+use crate::nn::cpu::{slice, with_slices};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
-use crate::nn::cpu::{slice, with_slices};
 
 /// The op's name in errors.
 const OP: &str = "attention";
@@ -17,7 +17,12 @@ const BLOCK: usize = 64;
 
 /// `q [B, H, Lq, D]`, `k`/`v [B, H, Lk, D]` -> `[B, H, Lq, D]`. `key_bias` (`[B, Lk]`, e.g. 0 or
 /// -inf for padded keys) is added to every score of its batch entry; it gets no gradient.
-pub fn scaled_dot_product_attention(q: &Tensor, k: &Tensor, v: &Tensor, key_bias: Option<&Tensor>) -> Result<Tensor> {
+pub fn scaled_dot_product_attention(
+    q: &Tensor,
+    k: &Tensor,
+    v: &Tensor,
+    key_bias: Option<&Tensor>,
+) -> Result<Tensor> {
     let (b, _, _, _) = q.dims4()?;
     let lk = k.dim(2)?;
     let bias = match key_bias {
@@ -45,19 +50,28 @@ struct Dims {
     d: usize,
 }
 
-
 impl Sdpa {
     fn dims(&self, q: &[usize], k: &[usize], v: &[usize]) -> Result<Dims> {
-        let ok = q.len() == 4 && k.len() == 4 && k == v && q[0] == k[0] && q[1] == k[1] && q[3] == k[3];
+        let ok =
+            q.len() == 4 && k.len() == 4 && k == v && q[0] == k[0] && q[1] == k[1] && q[3] == k[3];
         if !ok {
-            candle_core::bail!("attention: q {q:?}, k {k:?}, v {v:?} must be [B, H, L, D] with equal B, H, D");
+            candle_core::bail!(
+                "attention: q {q:?}, k {k:?}, v {v:?} must be [B, H, L, D] with equal B, H, D"
+            );
         }
         Ok(Dims { b: q[0], h: q[1], lq: q[2], lk: k[2], d: q[3] })
     }
 
     /// Probabilities `p [rows, Lk]` of query rows `q_rows` of head `bh` (scores, bias, softmax);
     /// `kt` is the head's keys transposed, `[D, Lk]`.
-    fn probabilities<T: WithDType + num_traits::Float + FastExp>(&self, dm: Dims, bh: usize, q_rows: &[T], kt: &[T], p: &mut [T]) {
+    fn probabilities<T: WithDType + num_traits::Float + FastExp>(
+        &self,
+        dm: Dims,
+        bh: usize,
+        q_rows: &[T],
+        kt: &[T],
+        p: &mut [T],
+    ) {
         let (lk, d) = (dm.lk, dm.d);
         let rows = q_rows.len() / d;
         let scale = T::from_f64(1.0 / (d as f64).sqrt());
@@ -71,13 +85,23 @@ impl Sdpa {
         }
     }
 
-    fn forward<T: WithDType + num_traits::Float + FastExp>(&self, dm: Dims, q: &[T], k: &[T], v: &[T]) -> Vec<T> {
+    fn forward<T: WithDType + num_traits::Float + FastExp>(
+        &self,
+        dm: Dims,
+        q: &[T],
+        k: &[T],
+        v: &[T],
+    ) -> Vec<T> {
         let Dims { lq, lk, d, .. } = dm;
         let mut out = vec![T::zero(); dm.b * dm.h * lq * d];
         // Each head's query rows are split into blocks; every block writes its own output rows.
         let heads: Vec<(usize, &mut [T])> = out.chunks_mut(lq * d).enumerate().collect();
         heads.into_par_iter().for_each(|(bh, o_head)| {
-            let (qh, kh, vh) = (&q[bh * lq * d..(bh + 1) * lq * d], &k[bh * lk * d..(bh + 1) * lk * d], &v[bh * lk * d..(bh + 1) * lk * d]);
+            let (qh, kh, vh) = (
+                &q[bh * lq * d..(bh + 1) * lq * d],
+                &k[bh * lk * d..(bh + 1) * lk * d],
+                &v[bh * lk * d..(bh + 1) * lk * d],
+            );
             let kt = transpose(kh, lk, d);
             o_head.par_chunks_mut(BLOCK * d).zip(qh.par_chunks(BLOCK * d)).for_each_init(
                 || vec![T::zero(); BLOCK * lk],
@@ -92,7 +116,14 @@ impl Sdpa {
     }
 
     /// `(dq, dk, dv)`; heads run in parallel, query blocks of a head in order (dk, dv sum over them).
-    fn backward<T: WithDType + num_traits::Float + FastExp>(&self, dm: Dims, q: &[T], k: &[T], v: &[T], go: &[T]) -> (Vec<T>, Vec<T>, Vec<T>) {
+    fn backward<T: WithDType + num_traits::Float + FastExp>(
+        &self,
+        dm: Dims,
+        q: &[T],
+        k: &[T],
+        v: &[T],
+        go: &[T],
+    ) -> (Vec<T>, Vec<T>, Vec<T>) {
         let Dims { lq, lk, d, .. } = dm;
         let scale = T::from_f64(1.0 / (d as f64).sqrt());
         let nh = dm.b * dm.h;
@@ -112,20 +143,71 @@ impl Sdpa {
                 let (kt, vt) = (transpose(kh, lk, d), transpose(vh, lk, d));
                 let mut p = vec![T::zero(); BLOCK * lk];
                 let mut dp = vec![T::zero(); BLOCK * lk];
-                for (blk, ((qb, gb), dqb)) in qh.chunks(BLOCK * d).zip(gh.chunks(BLOCK * d)).zip(dqh.chunks_mut(BLOCK * d)).enumerate() {
+                for (blk, ((qb, gb), dqb)) in qh
+                    .chunks(BLOCK * d)
+                    .zip(gh.chunks(BLOCK * d))
+                    .zip(dqh.chunks_mut(BLOCK * d))
+                    .enumerate()
+                {
                     let rows = qb.len() / d;
                     self.probabilities(dm, bh, qb, &kt, &mut p);
                     // dP = dO V^T; dS = P * (dP - rowsum(P * dP)).
-                    gemm(rows, lk, d, &mut dp, gb, (d as isize, 1), &vt, (lk as isize, 1), false, T::one());
-                    for (pr, dr) in p[..rows * lk].chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk)) {
+                    gemm(
+                        rows,
+                        lk,
+                        d,
+                        &mut dp,
+                        gb,
+                        (d as isize, 1),
+                        &vt,
+                        (lk as isize, 1),
+                        false,
+                        T::one(),
+                    );
+                    for (pr, dr) in
+                        p[..rows * lk].chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk))
+                    {
                         let dot = pr.iter().zip(dr.iter()).fold(T::zero(), |a, (&p, &g)| a + p * g);
                         dr.iter_mut().zip(pr).for_each(|(g, &p)| *g = p * (*g - dot));
                     }
                     let first = blk == 0;
                     // dV += P^T dO, dQ = scale dS K, dK += scale dS^T Q.
-                    gemm(lk, d, rows, dvh, &p, (1, lk as isize), gb, (d as isize, 1), !first, T::one());
-                    gemm(rows, d, lk, dqb, &dp, (lk as isize, 1), kh, (d as isize, 1), false, scale);
-                    gemm(lk, d, rows, dkh, &dp, (1, lk as isize), qb, (d as isize, 1), !first, scale);
+                    gemm(
+                        lk,
+                        d,
+                        rows,
+                        dvh,
+                        &p,
+                        (1, lk as isize),
+                        gb,
+                        (d as isize, 1),
+                        !first,
+                        T::one(),
+                    );
+                    gemm(
+                        rows,
+                        d,
+                        lk,
+                        dqb,
+                        &dp,
+                        (lk as isize, 1),
+                        kh,
+                        (d as isize, 1),
+                        false,
+                        scale,
+                    );
+                    gemm(
+                        lk,
+                        d,
+                        rows,
+                        dkh,
+                        &dp,
+                        (1, lk as isize),
+                        qb,
+                        (d as isize, 1),
+                        !first,
+                        scale,
+                    );
                 }
             });
         (dq, dk, dv)
@@ -137,28 +219,49 @@ impl CustomOp3 for Sdpa {
         "scaled-dot-product-attention"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let dm = self.dims(l1.dims(), l2.dims(), l3.dims())?;
         let out = match (s1, s2, s3) {
-            (CpuStorage::F32(_), CpuStorage::F32(_), CpuStorage::F32(_)) => {
-                CpuStorage::F32(self.forward::<f32>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?))
-            }
-            (CpuStorage::F64(_), CpuStorage::F64(_), CpuStorage::F64(_)) => {
-                CpuStorage::F64(self.forward::<f64>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?))
-            }
+            (CpuStorage::F32(_), CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(
+                self.forward::<f32>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?),
+            ),
+            (CpuStorage::F64(_), CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(
+                self.forward::<f64>(dm, slice(OP, s1, l1)?, slice(OP, s2, l2)?, slice(OP, s3, l3)?),
+            ),
             _ => candle_core::bail!("attention supports f32 and f64 of one dtype"),
         };
         Ok((out, l1.shape().clone()))
     }
 
-    fn bwd(&self, q: &Tensor, k: &Tensor, v: &Tensor, _res: &Tensor, g: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        q: &Tensor,
+        k: &Tensor,
+        v: &Tensor,
+        _res: &Tensor,
+        g: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let dm = self.dims(q.dims(), k.dims(), v.dims())?;
         let g = g.contiguous()?;
         let dev = q.device();
         macro_rules! run {
             ($t:ty) => {{
-                let (dq, dk, dv) = with_slices::<$t, _, 4>(OP, [q, k, v, &g], |[q, k, v, g]| self.backward::<$t>(dm, q, k, v, g))?;
-                (Tensor::from_vec(dq, q.shape(), dev)?, Tensor::from_vec(dk, k.shape(), dev)?, Tensor::from_vec(dv, v.shape(), dev)?)
+                let (dq, dk, dv) = with_slices::<$t, _, 4>(OP, [q, k, v, &g], |[q, k, v, g]| {
+                    self.backward::<$t>(dm, q, k, v, g)
+                })?;
+                (
+                    Tensor::from_vec(dq, q.shape(), dev)?,
+                    Tensor::from_vec(dk, k.shape(), dev)?,
+                    Tensor::from_vec(dv, v.shape(), dev)?,
+                )
             }};
         }
         let (dq, dk, dv) = match q.dtype() {
@@ -199,22 +302,37 @@ mod tests {
         for bias in [None, Some(&bias)] {
             let a = scaled_dot_product_attention(&q, &k, &v, bias).unwrap();
             let c = composed(&q, &k, &v, bias).unwrap();
-            let e: f64 = (a - c).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar().unwrap();
+            let e: f64 = (a - c)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .flatten_all()
+                .unwrap()
+                .max(0)
+                .unwrap()
+                .to_scalar()
+                .unwrap();
             assert!(e < 1e-12, "max difference {e}");
         }
     }
 
     #[test]
     fn gradients_match_finite_differences_and_the_composed_graph() {
-        let shapes = [Shape::from((1, 2, 70, 4)), Shape::from((1, 2, 9, 4)), Shape::from((1, 2, 9, 4))];
+        let shapes =
+            [Shape::from((1, 2, 70, 4)), Shape::from((1, 2, 9, 4)), Shape::from((1, 2, 9, 4))];
         check_gradient(&shapes, |t| scaled_dot_product_attention(&t[0], &t[1], &t[2], None), 6);
         let dev = Device::Cpu;
-        let vars: Vec<candle_core::Var> = shapes.iter().map(|s| candle_core::Var::randn(0f64, 1.0, s, &dev).unwrap()).collect();
+        let vars: Vec<candle_core::Var> =
+            shapes.iter().map(|s| candle_core::Var::randn(0f64, 1.0, s, &dev).unwrap()).collect();
         let r = Tensor::randn(0f64, 1.0, (1, 2, 70, 4), &dev).unwrap();
         let grads = |f: &dyn Fn(&Tensor, &Tensor, &Tensor) -> Result<Tensor>| {
             let y = f(vars[0].as_tensor(), vars[1].as_tensor(), vars[2].as_tensor()).unwrap();
             let g = (y * &r).unwrap().sum_all().unwrap().backward().unwrap();
-            vars.iter().map(|v| g.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap()).collect::<Vec<_>>()
+            vars.iter()
+                .map(|v| {
+                    g.get(v.as_tensor()).unwrap().flatten_all().unwrap().to_vec1::<f64>().unwrap()
+                })
+                .collect::<Vec<_>>()
         };
         let a = grads(&|q, k, v| scaled_dot_product_attention(q, k, v, None));
         let c = grads(&|q, k, v| composed(q, k, v, None));

@@ -1,9 +1,9 @@
 //! Softmax over the last dim as one op with backward (candle-nn's fused one has no backward).
 
-use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
 use super::fast_exp::FastExp;
-use rayon::prelude::*;
 use crate::nn::cpu::slice;
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Result, Shape, Tensor, WithDType};
+use rayon::prelude::*;
 
 /// The op's name in errors.
 const OP: &str = "softmax";
@@ -15,7 +15,6 @@ pub fn softmax_last_dim(x: &Tensor) -> Result<Tensor> {
 
 struct Softmax;
 struct SoftmaxGrad;
-
 
 fn fwd<T: WithDType + num_traits::Float + FastExp>(x: &[T], n: usize) -> Vec<T> {
     let mut y = vec![T::zero(); x.len()];
@@ -48,7 +47,10 @@ impl CustomOp1 for Softmax {
         let out = match s {
             CpuStorage::F32(_) => CpuStorage::F32(fwd(slice::<f32>(OP, s, l)?, n)),
             CpuStorage::F64(_) => CpuStorage::F64(fwd(slice::<f64>(OP, s, l)?, n)),
-            _ => candle_core::bail!("softmax supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
+            _ => candle_core::bail!(
+                "softmax supports f32 and f64, got {:?}",
+                candle_core::backend::BackendStorage::dtype(s)
+            ),
         };
         Ok((out, l.shape().clone()))
     }
@@ -63,11 +65,21 @@ impl CustomOp2 for SoftmaxGrad {
         "softmax-grad"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let n = l1.dims().last().copied().unwrap_or(1).max(1);
         let out = match (s1, s2) {
-            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(bwd(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, n)),
-            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(bwd(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, n)),
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => {
+                CpuStorage::F32(bwd(slice::<f32>(OP, s1, l1)?, slice(OP, s2, l2)?, n))
+            }
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => {
+                CpuStorage::F64(bwd(slice::<f64>(OP, s1, l1)?, slice(OP, s2, l2)?, n))
+            }
             _ => candle_core::bail!("softmax backward supports f32 and f64"),
         };
         Ok((out, l1.shape().clone()))

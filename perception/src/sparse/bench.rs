@@ -17,11 +17,13 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// The grid of the bench scene (z range [-3, 1] m like the model's).
-pub const GRID: VoxelGrid = VoxelGrid { range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0], voxel_size: [0.4, 0.4, 0.4] };
+pub const GRID: VoxelGrid =
+    VoxelGrid { range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0], voxel_size: [0.4, 0.4, 0.4] };
 
 /// Where the bench's sensors stand in the street scene (x, y); one scan each, batched like the
 /// agents of a cooperative frame.
-pub const SENSORS: [[f32; 2]; 6] = [[0.0, 0.0], [22.0, 1.5], [-26.0, -2.0], [1.5, 30.0], [-2.0, -19.0], [-45.0, 2.0]];
+pub const SENSORS: [[f32; 2]; 6] =
+    [[0.0, 0.0], [22.0, 1.5], [-26.0, -2.0], [1.5, 30.0], [-2.0, -19.0], [-45.0, 2.0]];
 
 /// Scans of a four-way intersection (corner buildings, seeded cars, poles and bushes) by rotating
 /// 64-beam LiDARs 1.8 m above the ground at `SENSORS`; points `[x, y, z, intensity]` in each
@@ -32,13 +34,25 @@ pub fn street_scans(seed: u64) -> Vec<Vec<[f32; 4]>> {
     let mut boxes: Vec<[f32; 6]> = Vec::new();
     for (sx, sy) in [(1.0f32, 1.0f32), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)] {
         let (a, b) = (12.0f32, 90.0f32);
-        boxes.push([(sx * a).min(sx * b), (sy * a).min(sy * b), 0.0, (sx * a).max(sx * b), (sy * a).max(sy * b), 14.0]);
+        boxes.push([
+            (sx * a).min(sx * b),
+            (sy * a).min(sy * b),
+            0.0,
+            (sx * a).max(sx * b),
+            (sy * a).max(sy * b),
+            14.0,
+        ]);
     }
     for _ in 0..60 {
         let along = rng.random_range(-90.0f32..90.0);
         let lane = rng.random_range(-10.0f32..10.0);
-        let (l, w, h) = (rng.random_range(3.8f32..5.2), rng.random_range(1.7f32..2.0), rng.random_range(1.4f32..1.9));
-        let (cx, cy, lx, ly) = if rng.random_bool(0.5) { (along, lane, l, w) } else { (lane, along, w, l) };
+        let (l, w, h) = (
+            rng.random_range(3.8f32..5.2),
+            rng.random_range(1.7f32..2.0),
+            rng.random_range(1.4f32..1.9),
+        );
+        let (cx, cy, lx, ly) =
+            if rng.random_bool(0.5) { (along, lane, l, w) } else { (lane, along, w, l) };
         boxes.push([cx - lx / 2.0, cy - ly / 2.0, 0.0, cx + lx / 2.0, cy + ly / 2.0, h]);
     }
     for _ in 0..80 {
@@ -52,7 +66,10 @@ pub fn street_scans(seed: u64) -> Vec<Vec<[f32; 4]>> {
         .iter()
         .map(|&[x, y]| {
             // Boxes in this sensor's frame (sensor 1.8 m above the ground, axes as the world's).
-            let local: Vec<[f32; 6]> = boxes.iter().map(|b| [b[0] - x, b[1] - y, b[2] - 1.8, b[3] - x, b[4] - y, b[5] - 1.8]).collect();
+            let local: Vec<[f32; 6]> = boxes
+                .iter()
+                .map(|b| [b[0] - x, b[1] - y, b[2] - 1.8, b[3] - x, b[4] - y, b[5] - 1.8])
+                .collect();
             scan(&local, &mut rng)
         })
         .collect()
@@ -188,7 +205,8 @@ pub fn time_attention(reps: usize) -> Result<Timing> {
     let kv = Var::randn(0f32, 1.0, (1, lk, d), &dev)?;
     let r = Tensor::randn(0f32, 1.0, (1, lq, d), &dev)?;
     time_it(reps, |backward| {
-        let loss = (att.forward(q.as_tensor(), kv.as_tensor(), kv.as_tensor(), None)? * &r)?.sum_all()?;
+        let loss =
+            (att.forward(q.as_tensor(), kv.as_tensor(), kv.as_tensor(), None)? * &r)?.sum_all()?;
         if backward {
             loss.backward()?;
         } else {
@@ -217,7 +235,8 @@ pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<Timin
         // Voxelising and building the maps is part of every training step.
         let vox = voxelize(&cfg.grid, &refs);
         let out = net.forward(&vox, &dev, true)?;
-        let loss = (out.local.features().sqr()?.mean_all()? + out.global.features().sqr()?.mean_all()?)?;
+        let loss =
+            (out.local.features().sqr()?.mean_all()? + out.global.features().sqr()?.mean_all()?)?;
         if backward {
             loss.backward()?;
         } else {
@@ -256,7 +275,8 @@ pub fn export_cases(cases: &[ConvCase], dir: &Path) -> std::io::Result<()> {
 
 /// A 1-D little-endian int64 `.npy` (format 1.0).
 fn write_npy_i64(path: &Path, v: &[i64]) -> std::io::Result<()> {
-    let mut header = format!("{{'descr': '<i8', 'fortran_order': False, 'shape': ({},), }}", v.len());
+    let mut header =
+        format!("{{'descr': '<i8', 'fortran_order': False, 'shape': ({},), }}", v.len());
     // Magic (6) + version (2) + length (2) + header + '\n' is padded to a multiple of 64.
     while (10 + header.len() + 1) % 64 != 0 {
         header.push(' ');

@@ -66,7 +66,9 @@ pub fn out_key(key: CoordKey, kind: MapKind) -> CoordKey {
         MapKind::Submanifold { .. } | MapKind::Up { .. } => key,
         MapKind::Down { .. } => CoordKey { stride: key.stride * 2, space: key.space },
         MapKind::Dilate { .. } => match key.space {
-            Space::Bev { dilations } => CoordKey { stride: key.stride, space: Space::Bev { dilations: dilations + 1 } },
+            Space::Bev { dilations } => {
+                CoordKey { stride: key.stride, space: Space::Bev { dilations: dilations + 1 } }
+            }
             Space::Voxel3d => key,
         },
         MapKind::HeightCompress { .. } => CoordKey::bev(key.stride),

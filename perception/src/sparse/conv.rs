@@ -20,10 +20,20 @@ pub struct SparseConv {
 impl SparseConv {
     /// `dim` is 3 for voxel convs and 2 for BEV convs (dilating convs are 2-D, height compression
     /// reads 3-D). Weights are Kaiming-uniform for LeakyReLU over the kernel's fan-in.
-    pub fn new(vb: VarBuilder, c_in: usize, c_out: usize, kind: MapKind, dim: usize) -> Result<Self> {
+    pub fn new(
+        vb: VarBuilder,
+        c_in: usize,
+        c_out: usize,
+        kind: MapKind,
+        dim: usize,
+    ) -> Result<Self> {
         let volume = kernel_volume(kind, dim);
         let bound = (6.0 / (volume * c_in) as f64).sqrt();
-        let weight = vb.get_with_hints((volume, c_in, c_out), "weight", Init::Uniform { lo: -bound, up: bound })?;
+        let weight = vb.get_with_hints(
+            (volume, c_in, c_out),
+            "weight",
+            Init::Uniform { lo: -bound, up: bound },
+        )?;
         Ok(Self { weight, kind, dim })
     }
 
@@ -45,7 +55,11 @@ impl SparseConv {
             _ => self.dim,
         };
         if x.key().dim() != input_dim {
-            return Err(SparseError::Input { expected: format!("{input_dim}-D input"), got: x.key() }.into());
+            return Err(SparseError::Input {
+                expected: format!("{input_dim}-D input"),
+                got: x.key(),
+            }
+            .into());
         }
         let r = x.cache().resolve(x.key(), self.kind)?;
         let f = sparse_conv(x.features(), &self.weight, r.map)?;
@@ -59,7 +73,11 @@ impl SparseConv {
         };
         let coarse = out_key(target, MapKind::Down { kernel });
         if x.key() != coarse {
-            return Err(SparseError::Input { expected: format!("the coarse set {coarse:?} of {target:?}"), got: x.key() }.into());
+            return Err(SparseError::Input {
+                expected: format!("the coarse set {coarse:?} of {target:?}"),
+                got: x.key(),
+            }
+            .into());
         }
         let r = x.cache().resolve(target, self.kind)?;
         let f = sparse_conv(x.features(), &self.weight, r.map)?;

@@ -6,11 +6,11 @@
 //! Results are bit-identical whatever the thread count.
 
 use super::maps::KernelMap;
+use crate::nn::cpu::{slice, with_slices};
 use crate::nn::matmul::transpose;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
 use std::sync::Arc;
-use crate::nn::cpu::{slice, with_slices};
 
 /// The op's name in errors.
 const OP: &str = "sparse-conv";
@@ -45,7 +45,11 @@ struct SparseConvOp {
 
 impl SparseConvOp {
     fn check(&self, x: &[usize], w: &[usize]) -> Result<(usize, usize)> {
-        let ok = x.len() == 2 && w.len() == 3 && x[0] == self.map.n_in && w[0] == self.map.volume() && w[1] == x[1];
+        let ok = x.len() == 2
+            && w.len() == 3
+            && x[0] == self.map.n_in
+            && w[0] == self.map.volume()
+            && w[1] == x[1];
         if !ok {
             candle_core::bail!(
                 "sparse-conv: features {x:?} and weight {w:?} do not fit a map of {} inputs and {} offsets",
@@ -57,13 +61,18 @@ impl SparseConvOp {
     }
 }
 
-
 impl CustomOp2 for SparseConvOp {
     fn name(&self) -> &'static str {
         "sparse-conv"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
         let (cin, cout) = self.check(l1.dims(), l2.dims())?;
         let shape = Shape::from((self.map.n_out, cout));
         let out = match (s1, s2) {
@@ -81,29 +90,48 @@ impl CustomOp2 for SparseConvOp {
                 cin,
                 cout,
             )),
-            _ => candle_core::bail!("sparse-conv supports f32 and f64 of one dtype, got {:?}/{:?}", candle_core::backend::BackendStorage::dtype(s1), candle_core::backend::BackendStorage::dtype(s2)),
+            _ => candle_core::bail!(
+                "sparse-conv supports f32 and f64 of one dtype, got {:?}/{:?}",
+                candle_core::backend::BackendStorage::dtype(s1),
+                candle_core::backend::BackendStorage::dtype(s2)
+            ),
         };
         Ok((out, shape))
     }
 
-    fn bwd(&self, x: &Tensor, w: &Tensor, _res: &Tensor, dy: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _res: &Tensor,
+        dy: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>)> {
         let (cin, cout) = self.check(x.dims(), w.dims())?;
         let dy = dy.contiguous()?;
         let (dx, dw) = match x.dtype() {
             DType::F32 => {
-                let (dx, dw) = with_slices::<f32, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(&self.map, x, w, dy, cin, cout))?;
-                (Tensor::from_vec(dx, x.shape(), x.device())?, Tensor::from_vec(dw, w.shape(), w.device())?)
+                let (dx, dw) = with_slices::<f32, _, 3>(OP, [x, w, &dy], |[x, w, dy]| {
+                    backward(&self.map, x, w, dy, cin, cout)
+                })?;
+                (
+                    Tensor::from_vec(dx, x.shape(), x.device())?,
+                    Tensor::from_vec(dw, w.shape(), w.device())?,
+                )
             }
             DType::F64 => {
-                let (dx, dw) = with_slices::<f64, _, 3>(OP, [x, w, &dy], |[x, w, dy]| backward(&self.map, x, w, dy, cin, cout))?;
-                (Tensor::from_vec(dx, x.shape(), x.device())?, Tensor::from_vec(dw, w.shape(), w.device())?)
+                let (dx, dw) = with_slices::<f64, _, 3>(OP, [x, w, &dy], |[x, w, dy]| {
+                    backward(&self.map, x, w, dy, cin, cout)
+                })?;
+                (
+                    Tensor::from_vec(dx, x.shape(), x.device())?,
+                    Tensor::from_vec(dw, w.shape(), w.device())?,
+                )
             }
             d => candle_core::bail!("sparse-conv backward supports f32 and f64, got {d:?}"),
         };
         Ok((Some(dx), Some(dw)))
     }
 }
-
 
 fn gather<T: Elem>(src: &[T], width: usize, rows: &[u32], dst: &mut [T]) {
     T::gather(src, width, rows, dst)
@@ -150,13 +178,25 @@ fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn scatter_add_avx512<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
+unsafe fn scatter_add_avx512<T: Elem>(
+    dst: &mut [T],
+    width: usize,
+    rows: &[u32],
+    base: usize,
+    src: &[T],
+) {
     scatter_add_generic(dst, width, rows, base, src)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn scatter_add_avx2<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
+unsafe fn scatter_add_avx2<T: Elem>(
+    dst: &mut [T],
+    width: usize,
+    rows: &[u32],
+    base: usize,
+    src: &[T],
+) {
     scatter_add_generic(dst, width, rows, base, src)
 }
 
@@ -171,11 +211,27 @@ fn scatter_add_generic<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base:
 }
 
 #[allow(clippy::too_many_arguments)]
-fn gemm<T: Elem>(m: usize, n: usize, k: usize, c: &mut [T], a: &[T], sa: (isize, isize), b: &[T], sb: (isize, isize), acc: bool) {
+fn gemm<T: Elem>(
+    m: usize,
+    n: usize,
+    k: usize,
+    c: &mut [T],
+    a: &[T],
+    sa: (isize, isize),
+    b: &[T],
+    sb: (isize, isize),
+    acc: bool,
+) {
     crate::nn::matmul::gemm(m, n, k, c, a, sa, b, sb, acc, T::one());
 }
 
-pub(crate) fn forward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], cin: usize, cout: usize) -> Vec<T> {
+pub(crate) fn forward<T: Elem>(
+    map: &KernelMap,
+    x: &[T],
+    w: &[T],
+    cin: usize,
+    cout: usize,
+) -> Vec<T> {
     let bk = map.by_output();
     let identity = (0..map.volume()).find(|&k| map.is_identity(k));
     let mut y = vec![T::zero(); map.n_out * cout];
@@ -211,7 +267,14 @@ const PARTIAL_BUDGET: usize = 1 << 24;
 /// over input-row blocks: a task owns its blocks' rows of `dx` and sums its own partial `dW`;
 /// the partials are added in task order. Tasks are a fixed partition of the blocks, so the
 /// result is the same on any number of threads.
-pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin: usize, cout: usize) -> (Vec<T>, Vec<T>) {
+pub(crate) fn backward<T: Elem>(
+    map: &KernelMap,
+    x: &[T],
+    w: &[T],
+    dy: &[T],
+    cin: usize,
+    cout: usize,
+) -> (Vec<T>, Vec<T>) {
     let bk = map.by_input();
     let volume = map.volume();
     let ksize = cin * cout;
@@ -227,8 +290,11 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
         .enumerate()
         .map(|(t, dxt)| {
             let mut dw = vec![T::zero(); volume * ksize];
-            let (mut gx, mut gy, mut gdx) =
-                (vec![T::zero(); bk.block * cin], vec![T::zero(); bk.block * cout], vec![T::zero(); bk.block * cin]);
+            let (mut gx, mut gy, mut gdx) = (
+                vec![T::zero(); bk.block * cin],
+                vec![T::zero(); bk.block * cout],
+                vec![T::zero(); bk.block * cin],
+            );
             let t0 = t * per_task * bk.block;
             for (bl, dxb) in dxt.chunks_mut(bk.block * cin).enumerate() {
                 let b = t * per_task + bl;
@@ -236,9 +302,30 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
                 let rows = dxb.len() / cin;
                 debug_assert_eq!(r0, t0 + bl * bk.block);
                 if let Some(k) = identity {
-                    let (xb, dyb) = (&x[r0 * cin..(r0 + rows) * cin], &dy[r0 * cout..(r0 + rows) * cout]);
-                    gemm(rows, cin, cout, dxb, dyb, (cout as isize, 1), &wt[k * ksize..], (cin as isize, 1), false);
-                    gemm(cin, cout, rows, &mut dw[k * ksize..], xb, (1, cin as isize), dyb, (cout as isize, 1), true);
+                    let (xb, dyb) =
+                        (&x[r0 * cin..(r0 + rows) * cin], &dy[r0 * cout..(r0 + rows) * cout]);
+                    gemm(
+                        rows,
+                        cin,
+                        cout,
+                        dxb,
+                        dyb,
+                        (cout as isize, 1),
+                        &wt[k * ksize..],
+                        (cin as isize, 1),
+                        false,
+                    );
+                    gemm(
+                        cin,
+                        cout,
+                        rows,
+                        &mut dw[k * ksize..],
+                        xb,
+                        (1, cin as isize),
+                        dyb,
+                        (cout as isize, 1),
+                        true,
+                    );
                 }
                 for k in (0..volume).filter(|&k| Some(k) != identity) {
                     let (ins, outs) = bk.bucket(b, k);
@@ -248,8 +335,28 @@ pub(crate) fn backward<T: Elem>(map: &KernelMap, x: &[T], w: &[T], dy: &[T], cin
                     }
                     gather(x, cin, ins, &mut gx[..m * cin]);
                     gather(dy, cout, outs, &mut gy[..m * cout]);
-                    gemm(cin, cout, m, &mut dw[k * ksize..], &gx, (1, cin as isize), &gy, (cout as isize, 1), true);
-                    gemm(m, cin, cout, &mut gdx, &gy, (cout as isize, 1), &wt[k * ksize..], (cin as isize, 1), false);
+                    gemm(
+                        cin,
+                        cout,
+                        m,
+                        &mut dw[k * ksize..],
+                        &gx,
+                        (1, cin as isize),
+                        &gy,
+                        (cout as isize, 1),
+                        true,
+                    );
+                    gemm(
+                        m,
+                        cin,
+                        cout,
+                        &mut gdx,
+                        &gy,
+                        (cout as isize, 1),
+                        &wt[k * ksize..],
+                        (cin as isize, 1),
+                        false,
+                    );
                     scatter_add(dxb, cin, ins, r0, &gdx[..m * cin]);
                 }
             }

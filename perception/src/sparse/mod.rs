@@ -33,7 +33,9 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum SparseError {
-    #[error("no coordinate set {0:?} in the map cache (build it by applying the conv that creates it)")]
+    #[error(
+        "no coordinate set {0:?} in the map cache (build it by applying the conv that creates it)"
+    )]
     MissingSet(CoordKey),
     #[error("coordinate set {0:?} already exists with different cells")]
     Conflict(CoordKey),

@@ -34,7 +34,9 @@ fn offsets(dim: usize, lo: i32, hi: i32) -> Vec<[i32; 3]> {
 /// `fine` the target set.
 pub fn reference(kind: MapKind, dim: usize, inputs: &[Coord], fine: Option<&[Coord]>) -> Reference {
     let input: BTreeSet<Coord> = inputs.iter().copied().collect();
-    let shift = |c: Coord, d: [i32; 3]| [c[0], c[1] + d[0], c[2] + d[1], c[3] + if dim == 3 { d[2] } else { 0 }];
+    let shift = |c: Coord, d: [i32; 3]| {
+        [c[0], c[1] + d[0], c[2] + d[1], c[3] + if dim == 3 { d[2] } else { 0 }]
+    };
     let mut triples = Vec::new();
     let outputs: BTreeSet<Coord>;
     match kind {
@@ -42,7 +44,14 @@ pub fn reference(kind: MapKind, dim: usize, inputs: &[Coord], fine: Option<&[Coo
             let r = i32::from(kernel / 2);
             let dim = if matches!(kind, MapKind::Dilate { .. }) { 2 } else { dim };
             outputs = if matches!(kind, MapKind::Dilate { .. }) {
-                input.iter().flat_map(|&c| offsets(2, -r, r).into_iter().map(move |d| [c[0], c[1] + d[0], c[2] + d[1], c[3]])).collect()
+                input
+                    .iter()
+                    .flat_map(|&c| {
+                        offsets(2, -r, r)
+                            .into_iter()
+                            .map(move |d| [c[0], c[1] + d[0], c[2] + d[1], c[3]])
+                    })
+                    .collect()
             } else {
                 input.clone()
             };
@@ -58,16 +67,24 @@ pub fn reference(kind: MapKind, dim: usize, inputs: &[Coord], fine: Option<&[Coo
         MapKind::Down { kernel } | MapKind::Up { kernel } => {
             let (lo, hi) = if kernel == 2 { (0, 1) } else { (-1, 1) };
             let (fine_set, coarse_set): (BTreeSet<Coord>, BTreeSet<Coord>) = match kind {
-                MapKind::Down { .. } => (input.clone(), input.iter().map(|c| half(*c, dim)).collect()),
+                MapKind::Down { .. } => {
+                    (input.clone(), input.iter().map(|c| half(*c, dim)).collect())
+                }
                 _ => {
-                    let f: BTreeSet<Coord> = fine.expect("Up needs the fine set").iter().copied().collect();
+                    let f: BTreeSet<Coord> =
+                        fine.expect("Up needs the fine set").iter().copied().collect();
                     let c = f.iter().map(|c| half(*c, dim)).collect();
                     (f, c)
                 }
             };
             for &o in &coarse_set {
                 for d in offsets(dim, lo, hi) {
-                    let f = [o[0], 2 * o[1] + d[0], 2 * o[2] + d[1], if dim == 3 { 2 * o[3] + d[2] } else { o[3] }];
+                    let f = [
+                        o[0],
+                        2 * o[1] + d[0],
+                        2 * o[2] + d[1],
+                        if dim == 3 { 2 * o[3] + d[2] } else { o[3] },
+                    ];
                     if fine_set.contains(&f) {
                         let k = offset_index(d, lo, hi - lo + 1, dim);
                         match kind {
@@ -95,8 +112,15 @@ fn half(c: Coord, dim: usize) -> Coord {
 
 impl Reference {
     /// `y[out] = sum x[in] W[k]` with features by cell; `w` is `[K][cin][cout]` flat.
-    pub fn forward(&self, x: &BTreeMap<Coord, Vec<f64>>, w: &[f64], cin: usize, cout: usize) -> BTreeMap<Coord, Vec<f64>> {
-        let mut y: BTreeMap<Coord, Vec<f64>> = self.outputs.iter().map(|&o| (o, vec![0.0; cout])).collect();
+    pub fn forward(
+        &self,
+        x: &BTreeMap<Coord, Vec<f64>>,
+        w: &[f64],
+        cin: usize,
+        cout: usize,
+    ) -> BTreeMap<Coord, Vec<f64>> {
+        let mut y: BTreeMap<Coord, Vec<f64>> =
+            self.outputs.iter().map(|&o| (o, vec![0.0; cout])).collect();
         for (i, o, k) in &self.triples {
             let yo = y.get_mut(o).unwrap();
             for a in 0..cin {

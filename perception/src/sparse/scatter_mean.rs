@@ -54,22 +54,32 @@ impl CustomOp1 for ScatterMean {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let dims = l.dims();
         if dims.len() != 2 || dims[0] != self.a.point_voxel.len() {
-            candle_core::bail!("scatter-mean: expected [{}, C] point features, got {dims:?}", self.a.point_voxel.len());
+            candle_core::bail!(
+                "scatter-mean: expected [{}, C] point features, got {dims:?}",
+                self.a.point_voxel.len()
+            );
         }
         let c = dims[1];
-        let (start, end) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::msg("scatter-mean needs contiguous input"))?;
+        let (start, end) = l
+            .contiguous_offsets()
+            .ok_or_else(|| candle_core::Error::msg("scatter-mean needs contiguous input"))?;
         let out = match s {
             CpuStorage::F32(v) => CpuStorage::F32(mean(&self.a, &v[start..end], c)),
             CpuStorage::F64(v) => CpuStorage::F64(mean(&self.a, &v[start..end], c)),
-            _ => candle_core::bail!("scatter-mean supports f32 and f64, got {:?}", candle_core::backend::BackendStorage::dtype(s)),
+            _ => candle_core::bail!(
+                "scatter-mean supports f32 and f64, got {:?}",
+                candle_core::backend::BackendStorage::dtype(s)
+            ),
         };
         Ok((out, Shape::from((self.a.counts.len(), c))))
     }
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
         // d point_i = d voxel_v(i) / count_v(i)
-        let inv: Vec<f64> = self.a.counts.iter().map(|&n| if n > 0 { 1.0 / f64::from(n) } else { 0.0 }).collect();
-        let inv = Tensor::from_vec(inv, (self.a.counts.len(), 1), arg.device())?.to_dtype(arg.dtype())?;
+        let inv: Vec<f64> =
+            self.a.counts.iter().map(|&n| if n > 0 { 1.0 / f64::from(n) } else { 0.0 }).collect();
+        let inv =
+            Tensor::from_vec(inv, (self.a.counts.len(), 1), arg.device())?.to_dtype(arg.dtype())?;
         let idx = Tensor::from_slice(&self.a.point_voxel, self.a.point_voxel.len(), arg.device())?;
         let g = grad.broadcast_mul(&inv)?.index_select(&idx, 0)?;
         Ok(Some(g))

@@ -15,7 +15,12 @@ fn random_cells(rng: &mut ChaCha8Rng, n: usize, extent: [i32; 3], dim: usize) ->
     let mut set = BTreeSet::new();
     while set.len() < n {
         let z = if dim == 3 { rng.random_range(0..extent[2]) } else { 0 };
-        set.insert([rng.random_range(0..2), rng.random_range(0..extent[0]), rng.random_range(0..extent[1]), z]);
+        set.insert([
+            rng.random_range(0..2),
+            rng.random_range(0..extent[0]),
+            rng.random_range(0..extent[1]),
+            z,
+        ]);
     }
     // A shuffled order, so nothing relies on sorted rows.
     let mut v: Vec<Coord> = set.into_iter().collect();
@@ -59,8 +64,12 @@ impl Case {
         };
         let src_cells = cache.set(src_key).unwrap();
         let x_rows = random_vec(&mut rng, src_cells.len() * self.cin);
-        let x_by_cell: BTreeMap<Coord, Vec<f64>> =
-            src_cells.coords().iter().zip(x_rows.chunks(self.cin)).map(|(c, r)| (*c, r.to_vec())).collect();
+        let x_by_cell: BTreeMap<Coord, Vec<f64>> = src_cells
+            .coords()
+            .iter()
+            .zip(x_rows.chunks(self.cin))
+            .map(|(c, r)| (*c, r.to_vec()))
+            .collect();
         let xv = Var::from_vec(x_rows, (src_cells.len(), self.cin), &dev).unwrap();
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F64, &dev);
@@ -87,13 +96,19 @@ impl Case {
 
         // Gradients of sum(y * r) against the reference's.
         let r_rows = random_vec(&mut rng, y.len() * self.cout);
-        let r_by_cell: BTreeMap<Coord, Vec<f64>> =
-            y.coords().coords().iter().zip(r_rows.chunks(self.cout)).map(|(c, r)| (*c, r.to_vec())).collect();
+        let r_by_cell: BTreeMap<Coord, Vec<f64>> = y
+            .coords()
+            .coords()
+            .iter()
+            .zip(r_rows.chunks(self.cout))
+            .map(|(c, r)| (*c, r.to_vec()))
+            .collect();
         let r = Tensor::from_vec(r_rows, (y.len(), self.cout), &dev).unwrap();
         let loss = (y.features() * &r).unwrap().sum_all().unwrap();
         let grads = loss.backward().unwrap();
         let dx: Vec<Vec<f64>> = grads.get(xv.as_tensor()).unwrap().to_vec2().unwrap();
-        let dw: Vec<f64> = grads.get(conv.weight()).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let dw: Vec<f64> =
+            grads.get(conv.weight()).unwrap().flatten_all().unwrap().to_vec1().unwrap();
         let (dx_ref, dw_ref) = refr.backward(&x_by_cell, &w, &r_by_cell, self.cin, self.cout);
         for (c, row) in src_list.iter().zip(&dx) {
             for (a, b) in row.iter().zip(&dx_ref[c]) {
@@ -108,7 +123,8 @@ impl Case {
         // Central finite differences of the same loss at a few entries of x and W.
         let loss_at = |xs: &Tensor, ws: &Tensor| -> f64 {
             let xt = SparseTensor::new(xs.clone(), src_key, cache.clone()).unwrap();
-            let r2 = cache.resolve(if fine.is_some() { in_key } else { src_key }, self.kind).unwrap();
+            let r2 =
+                cache.resolve(if fine.is_some() { in_key } else { src_key }, self.kind).unwrap();
             let f = conv_op::sparse_conv(xt.features(), ws, r2.map).unwrap();
             (f * &r).unwrap().sum_all().unwrap().to_scalar().unwrap()
         };
@@ -122,11 +138,13 @@ impl Case {
         let wt = conv.weight();
         for _ in 0..6 {
             let i = rng.random_range(0..xt.elem_count());
-            let fd = (loss_at(&bump(xt, i, eps), wt) - loss_at(&bump(xt, i, -eps), wt)) / (2.0 * eps);
+            let fd =
+                (loss_at(&bump(xt, i, eps), wt) - loss_at(&bump(xt, i, -eps), wt)) / (2.0 * eps);
             let an = dx[i / self.cin][i % self.cin];
             assert!((fd - an).abs() < 1e-6, "{:?} dx[{i}] fd {fd} vs {an}", self.kind);
             let j = rng.random_range(0..wt.elem_count());
-            let fd = (loss_at(xt, &bump(wt, j, eps)) - loss_at(xt, &bump(wt, j, -eps))) / (2.0 * eps);
+            let fd =
+                (loss_at(xt, &bump(wt, j, eps)) - loss_at(xt, &bump(wt, j, -eps))) / (2.0 * eps);
             assert!((fd - dw[j]).abs() < 1e-6, "{:?} dW[{j}] fd {fd} vs {}", self.kind, dw[j]);
         }
     }
@@ -142,35 +160,62 @@ fn cells2(seed: u64, n: usize) -> Vec<Coord> {
 
 #[test]
 fn submanifold_3d_matches_reference() {
-    Case { kind: MapKind::Submanifold { kernel: 3 }, dim: 3, cells: cells3(1, 180), cin: 3, cout: 4 }.run(10);
+    Case {
+        kind: MapKind::Submanifold { kernel: 3 },
+        dim: 3,
+        cells: cells3(1, 180),
+        cin: 3,
+        cout: 4,
+    }
+    .run(10);
 }
 
 #[test]
 fn submanifold_2d_matches_reference() {
-    Case { kind: MapKind::Submanifold { kernel: 3 }, dim: 2, cells: cells2(2, 90), cin: 4, cout: 3 }.run(11);
+    Case {
+        kind: MapKind::Submanifold { kernel: 3 },
+        dim: 2,
+        cells: cells2(2, 90),
+        cin: 4,
+        cout: 3,
+    }
+    .run(11);
 }
 
 #[test]
 fn downsample_kernel_2_and_3_match_reference() {
-    Case { kind: MapKind::Down { kernel: 2 }, dim: 3, cells: cells3(3, 150), cin: 3, cout: 5 }.run(12);
-    Case { kind: MapKind::Down { kernel: 3 }, dim: 3, cells: cells3(4, 150), cin: 2, cout: 3 }.run(13);
-    Case { kind: MapKind::Down { kernel: 3 }, dim: 2, cells: cells2(5, 60), cin: 2, cout: 3 }.run(14);
+    Case { kind: MapKind::Down { kernel: 2 }, dim: 3, cells: cells3(3, 150), cin: 3, cout: 5 }
+        .run(12);
+    Case { kind: MapKind::Down { kernel: 3 }, dim: 3, cells: cells3(4, 150), cin: 2, cout: 3 }
+        .run(13);
+    Case { kind: MapKind::Down { kernel: 3 }, dim: 2, cells: cells2(5, 60), cin: 2, cout: 3 }
+        .run(14);
 }
 
 #[test]
 fn transposed_upsample_matches_reference() {
-    Case { kind: MapKind::Up { kernel: 2 }, dim: 3, cells: cells3(6, 150), cin: 4, cout: 3 }.run(15);
-    Case { kind: MapKind::Up { kernel: 3 }, dim: 3, cells: cells3(7, 150), cin: 3, cout: 2 }.run(16);
+    Case { kind: MapKind::Up { kernel: 2 }, dim: 3, cells: cells3(6, 150), cin: 4, cout: 3 }
+        .run(15);
+    Case { kind: MapKind::Up { kernel: 3 }, dim: 3, cells: cells3(7, 150), cin: 3, cout: 2 }
+        .run(16);
 }
 
 #[test]
 fn dilating_2d_matches_reference_and_grows_the_set() {
-    Case { kind: MapKind::Dilate { kernel: 3 }, dim: 2, cells: cells2(8, 40), cin: 3, cout: 4 }.run(17);
+    Case { kind: MapKind::Dilate { kernel: 3 }, dim: 2, cells: cells2(8, 40), cin: 3, cout: 4 }
+        .run(17);
 }
 
 #[test]
 fn height_compression_matches_reference() {
-    Case { kind: MapKind::HeightCompress { levels: 6 }, dim: 2, cells: cells3(9, 200), cin: 3, cout: 4 }.run(18);
+    Case {
+        kind: MapKind::HeightCompress { levels: 6 },
+        dim: 2,
+        cells: cells3(9, 200),
+        cin: 3,
+        cout: 4,
+    }
+    .run(18);
 }
 
 #[test]
@@ -192,7 +237,10 @@ fn f32_matches_f64() {
         let w = Tensor::randn(0f64, 1.0, (27, cin, cout), &dev).unwrap();
         let r = Tensor::randn(0f64, 1.0, (300, cout), &dev).unwrap();
         let run = |dt: DType| -> Vec<Vec<f64>> {
-            let (xv, wv) = (Var::from_tensor(&x.to_dtype(dt).unwrap()).unwrap(), Var::from_tensor(&w.to_dtype(dt).unwrap()).unwrap());
+            let (xv, wv) = (
+                Var::from_tensor(&x.to_dtype(dt).unwrap()).unwrap(),
+                Var::from_tensor(&w.to_dtype(dt).unwrap()).unwrap(),
+            );
             let y = conv_op::sparse_conv(xv.as_tensor(), wv.as_tensor(), map.clone()).unwrap();
             let g = (&y * r.to_dtype(dt).unwrap()).unwrap().sum_all().unwrap().backward().unwrap();
             [&y, g.get(xv.as_tensor()).unwrap(), g.get(wv.as_tensor()).unwrap()]
@@ -225,22 +273,43 @@ fn maps_are_built_once_per_key_and_kind() {
 #[test]
 fn wrong_input_set_is_an_error() {
     let cache = MapCache::new(CoordKey::voxel(1), CoordSet::from_coords(cells3(23, 50)));
-    let x = SparseTensor::new(Tensor::zeros((50, 2), DType::F32, &Device::Cpu).unwrap(), CoordKey::voxel(1), cache.clone()).unwrap();
+    let x = SparseTensor::new(
+        Tensor::zeros((50, 2), DType::F32, &Device::Cpu).unwrap(),
+        CoordKey::voxel(1),
+        cache.clone(),
+    )
+    .unwrap();
     let vb = VarBuilder::zeros(DType::F32, &Device::Cpu);
     let dil = SparseConv::new(vb.clone(), 2, 2, MapKind::Dilate { kernel: 3 }, 2).unwrap();
     assert!(dil.forward(&x).is_err(), "dilating a 3-D set must fail");
     let up = SparseConv::new(vb.clone(), 2, 2, MapKind::Up { kernel: 2 }, 3).unwrap();
-    assert!(up.forward_to(&x, CoordKey::voxel(1)).is_err(), "up-sampling from the fine set itself must fail");
+    assert!(
+        up.forward_to(&x, CoordKey::voxel(1)).is_err(),
+        "up-sampling from the fine set itself must fail"
+    );
     let hc = SparseConv::new(vb, 2, 2, MapKind::HeightCompress { levels: 3 }, 3).unwrap();
     assert!(hc.forward(&x).is_err(), "z levels beyond the kernel must fail");
-    assert!(SparseTensor::new(Tensor::zeros((49, 2), DType::F32, &Device::Cpu).unwrap(), CoordKey::voxel(1), cache).is_err());
+    assert!(SparseTensor::new(
+        Tensor::zeros((49, 2), DType::F32, &Device::Cpu).unwrap(),
+        CoordKey::voxel(1),
+        cache
+    )
+    .is_err());
 }
 
 #[test]
 fn voxelize_features_and_mean() {
-    let grid = voxelize::VoxelGrid { range: [-4.0, -4.0, -3.0, 4.0, 4.0, 1.0], voxel_size: [0.4, 0.4, 0.4] };
+    let grid = voxelize::VoxelGrid {
+        range: [-4.0, -4.0, -3.0, 4.0, 4.0, 1.0],
+        voxel_size: [0.4, 0.4, 0.4],
+    };
     assert_eq!(grid.dims(), [20, 20, 10]);
-    let a: Vec<[f32; 4]> = vec![[0.1, 0.1, -0.1, 0.5], [0.3, 0.2, -0.15, 0.7], [3.9, -3.9, 0.9, 1.0], [9.0, 0.0, 0.0, 1.0]];
+    let a: Vec<[f32; 4]> = vec![
+        [0.1, 0.1, -0.1, 0.5],
+        [0.3, 0.2, -0.15, 0.7],
+        [3.9, -3.9, 0.9, 1.0],
+        [9.0, 0.0, 0.0, 1.0],
+    ];
     let b: Vec<[f32; 4]> = vec![[0.1, 0.1, -0.1, 0.2]];
     let v = voxelize::voxelize(&grid, &[&a, &b]);
     // The out-of-range point is dropped; the two close points share a voxel; batch 1 is apart.
@@ -258,15 +327,22 @@ fn voxelize_features_and_mean() {
         assert!((f[4 + a] + f[7 + 4 + a]).abs() < 1e-6);
     }
     assert!((f[4] - (-0.1)).abs() < 1e-6);
-    assert!(f[2 * 7 + 4..2 * 7 + 7].iter().all(|d| d.abs() < 1e-6), "a lone point is its voxel's mean");
+    assert!(
+        f[2 * 7 + 4..2 * 7 + 7].iter().all(|d| d.abs() < 1e-6),
+        "a lone point is its voxel's mean"
+    );
 }
 
 #[test]
 fn scatter_mean_forward_and_gradient() {
     let a = Arc::new(scatter_mean::Assignment::new(vec![1, 0, 1, 1], 3));
-    let x = Var::from_vec(vec![1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0], (4, 2), &Device::Cpu).unwrap();
+    let x = Var::from_vec(vec![1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0], (4, 2), &Device::Cpu)
+        .unwrap();
     let y = scatter_mean::scatter_mean(x.as_tensor(), a).unwrap();
-    assert_eq!(y.to_vec2::<f64>().unwrap(), vec![vec![3.0, 4.0], vec![13.0 / 3.0, 16.0 / 3.0], vec![0.0, 0.0]]);
+    assert_eq!(
+        y.to_vec2::<f64>().unwrap(),
+        vec![vec![3.0, 4.0], vec![13.0 / 3.0, 16.0 / 3.0], vec![0.0, 0.0]]
+    );
     let r = Tensor::from_vec(vec![1.0f64, 2.0, 3.0, 4.0, 5.0, 6.0], (3, 2), &Device::Cpu).unwrap();
     let g = (y * r).unwrap().sum_all().unwrap().backward().unwrap();
     let dx = g.get(x.as_tensor()).unwrap().to_vec2::<f64>().unwrap();

@@ -23,7 +23,9 @@ pub struct VoxelGrid {
 impl VoxelGrid {
     /// Cells per axis, rounded up.
     pub fn dims(&self) -> [i32; 3] {
-        std::array::from_fn(|a| ((self.range[a + 3] - self.range[a]) / self.voxel_size[a]).ceil() as i32)
+        std::array::from_fn(|a| {
+            ((self.range[a + 3] - self.range[a]) / self.voxel_size[a]).ceil() as i32
+        })
     }
 
     /// Cell of `p`, if inside the range.
@@ -79,7 +81,8 @@ pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
         }
     }
     let set = CoordSet::from_coords(cells.iter().copied());
-    let point_voxel: Vec<u32> = cells.iter().map(|c| set.get(c).expect("cell was inserted")).collect();
+    let point_voxel: Vec<u32> =
+        cells.iter().map(|c| set.get(c).expect("cell was inserted")).collect();
     let assignment = Assignment::new(point_voxel, set.len());
     let mut sums = vec![[0f64; 3]; set.len()];
     for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
@@ -91,9 +94,14 @@ pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
     for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
         let n = f64::from(assignment.counts[v as usize]);
         let mean = sums[v as usize].map(|s| s / n);
-        point_features.extend((0..3).map(|a| (p[a] - grid.range[a]) / (grid.range[a + 3] - grid.range[a])));
+        point_features
+            .extend((0..3).map(|a| (p[a] - grid.range[a]) / (grid.range[a + 3] - grid.range[a])));
         point_features.push(p[3]);
         point_features.extend((0..3).map(|a| (f64::from(p[a]) - mean[a]) as f32));
     }
-    Voxelized { cache: MapCache::new(CoordKey::voxel(1), set), assignment: Arc::new(assignment), point_features }
+    Voxelized {
+        cache: MapCache::new(CoordKey::voxel(1), set),
+        assignment: Arc::new(assignment),
+        point_features,
+    }
 }

@@ -85,13 +85,22 @@ impl AdamW {
     }
 
     /// Restore moments and step; every parameter's moments must be present with its shape.
-    pub fn load_state(&mut self, state: &HashMap<String, Tensor>, step: u64) -> std::result::Result<(), String> {
+    pub fn load_state(
+        &mut self,
+        state: &HashMap<String, Tensor>,
+        step: u64,
+    ) -> std::result::Result<(), String> {
         for s in &mut self.slots {
             for (key, slot) in [("m", &mut s.m), ("v", &mut s.v)] {
                 let k = format!("{key}.{}", s.name);
-                let t = state.get(&k).ok_or_else(|| format!("optimizer moment `{k}` is missing"))?;
+                let t =
+                    state.get(&k).ok_or_else(|| format!("optimizer moment `{k}` is missing"))?;
                 if t.shape() != s.var.shape() {
-                    return Err(format!("optimizer moment `{k}` has shape {:?}, expected {:?}", t.dims(), s.var.dims()));
+                    return Err(format!(
+                        "optimizer moment `{k}` has shape {:?}, expected {:?}",
+                        t.dims(),
+                        s.var.dims()
+                    ));
                 }
                 *slot = t.clone();
             }
@@ -123,7 +132,10 @@ mod tests {
     fn first_step_moves_by_lr_against_the_gradient_sign() {
         // With bias correction the first Adam step is lr * g / (|g| + eps) = lr * sign(g).
         let w = Var::new(&[1f32, -2.0], &Device::Cpu).unwrap();
-        let loss = (w.as_tensor() * &Tensor::new(&[3f32, -0.5], &Device::Cpu).unwrap()).unwrap().sum_all().unwrap();
+        let loss = (w.as_tensor() * &Tensor::new(&[3f32, -0.5], &Device::Cpu).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap();
         let grads = loss.backward().unwrap();
         let cfg = AdamWConfig { weight_decay: 0.0, ..Default::default() };
         let mut opt = AdamW::new(vec![("w".into(), w.clone())], cfg).unwrap();
@@ -147,7 +159,10 @@ mod tests {
     #[test]
     fn clip_factor_scales_to_the_limit() {
         let w = Var::new(&[0f32, 0.0], &Device::Cpu).unwrap();
-        let loss = (w.as_tensor() * &Tensor::new(&[30f32, 40.0], &Device::Cpu).unwrap()).unwrap().sum_all().unwrap();
+        let loss = (w.as_tensor() * &Tensor::new(&[30f32, 40.0], &Device::Cpu).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap();
         let grads = loss.backward().unwrap();
         let (norm, f) = clip_factor(&grads, &[("w".into(), w)], 35.0).unwrap();
         assert!((norm - 50.0).abs() < 1e-9 && (f * norm - 35.0).abs() < 1e-4);

@@ -17,7 +17,8 @@ pub struct Augmentation {
 }
 
 impl Augmentation {
-    pub const IDENTITY: Augmentation = Augmentation { rotation: 0.0, flip_x: false, flip_y: false, scale: 1.0 };
+    pub const IDENTITY: Augmentation =
+        Augmentation { rotation: 0.0, flip_x: false, flip_y: false, scale: 1.0 };
 
     pub fn sample(rng: &mut impl Rng) -> Self {
         use std::f64::consts::FRAC_PI_2;
@@ -57,7 +58,15 @@ impl Augmentation {
         // Velocity is a BEV vector: same linear map, including the scale (speeds scale with space).
         let (vx, vy) = self.map_xy(g.velocity[0], g.velocity[1]);
         LabeledBox {
-            bbox: Box3 { x, y, z: b.z * s, l: b.l * s, w: b.w * s, h: b.h * s, yaw: self.map_yaw(b.yaw) },
+            bbox: Box3 {
+                x,
+                y,
+                z: b.z * s,
+                l: b.l * s,
+                w: b.w * s,
+                h: b.h * s,
+                yaw: self.map_yaw(b.yaw),
+            },
             velocity: [vx, vy],
         }
     }
@@ -71,15 +80,24 @@ mod tests {
     #[test]
     fn points_inside_a_box_stay_inside_the_augmented_box() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let g = LabeledBox { bbox: Box3 { x: 8.0, y: 3.0, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.6 }, velocity: [3.0, 1.0] };
+        let g = LabeledBox {
+            bbox: Box3 { x: 8.0, y: 3.0, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.6 },
+            velocity: [3.0, 1.0],
+        };
         // A point just behind the front face, on the heading axis, and one moved along velocity.
         let front = [8.0 + 1.9 * 0.6f64.cos(), 3.0 + 1.9 * 0.6f64.sin()];
         for _ in 0..50 {
             let a = Augmentation::sample(&mut rng);
-            let mut pts = [[front[0] as f32, front[1] as f32, -1.0, 0.5], [(8.0 + 3.0) as f32, (3.0 + 1.0) as f32, -1.0, 0.5]];
+            let mut pts = [
+                [front[0] as f32, front[1] as f32, -1.0, 0.5],
+                [(8.0 + 3.0) as f32, (3.0 + 1.0) as f32, -1.0, 0.5],
+            ];
             a.apply_points(&mut pts);
             let ga = a.apply_box(&g);
-            assert!(ga.bbox.contains([pts[0][0] as f64, pts[0][1] as f64, pts[0][2] as f64], 1e-4), "{a:?}");
+            assert!(
+                ga.bbox.contains([pts[0][0] as f64, pts[0][1] as f64, pts[0][2] as f64], 1e-4),
+                "{a:?}"
+            );
             // The front point is still ahead along the new yaw.
             let (dx, dy) = (pts[0][0] as f64 - ga.bbox.x, pts[0][1] as f64 - ga.bbox.y);
             assert!(dx * ga.bbox.yaw.cos() + dy * ga.bbox.yaw.sin() > 1.7, "{a:?}");

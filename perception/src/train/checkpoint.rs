@@ -66,10 +66,16 @@ pub fn latest(dir: &Path) -> Result<Option<PathBuf>> {
 }
 
 /// Load the checkpoint in `path` into `store` and `opt` (both already built for the model).
-pub fn load(path: &Path, store: &ParamStore, opt: &mut AdamW, device: &Device) -> Result<TrainState> {
+pub fn load(
+    path: &Path,
+    store: &ParamStore,
+    opt: &mut AdamW,
+    device: &Device,
+) -> Result<TrainState> {
     let bad = |what: String| TrainError::BadCheckpoint { path: path.to_path_buf(), what };
     let text = std::fs::read(path.join(STATE)).map_err(TrainError::io(path.join(STATE)))?;
-    let state: TrainState = serde_json::from_slice(&text).map_err(|e| bad(format!("{STATE}: {e}")))?;
+    let state: TrainState =
+        serde_json::from_slice(&text).map_err(|e| bad(format!("{STATE}: {e}")))?;
     let params = candle_core::safetensors::load(path.join(PARAMS), device)?;
     store.load(&params).map_err(|e| bad(format!("{PARAMS}: {e}")))?;
     let moments = candle_core::safetensors::load(path.join(OPTIMIZER), device)?;

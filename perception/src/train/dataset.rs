@@ -67,7 +67,8 @@ impl FrameDataset {
             if records.is_empty() {
                 return Err(DatasetError::Empty(dir.clone()));
             }
-            let store = sim::export::read_trajectories_csv(&dir.join("trajectories.csv")).map_err(DatasetError::Frames)?;
+            let store = sim::export::read_trajectories_csv(&dir.join("trajectories.csv"))
+                .map_err(DatasetError::Frames)?;
             frames.extend(records.into_iter().map(|r| (dirs.len(), r)));
             dirs.push((dir.clone(), store));
         }
@@ -85,20 +86,34 @@ impl FrameDataset {
     pub fn load(&self, index: usize) -> Result<FrameSample, DatasetError> {
         let (di, rec) = &self.frames[index];
         let (dir, store) = &self.dirs[*di];
-        let ego = rec.agents.iter().find(|a| a.id == rec.ego).ok_or_else(|| DatasetError::NoEgo {
-            path: dir.join("frames.jsonl"),
-            frame: rec.frame,
-            ego: rec.ego.clone(),
-        })?;
+        let ego =
+            rec.agents.iter().find(|a| a.id == rec.ego).ok_or_else(|| DatasetError::NoEgo {
+                path: dir.join("frames.jsonl"),
+                frame: rec.frame,
+                ego: rec.ego.clone(),
+            })?;
         let pcd = dir.join(&ego.pcd);
-        let bytes = std::fs::read(&pcd).map_err(|source| DatasetError::Io { path: pcd.clone(), source })?;
-        let pts = sim::dataset::pcd::decode(&bytes).map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
+        let bytes =
+            std::fs::read(&pcd).map_err(|source| DatasetError::Io { path: pcd.clone(), source })?;
+        let pts = sim::dataset::pcd::decode(&bytes)
+            .map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
         let compensate = self.ego_motion == EgoMotion::Compensate;
         let points = if compensate {
             // Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned.
-            let xyz = sim::lidar::undistort::points_in_frame(&pts, |t| ego.sensor_pose_at(store, t), Some(&rec.ego_pose_aligned))
-                .map_err(|source| DatasetError::Pose { path: dir.join("trajectories.csv"), frame: rec.frame, source })?;
-            xyz.iter().zip(&pts).map(|(q, p)| [q[0] as f32, q[1] as f32, q[2] as f32, p.intensity]).collect()
+            let xyz = sim::lidar::undistort::points_in_frame(
+                &pts,
+                |t| ego.sensor_pose_at(store, t),
+                Some(&rec.ego_pose_aligned),
+            )
+            .map_err(|source| DatasetError::Pose {
+                path: dir.join("trajectories.csv"),
+                frame: rec.frame,
+                source,
+            })?;
+            xyz.iter()
+                .zip(&pts)
+                .map(|(q, p)| [q[0] as f32, q[1] as f32, q[2] as f32, p.intensity])
+                .collect()
         } else {
             pts.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect()
         };
@@ -120,7 +135,10 @@ impl FrameDataset {
             .objects
             .iter()
             .filter(|o| !o.is_ego)
-            .map(|o| GtObject { bbox: o.box_aligned_ego, speed: o.velocity[0].hypot(o.velocity[1]) })
+            .map(|o| GtObject {
+                bbox: o.box_aligned_ego,
+                speed: o.velocity[0].hypot(o.velocity[1]),
+            })
             .collect();
         Ok(FrameSample { points, observed, aligned })
     }
@@ -174,11 +192,20 @@ mod tests {
         for k in 0..=4 {
             let t = 0.9 + 0.05 * k as f64;
             csv += &format!("{t:.3},1,car,50.0,0.0,0.75,0.0,4.5,1.8,1.5,0.0\n");
-            csv += &format!("{t:.3},2,car,0.0,{:.4},0.75,1.570796,4.6,1.85,1.5,5.0\n", 5.0 * (t - 1.0));
+            csv += &format!(
+                "{t:.3},2,car,0.0,{:.4},0.75,1.570796,4.6,1.85,1.5,5.0\n",
+                5.0 * (t - 1.0)
+            );
         }
         std::fs::write(dir.join("trajectories.csv"), csv).unwrap();
         std::fs::create_dir_all(dir.join("cav1")).unwrap();
-        let p = |x: f32, object| Point { xyz: [x, 0.0, -1.0], intensity: 0.5, t: 0.95, ring: 3, object };
+        let p = |x: f32, object| Point {
+            xyz: [x, 0.0, -1.0],
+            intensity: 0.5,
+            t: 0.95,
+            ring: 3,
+            object,
+        };
         let pcd = sim::dataset::pcd::encode(&[p(7.7, 4), p(7.8, 4), p(3.0, 0)]);
         std::fs::write(dir.join("cav1/000007.pcd"), pcd).unwrap();
     }
@@ -193,14 +220,24 @@ mod tests {
         assert_eq!(f.points.len(), 3);
         // Fired 50 ms before t_aligned, 0.25 m further back along +y: 0.25 m nearer now.
         let [x, y, z, i] = f.points[0];
-        assert!((x - 7.45).abs() < 1e-4 && y.abs() < 1e-4 && (z + 1.0).abs() < 1e-4 && i == 0.5, "{:?}", f.points[0]);
+        assert!(
+            (x - 7.45).abs() < 1e-4 && y.abs() < 1e-4 && (z + 1.0).abs() < 1e-4 && i == 0.5,
+            "{:?}",
+            f.points[0]
+        );
         // Without compensation the point stays as fired.
-        let raw = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::None).unwrap().load(0).unwrap();
+        let raw = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::None)
+            .unwrap()
+            .load(0)
+            .unwrap();
         assert_eq!(raw.points[0], [7.7, 0.0, -1.0, 0.5]);
         // Only car 4 has ego points; its world velocity (0, 3) is (3, 0) in the +90-degree sensor frame.
         assert_eq!(f.observed.len(), 1);
         assert_eq!(f.observed[0].bbox.x, 9.9);
-        assert!((f.observed[0].velocity[0] - 3.0).abs() < 1e-9 && f.observed[0].velocity[1].abs() < 1e-9);
+        assert!(
+            (f.observed[0].velocity[0] - 3.0).abs() < 1e-9
+                && f.observed[0].velocity[1].abs() < 1e-9
+        );
         // Scoring sees every non-ego object at the aligned time, seen or not.
         assert_eq!(f.aligned.len(), 2);
         assert_eq!((f.aligned[0].bbox.x, f.aligned[1].speed), (10.0, 4.0));
@@ -211,14 +248,16 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
         std::fs::remove_file(dir.path().join("trajectories.csv")).unwrap();
-        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
+        let e =
+            FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
         assert!(e.to_string().contains("trajectories.csv"), "{e}");
     }
 
     #[test]
     fn a_folder_without_frames_names_the_file() {
         let dir = tempfile::tempdir().unwrap();
-        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
+        let e =
+            FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
         assert!(e.to_string().contains("frames.jsonl"), "{e}");
     }
 }

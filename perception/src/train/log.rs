@@ -46,8 +46,13 @@ impl TrainLog {
     }
 
     pub fn append(&mut self, row: &LogRow) -> Result<()> {
-        let new = !self.path.exists() || std::fs::metadata(&self.path).map(|m| m.len() == 0).unwrap_or(true);
-        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&self.path).map_err(TrainError::io(&self.path))?;
+        let new = !self.path.exists()
+            || std::fs::metadata(&self.path).map(|m| m.len() == 0).unwrap_or(true);
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.path)
+            .map_err(TrainError::io(&self.path))?;
         let mut s = String::new();
         if new {
             s.push_str("step,loss");
@@ -68,8 +73,11 @@ impl TrainLog {
     pub fn read(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
         let text = std::fs::read_to_string(path).map_err(TrainError::io(path))?;
         let mut lines = text.lines();
-        let header: Vec<String> = lines.next().unwrap_or("").split(',').map(str::to_string).collect();
-        let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)).collect()).collect();
+        let header: Vec<String> =
+            lines.next().unwrap_or("").split(',').map(str::to_string).collect();
+        let rows = lines
+            .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)).collect())
+            .collect();
         Ok((header, rows))
     }
 }
@@ -77,12 +85,17 @@ impl TrainLog {
 /// Plot the loss columns of the CSV log at `csv` (log-scale y) into a PNG at `png`.
 pub fn plot_losses(csv: &Path, png: &Path) -> Result<()> {
     use plotters::prelude::*;
-    let err = |e: &dyn std::fmt::Display| TrainError::Plot { path: png.to_path_buf(), what: e.to_string() };
+    let err = |e: &dyn std::fmt::Display| TrainError::Plot {
+        path: png.to_path_buf(),
+        what: e.to_string(),
+    };
     let (header, rows) = TrainLog::read(csv)?;
-    let loss_cols: Vec<usize> =
-        (1..header.len()).filter(|&i| !matches!(header[i].as_str(), "lr" | "grad_norm" | "seconds")).collect();
+    let loss_cols: Vec<usize> = (1..header.len())
+        .filter(|&i| !matches!(header[i].as_str(), "lr" | "grad_norm" | "seconds"))
+        .collect();
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    let values = || rows.iter().flat_map(|r| loss_cols.iter().map(move |&c| r[c])).filter(|&v| positive(v));
+    let values =
+        || rows.iter().flat_map(|r| loss_cols.iter().map(move |&c| r[c])).filter(|&v| positive(v));
     let (lo, hi) = values().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
     if rows.is_empty() || lo > hi {
         return Err(err(&"the log has no positive loss values"));
@@ -101,14 +114,22 @@ pub fn plot_losses(csv: &Path, png: &Path) -> Result<()> {
     for (k, &c) in loss_cols.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
         let width = if c == 1 { 3 } else { 1 };
-        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r[0], r[c])).filter(|p| positive(p.1)).collect();
+        let pts: Vec<(f64, f64)> =
+            rows.iter().map(|r| (r[0], r[c])).filter(|p| positive(p.1)).collect();
         chart
             .draw_series(LineSeries::new(pts, color.stroke_width(width)))
             .map_err(|e| err(&e))?
             .label(header[c].clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(&e))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -117,7 +138,14 @@ mod tests {
     use super::*;
 
     fn row(step: u64, total: f32) -> LogRow {
-        LogRow { step, total, parts: vec![("cls".into(), total / 2.0)], lr: 1e-3, grad_norm: 1.0, seconds: 0.1 }
+        LogRow {
+            step,
+            total,
+            parts: vec![("cls".into(), total / 2.0)],
+            lr: 1e-3,
+            grad_norm: 1.0,
+            seconds: 0.1,
+        }
     }
 
     #[test]

@@ -16,19 +16,24 @@ impl Losses {
     /// The sum of all parts (a scalar tensor; an error when there are none).
     pub fn total(&self) -> Result<Tensor> {
         let mut it = self.parts.iter().map(|(_, t)| t);
-        let first = it.next().ok_or_else(|| candle_core::Error::Msg("no loss terms".into()))?.clone();
+        let first =
+            it.next().ok_or_else(|| candle_core::Error::Msg("no loss terms".into()))?.clone();
         it.try_fold(first, |acc, t| acc + t)
     }
 
     /// Part values, in insertion order.
     pub fn values(&self) -> Result<Vec<(String, f32)>> {
-        self.parts.iter().map(|(n, t)| Ok((n.clone(), t.to_dtype(candle_core::DType::F32)?.to_scalar::<f32>()?))).collect()
+        self.parts
+            .iter()
+            .map(|(n, t)| Ok((n.clone(), t.to_dtype(candle_core::DType::F32)?.to_scalar::<f32>()?)))
+            .collect()
     }
 
     /// The part-wise mean of several samples' losses (same part names in the same order).
     pub fn mean(all: &[Losses]) -> Result<Losses> {
         let n = all.len() as f64;
-        let first = all.first().ok_or_else(|| candle_core::Error::Msg("mean of no losses".into()))?;
+        let first =
+            all.first().ok_or_else(|| candle_core::Error::Msg("mean of no losses".into()))?;
         let mut out = Losses::default();
         for (i, (name, _)) in first.parts.iter().enumerate() {
             let mut sum = first.parts[i].1.clone();

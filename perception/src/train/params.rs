@@ -31,7 +31,12 @@ impl ParamStore {
 
     /// All variables, sorted by name.
     pub fn vars(&self) -> Vec<(String, Var)> {
-        self.vars.lock().expect("param store lock").iter().map(|(k, v)| (k.clone(), v.clone())).collect()
+        self.vars
+            .lock()
+            .expect("param store lock")
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect()
     }
 
     pub fn num_parameters(&self) -> usize {
@@ -48,20 +53,34 @@ impl ParamStore {
         for (name, var) in self.vars() {
             let t = values.get(&name).ok_or_else(|| format!("parameter `{name}` is missing"))?;
             if t.shape() != var.shape() {
-                return Err(format!("parameter `{name}` has shape {:?}, the model needs {:?}", t.dims(), var.dims()));
+                return Err(format!(
+                    "parameter `{name}` has shape {:?}, the model needs {:?}",
+                    t.dims(),
+                    var.dims()
+                ));
             }
-            var.set(&t.to_dtype(var.dtype()).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+            var.set(&t.to_dtype(var.dtype()).map_err(|e| e.to_string())?)
+                .map_err(|e| e.to_string())?;
         }
         Ok(())
     }
 
-    fn init(&self, shape: &Shape, name: &str, init: Init, dtype: DType, dev: &Device) -> Result<Var> {
+    fn init(
+        &self,
+        shape: &Shape,
+        name: &str,
+        init: Init,
+        dtype: DType,
+        dev: &Device,
+    ) -> Result<Var> {
         let n = shape.elem_count();
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ fnv1a(name));
         let values: Vec<f32> = match init {
             Init::Const(c) => vec![c as f32; n],
             Init::Uniform { lo, up } => (0..n).map(|_| rng.random_range(lo..up) as f32).collect(),
-            Init::Randn { mean, stdev } => (0..n).map(|_| (mean + stdev * normal(&mut rng)) as f32).collect(),
+            Init::Randn { mean, stdev } => {
+                (0..n).map(|_| (mean + stdev * normal(&mut rng)) as f32).collect()
+            }
             Init::Kaiming { dist, fan, non_linearity } => {
                 let std = non_linearity.gain() / (fan.for_shape(shape) as f64).sqrt();
                 match dist {
@@ -69,7 +88,9 @@ impl ParamStore {
                         let b = 3f64.sqrt() * std;
                         (0..n).map(|_| rng.random_range(-b..b) as f32).collect()
                     }
-                    NormalOrUniform::Normal => (0..n).map(|_| (std * normal(&mut rng)) as f32).collect(),
+                    NormalOrUniform::Normal => {
+                        (0..n).map(|_| (std * normal(&mut rng)) as f32).collect()
+                    }
                 }
             }
         };
@@ -93,7 +114,10 @@ impl SimpleBackend for ParamStore {
     fn get(&self, s: Shape, name: &str, h: Init, dtype: DType, dev: &Device) -> Result<Tensor> {
         if let Some(v) = self.vars.lock().expect("param store lock").get(name) {
             if v.shape() != &s {
-                candle_core::bail!("parameter `{name}` requested with shape {s:?}, it has {:?}", v.shape());
+                candle_core::bail!(
+                    "parameter `{name}` requested with shape {s:?}, it has {:?}",
+                    v.shape()
+                );
             }
             return Ok(v.as_tensor().clone());
         }
@@ -105,7 +129,9 @@ impl SimpleBackend for ParamStore {
     fn get_unchecked(&self, name: &str, _dtype: DType, _dev: &Device) -> Result<Tensor> {
         match self.vars.lock().expect("param store lock").get(name) {
             Some(v) => Ok(v.as_tensor().clone()),
-            None => candle_core::bail!("parameter `{name}` does not exist yet; create it with a shape first"),
+            None => candle_core::bail!(
+                "parameter `{name}` does not exist yet; create it with a shape first"
+            ),
         }
     }
 
@@ -127,16 +153,31 @@ mod tests {
         let _ = candle_nn::linear(3, 3, va.pp("y")).unwrap();
         let _ = candle_nn::linear(3, 3, vb.pp("y")).unwrap();
         let x2 = candle_nn::linear(4, 5, vb.pp("x")).unwrap();
-        let d = (x1.weight() - x2.weight()).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
+        let d = (x1.weight() - x2.weight())
+            .unwrap()
+            .abs()
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
         assert_eq!(d, 0.0);
         let other = ParamStore::new(4);
         let x3 = candle_nn::linear(4, 5, other.var_builder(&Device::Cpu).pp("x")).unwrap();
-        let d = (x1.weight() - x3.weight()).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
+        let d = (x1.weight() - x3.weight())
+            .unwrap()
+            .abs()
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
         assert!(d > 0.0);
         assert_eq!(a.num_parameters(), 4 * 5 + 5 + 3 * 3 + 3);
         // candle's linear asks for Kaiming-normal weights: std = sqrt(2) / sqrt(fan_in) = 0.177 for 64.
         let big = candle_nn::linear(64, 64, a.var_builder(&Device::Cpu).pp("big")).unwrap();
-        let std = big.weight().sqr().unwrap().mean_all().unwrap().to_scalar::<f32>().unwrap().sqrt();
+        let std =
+            big.weight().sqr().unwrap().mean_all().unwrap().to_scalar::<f32>().unwrap().sqrt();
         assert!((std - 2f32.sqrt() / 8.0).abs() < 0.01, "{std}");
     }
 }

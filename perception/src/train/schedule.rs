@@ -45,7 +45,8 @@ mod tests {
 
     #[test]
     fn warmup_then_cosine_to_the_floor() {
-        let s = Schedule { peak_lr: 1e-3, warmup_steps: 10, decay: Decay::Cosine { min_ratio: 0.1 } };
+        let s =
+            Schedule { peak_lr: 1e-3, warmup_steps: 10, decay: Decay::Cosine { min_ratio: 0.1 } };
         assert!((s.lr(0, 110) - 1e-4).abs() < 1e-12);
         assert!((s.lr(9, 110) - 1e-3).abs() < 1e-12);
         assert!((s.lr(10, 110) - 1e-3).abs() < 1e-12);
@@ -56,7 +57,14 @@ mod tests {
 
     #[test]
     fn step_decay_at_milestones() {
-        let s = Schedule { peak_lr: 1.0, warmup_steps: 0, decay: Decay::Step { milestones: vec![5, 8], gamma: 0.1 } };
-        assert_eq!([s.lr(4, 10), s.lr(5, 10), s.lr(8, 10)].map(|x| (x * 1000.0).round()), [1000.0, 100.0, 10.0]);
+        let s = Schedule {
+            peak_lr: 1.0,
+            warmup_steps: 0,
+            decay: Decay::Step { milestones: vec![5, 8], gamma: 0.1 },
+        };
+        assert_eq!(
+            [s.lr(4, 10), s.lr(5, 10), s.lr(8, 10)].map(|x| (x * 1000.0).round()),
+            [1000.0, 100.0, 10.0]
+        );
     }
 }

@@ -59,7 +59,8 @@ pub fn scene(cfg: &SyntheticConfig, index: usize) -> Scene {
         if boxes.len() == n_boxes {
             break;
         }
-        let (l, w, h) = (rng.random_range(3.6..5.2), rng.random_range(1.6..2.1), rng.random_range(1.4..1.9));
+        let (l, w, h) =
+            (rng.random_range(3.6..5.2), rng.random_range(1.6..2.1), rng.random_range(1.4..1.9));
         let b = Box3 {
             x: rng.random_range(x0..x1),
             y: rng.random_range(y0..y1),
@@ -70,7 +71,8 @@ pub fn scene(cfg: &SyntheticConfig, index: usize) -> Scene {
             yaw: rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
         };
         // Keep boxes apart and off the sensor.
-        let clear = b.x.hypot(b.y) > 4.0 && boxes.iter().all(|o| (o.x - b.x).hypot(o.y - b.y) > 5.6);
+        let clear =
+            b.x.hypot(b.y) > 4.0 && boxes.iter().all(|o| (o.x - b.x).hypot(o.y - b.y) > 5.6);
         if clear {
             boxes.push(b);
         }
@@ -80,7 +82,10 @@ pub fn scene(cfg: &SyntheticConfig, index: usize) -> Scene {
         box_points(b, cfg.density_at_10m, &mut rng, &mut points);
     }
     ground(cfg, &boxes, &mut rng, &mut points);
-    Scene { points, boxes: boxes.into_iter().map(|bbox| LabeledBox { bbox, velocity: [0.0; 2] }).collect() }
+    Scene {
+        points,
+        boxes: boxes.into_iter().map(|bbox| LabeledBox { bbox, velocity: [0.0; 2] }).collect(),
+    }
 }
 
 /// Fraction of the length taken by the hood, and the hood's height as a fraction of `h`: the
@@ -167,10 +172,20 @@ fn ground(cfg: &SyntheticConfig, boxes: &[Box3], rng: &mut ChaCha8Rng, out: &mut
         let a = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
         let (x, y) = (r * a.cos(), r * a.sin());
         placed += 1;
-        if x < x0 || x > x1 || y < y0 || y > y1 || boxes.iter().any(|b| crate::heads::targets::in_footprint(b, [x, y])) {
+        if x < x0
+            || x > x1
+            || y < y0
+            || y > y1
+            || boxes.iter().any(|b| crate::heads::targets::in_footprint(b, [x, y]))
+        {
             continue;
         }
-        out.push([x as f32, y as f32, (z + rng.random_range(-0.03..0.03)) as f32, rng.random_range(0.0..0.3) as f32]);
+        out.push([
+            x as f32,
+            y as f32,
+            (z + rng.random_range(-0.03..0.03)) as f32,
+            rng.random_range(0.0..0.3) as f32,
+        ]);
     }
 }
 
@@ -211,17 +226,29 @@ mod tests {
         }
         for p in &a.points {
             let on_ground = (p[2] as f64 + 1.8).abs() < 0.031;
-            let on_box = a.boxes.iter().any(|g| g.bbox.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3));
+            let on_box = a
+                .boxes
+                .iter()
+                .any(|g| g.bbox.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3));
             assert!(on_ground || on_box, "{p:?}");
         }
         // Every box was hit, on the side facing the sensor: the hits' centroid is nearer than the centre.
         for g in &a.boxes {
             let b = g.bbox;
-            let hits: Vec<_> = a.points.iter().filter(|p| b.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3)).collect();
+            let hits: Vec<_> = a
+                .points
+                .iter()
+                .filter(|p| b.contains([p[0] as f64, p[1] as f64, p[2] as f64], 1e-3))
+                .collect();
             assert!(!hits.is_empty());
             let n = hits.len() as f64;
-            let (mx, my) = hits.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0] as f64 / n, y + p[1] as f64 / n));
-            assert!(mx.hypot(my) < b.x.hypot(b.y) - 0.05, "box {b:?}: hits centred at ({mx}, {my})");
+            let (mx, my) = hits
+                .iter()
+                .fold((0.0, 0.0), |(x, y), p| (x + p[0] as f64 / n, y + p[1] as f64 / n));
+            assert!(
+                mx.hypot(my) < b.x.hypot(b.y) - 0.05,
+                "box {b:?}: hits centred at ({mx}, {my})"
+            );
         }
     }
 }

@@ -83,19 +83,32 @@ impl Trainer {
         if state.seed != self.cfg.seed {
             return Err(super::TrainError::BadCheckpoint {
                 path,
-                what: format!("it was trained with seed {}, the config says {}", state.seed, self.cfg.seed),
+                what: format!(
+                    "it was trained with seed {}, the config says {}",
+                    state.seed, self.cfg.seed
+                ),
             });
         }
         Ok(Some(state.step))
     }
 
     pub fn save_checkpoint(&self) -> Result<PathBuf> {
-        checkpoint::save(&self.checkpoint_dir(), &self.store, &self.opt, &TrainState { step: self.step(), seed: self.cfg.seed })
+        checkpoint::save(
+            &self.checkpoint_dir(),
+            &self.store,
+            &self.opt,
+            &TrainState { step: self.step(), seed: self.cfg.seed },
+        )
     }
 
     /// Train until `until` updates are done (at most the config's `steps`), checkpointing on
     /// the way and at the end. Returns the rows logged by this call.
-    pub fn train_until(&mut self, obj: &dyn Objective, until: u64, progress: bool) -> Result<Vec<LogRow>> {
+    pub fn train_until(
+        &mut self,
+        obj: &dyn Objective,
+        until: u64,
+        progress: bool,
+    ) -> Result<Vec<LogRow>> {
         let until = until.min(self.cfg.steps);
         // Rows past the current step belong to an interrupted run and are redone.
         let mut log = TrainLog::open(&self.log_path(), self.step())?;
@@ -106,8 +119,10 @@ impl Trainer {
             indicatif::ProgressBar::hidden()
         };
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed} < {eta}] {msg}")
-                .expect("static template"),
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} [{elapsed} < {eta}] {msg}",
+            )
+            .expect("static template"),
         );
         bar.set_position(self.step());
         let mut rows = Vec::new();
@@ -135,7 +150,11 @@ impl Trainer {
             };
             log.append(&row)?;
             bar.set_position(step + 1);
-            bar.set_message(format!("loss {:.4}  {:.2} samples/s", row.total, bs as f64 / row.seconds.max(1e-9)));
+            bar.set_message(format!(
+                "loss {:.4}  {:.2} samples/s",
+                row.total,
+                bs as f64 / row.seconds.max(1e-9)
+            ));
             rows.push(row);
             if self.step().is_multiple_of(self.cfg.checkpoint_every) && self.step() < until {
                 self.save_checkpoint()?;
@@ -178,13 +197,20 @@ mod tests {
     fn setup(out: &Path) -> (Trainer, Regression) {
         let store = ParamStore::new(1);
         let vb = store.var_builder(&Device::Cpu);
-        let mlp = (candle_nn::linear(2, 8, vb.pp("a")).unwrap(), candle_nn::linear(8, 1, vb.pp("b")).unwrap());
+        let mlp = (
+            candle_nn::linear(2, 8, vb.pp("a")).unwrap(),
+            candle_nn::linear(8, 1, vb.pp("b")).unwrap(),
+        );
         let xs = (0..7).map(|i| [(i as f32 * 0.37).sin(), (i as f32 * 0.91).cos()]).collect();
         let cfg = TrainConfig {
             seed: 5,
             steps: 30,
             batch_size: 2,
-            schedule: Schedule { peak_lr: 0.02, warmup_steps: 3, decay: Decay::Cosine { min_ratio: 0.1 } },
+            schedule: Schedule {
+                peak_lr: 0.02,
+                warmup_steps: 3,
+                decay: Decay::Cosine { min_ratio: 0.1 },
+            },
             optimizer: AdamWConfig::default(),
             grad_clip: 35.0,
             checkpoint_every: 4,
@@ -193,7 +219,11 @@ mod tests {
     }
 
     fn params(t: &Trainer) -> Vec<f32> {
-        t.store.vars().iter().flat_map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()).collect()
+        t.store
+            .vars()
+            .iter()
+            .flat_map(|(_, v)| v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap())
+            .collect()
     }
 
     #[test]
@@ -216,6 +246,9 @@ mod tests {
         let max_diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
         assert!(max_diff <= 1e-6, "parameters differ by {max_diff}");
         let (_, log) = TrainLog::read(&d2.path().join("train_log.csv")).unwrap();
-        assert_eq!(log.iter().map(|r| r[0] as u64).collect::<Vec<_>>(), (1..=30).collect::<Vec<_>>());
+        assert_eq!(
+            log.iter().map(|r| r[0] as u64).collect::<Vec<_>>(),
+            (1..=30).collect::<Vec<_>>()
+        );
     }
 }

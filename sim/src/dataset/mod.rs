@@ -59,7 +59,12 @@ pub struct Summary {
 
 /// The folder a scenario's dataset goes to.
 pub fn scenario_dir(sc: &Scenario, out: &Path, split: &str) -> Result<PathBuf, DatasetError> {
-    let ok = |s: &str| !s.is_empty() && s != "." && s != ".." && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+    let ok = |s: &str| {
+        !s.is_empty()
+            && s != "."
+            && s != ".."
+            && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+    };
     for n in [sc.name.as_str(), split] {
         if !ok(n) {
             return Err(DatasetError::BadName(n.to_string()));
@@ -68,7 +73,13 @@ pub fn scenario_dir(sc: &Scenario, out: &Path, split: &str) -> Result<PathBuf, D
     Ok(out.join(split).join(&sc.name))
 }
 
-pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, opts: &Options) -> Result<Summary, DatasetError> {
+pub fn write(
+    sc: &Scenario,
+    store: &TrajectoryStore,
+    world: &World,
+    out: &Path,
+    opts: &Options,
+) -> Result<Summary, DatasetError> {
     let dir = scenario_dir(sc, out, &opts.split)?;
     let io = |path: &Path| {
         let path = path.to_path_buf();
@@ -91,30 +102,63 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
 
     let rigs = SensorRig::from_scenario(sc, store)?;
     let plans = frames::plan_frames(sc, &rigs, store)?;
-    let bar = if opts.progress { indicatif::ProgressBar::new(plans.len() as u64) } else { indicatif::ProgressBar::hidden() };
+    let bar = if opts.progress {
+        indicatif::ProgressBar::new(plans.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:10} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{msg:10} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar.set_message("lidar");
-    let mut summary = Summary { dir: dir.clone(), frames: 0, points: 0, revolutions_cast: 0, revolutions_resumed: 0, rays: 0, cast_seconds: 0.0 };
+    let mut summary = Summary {
+        dir: dir.clone(),
+        frames: 0,
+        points: 0,
+        revolutions_cast: 0,
+        revolutions_resumed: 0,
+        rays: 0,
+        cast_seconds: 0.0,
+    };
     let mut lines = String::new();
     // The previous frame's point buffers, reused by this frame's casts (no fresh pages).
     let mut spare: Vec<Vec<lidar::scan::Point>> = Vec::new();
     for plan in &plans {
         // The frame's revolutions, one per agent, cast side by side (each also splits its
         // columns over idle threads); a revolution already on disk is read back instead.
-        let paths: Vec<PathBuf> = plan.contributions.iter().map(|c| dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame))).collect();
+        let paths: Vec<PathBuf> = plan
+            .contributions
+            .iter()
+            .map(|c| dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame)))
+            .collect();
         // A spare buffer for each revolution to cast; None for one already on disk.
-        let jobs: Vec<(&frames::Contribution, Option<Vec<lidar::scan::Point>>)> =
-            plan.contributions.iter().zip(&paths).map(|(c, p)| (c, (!p.is_file()).then(|| spare.pop().unwrap_or_default()))).collect();
+        let jobs: Vec<(&frames::Contribution, Option<Vec<lidar::scan::Point>>)> = plan
+            .contributions
+            .iter()
+            .zip(&paths)
+            .map(|(c, p)| (c, (!p.is_file()).then(|| spare.pop().unwrap_or_default())))
+            .collect();
         let started = std::time::Instant::now();
         let cast: Vec<Result<Option<Vec<lidar::scan::Point>>, DatasetError>> = jobs
             .into_par_iter()
             .map(|(c, buffer)| {
                 let Some(buffer) = buffer else { return Ok(None) };
-                Ok(Some(lidar::cast_into(world, store, &rigs[c.rig], c.revolution, sc.lidar.timing, sc.seed, buffer)?.points))
+                Ok(Some(
+                    lidar::cast_into(
+                        world,
+                        store,
+                        &rigs[c.rig],
+                        c.revolution,
+                        sc.lidar.timing,
+                        sc.seed,
+                        buffer,
+                    )?
+                    .points,
+                ))
             })
             .collect();
         let cast_time = started.elapsed().as_secs_f64();
@@ -129,7 +173,8 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
                 }
                 None => {
                     let bytes = std::fs::read(path).map_err(io(path))?;
-                    let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
+                    let points = pcd::decode(&bytes)
+                        .map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
                     Ok((points, false))
                 }
             })
@@ -142,7 +187,8 @@ pub fn write(sc: &Scenario, store: &TrajectoryStore, world: &World, out: &Path, 
             if cast {
                 cast_any = true;
                 summary.revolutions_cast += 1;
-                summary.rays += rigs[c.rig].spec.azimuth_steps as u64 * rigs[c.rig].spec.channels() as u64;
+                summary.rays +=
+                    rigs[c.rig].spec.azimuth_steps as u64 * rigs[c.rig].spec.channels() as u64;
             } else {
                 summary.revolutions_resumed += 1;
             }
@@ -184,7 +230,10 @@ fn render_frame(
     let mut layers = Vec::new();
     for (c, pts) in plan.contributions.iter().zip(clouds) {
         let rig = &rigs[c.rig];
-        layers.push(crate::render::Layer::new(&rig.agent, pts, |t| rig.pose_at(store, t)).map_err(lidar::CastError::from)?);
+        layers.push(
+            crate::render::Layer::new(&rig.agent, pts, |t| rig.pose_at(store, t))
+                .map_err(lidar::CastError::from)?,
+        );
     }
     for (name, png) in crate::render::frame_pngs(record, &layers, None) {
         let path = dir.join("render").join(format!("{:06}_{name}.png", record.frame));

@@ -34,8 +34,12 @@ pub fn encode(points: &[Point]) -> Vec<u8> {
 /// Read a file written by `encode`.
 pub fn decode(bytes: &[u8]) -> Result<Vec<Point>, PcdError> {
     let marker = b"DATA binary\n";
-    let end = bytes.windows(marker.len()).position(|w| w == marker).ok_or_else(|| PcdError::Format("no `DATA binary` line".into()))?;
-    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| PcdError::Format("header is not text".into()))?;
+    let end = bytes
+        .windows(marker.len())
+        .position(|w| w == marker)
+        .ok_or_else(|| PcdError::Format("no `DATA binary` line".into()))?;
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| PcdError::Format("header is not text".into()))?;
     if !header.lines().any(|l| l == FIELDS) {
         return Err(PcdError::Format(format!("expected `{FIELDS}`")));
     }
@@ -46,7 +50,11 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Point>, PcdError> {
         .ok_or_else(|| PcdError::Format("no POINTS line".into()))?;
     let data = &bytes[end + marker.len()..];
     if data.len() != n * RECORD {
-        return Err(PcdError::Format(format!("{n} points need {} bytes of data, found {}", n * RECORD, data.len())));
+        return Err(PcdError::Format(format!(
+            "{n} points need {} bytes of data, found {}",
+            n * RECORD,
+            data.len()
+        )));
     }
     let f4 = |b: &[u8]| f32::from_le_bytes(b.try_into().unwrap());
     Ok(data
@@ -67,7 +75,13 @@ mod tests {
 
     #[test]
     fn round_trip_and_truncation() {
-        let p = Point { xyz: [1.0, -2.5, 0.25], intensity: 0.5, t: 12.345678901234, ring: 63, object: 7 };
+        let p = Point {
+            xyz: [1.0, -2.5, 0.25],
+            intensity: 0.5,
+            t: 12.345678901234,
+            ring: 63,
+            object: 7,
+        };
         let bytes = encode(&[p, Point { object: 0, ..p }]);
         assert_eq!(decode(&bytes).unwrap(), vec![p, Point { object: 0, ..p }]);
         assert!(decode(&bytes[..bytes.len() - 1]).is_err());

@@ -38,21 +38,37 @@ impl SavedDataset {
 
     /// The PNGs of frame record `f` (one per agent and `fused`), with `detections` (world
     /// frame) drawn in red where given.
-    pub fn render(&self, f: &FrameRecord, detections: Option<&[Box3]>) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
+    pub fn render(
+        &self,
+        f: &FrameRecord,
+        detections: Option<&[Box3]>,
+    ) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
         render_saved(&self.dir, &self.store, f, detections)
     }
 }
 
 /// The PNGs of frame record `f` of the dataset in `dir` (its agents' PCDs read back and moved
 /// with their sensors' poses from `store`), with `detections` (world frame) in red where given.
-pub fn render_saved(dir: &Path, store: &TrajectoryStore, f: &FrameRecord, detections: Option<&[Box3]>) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
+pub fn render_saved(
+    dir: &Path,
+    store: &TrajectoryStore,
+    f: &FrameRecord,
+    detections: Option<&[Box3]>,
+) -> Result<Vec<(String, Vec<u8>)>, RenderError> {
     let mut layers = Vec::new();
     for a in &f.agents {
         let path = dir.join(&a.pcd);
-        let bytes = std::fs::read(&path).map_err(|source| DatasetError::Io { path: path.clone(), source })?;
-        let points = pcd::decode(&bytes).map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
+        let bytes = std::fs::read(&path)
+            .map_err(|source| DatasetError::Io { path: path.clone(), source })?;
+        let points = pcd::decode(&bytes)
+            .map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
         let layer = Layer::new(&a.id, &points, |t| a.sensor_pose_at(store, t).map_err(|e| (t, e)))
-            .map_err(|(t, e)| RenderError::Pose { path: dir.join("trajectories.csv"), agent: a.id.clone(), t, message: e.to_string() })?;
+            .map_err(|(t, e)| RenderError::Pose {
+                path: dir.join("trajectories.csv"),
+                agent: a.id.clone(),
+                t,
+                message: e.to_string(),
+            })?;
         layers.push(layer);
     }
     Ok(frame_pngs(f, &layers, detections))

@@ -42,13 +42,30 @@ pub struct CarlaBox {
 
 pub fn box_to_carla(b: &Box3) -> CarlaBox {
     let ground = point_to_carla([b.x, b.y, b.z - b.h / 2.0]);
-    CarlaBox { location: ground, center: [0.0, 0.0, b.h / 2.0], extent: [b.l / 2.0, b.w / 2.0, b.h / 2.0], angle: [0.0, -b.yaw.to_degrees(), 0.0] }
+    CarlaBox {
+        location: ground,
+        center: [0.0, 0.0, b.h / 2.0],
+        extent: [b.l / 2.0, b.w / 2.0, b.h / 2.0],
+        angle: [0.0, -b.yaw.to_degrees(), 0.0],
+    }
 }
 
 /// As OpenCOOD reads it: centre = location + center, size = 2 extent, yaw from angle[1].
 pub fn box_from_carla(c: &CarlaBox) -> Box3 {
-    let p = point_to_carla([c.location[0] + c.center[0], c.location[1] + c.center[1], c.location[2] + c.center[2]]);
-    Box3 { x: p[0], y: p[1], z: p[2], l: 2.0 * c.extent[0], w: 2.0 * c.extent[1], h: 2.0 * c.extent[2], yaw: wrap_angle(-c.angle[1].to_radians()) }
+    let p = point_to_carla([
+        c.location[0] + c.center[0],
+        c.location[1] + c.center[1],
+        c.location[2] + c.center[2],
+    ]);
+    Box3 {
+        x: p[0],
+        y: p[1],
+        z: p[2],
+        l: 2.0 * c.extent[0],
+        w: 2.0 * c.extent[1],
+        h: 2.0 * c.extent[2],
+        yaw: wrap_angle(-c.angle[1].to_radians()),
+    }
 }
 
 #[cfg(test)]
@@ -73,7 +90,14 @@ mod tests {
     fn mirroring_preserves_where_a_point_is_relative_to_a_pose() {
         // A point 5 m ahead and 2 m left of a sensor facing north-east: in CARLA's frame, the
         // same point must be where CARLA's (x_to_world) matrix of the converted pose puts it.
-        let p = Pose { x: 1.0, y: 2.0, z: 1.5, roll: 0.0, pitch: 0.0, yaw: std::f64::consts::FRAC_PI_4 };
+        let p = Pose {
+            x: 1.0,
+            y: 2.0,
+            z: 1.5,
+            roll: 0.0,
+            pitch: 0.0,
+            yaw: std::f64::consts::FRAC_PI_4,
+        };
         let world = p.transform_point([5.0, 2.0, 0.0]);
         let c = pose_to_carla(&p);
         let (cy, sy) = (c[4].to_radians().cos(), c[4].to_radians().sin());
@@ -81,6 +105,9 @@ mod tests {
         let (lx, ly) = (5.0, -2.0);
         let carla_world = [c[0] + cy * lx - sy * ly, c[1] + sy * lx + cy * ly];
         let expect = point_to_carla(world);
-        assert!((carla_world[0] - expect[0]).abs() < 1e-12 && (carla_world[1] - expect[1]).abs() < 1e-12);
+        assert!(
+            (carla_world[0] - expect[0]).abs() < 1e-12
+                && (carla_world[1] - expect[1]).abs() < 1e-12
+        );
     }
 }

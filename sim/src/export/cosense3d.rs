@@ -65,12 +65,27 @@ pub fn read_global_boxes(text: &str) -> Result<Vec<(String, Vec<(u32, Box3)>)>, 
     frames
         .iter()
         .map(|(k, f)| {
-            let rows = f["meta"]["bbx_center_global"].as_array().ok_or(format!("frame {k}: no meta.bbx_center_global"))?;
+            let rows = f["meta"]["bbx_center_global"]
+                .as_array()
+                .ok_or(format!("frame {k}: no meta.bbx_center_global"))?;
             let boxes = rows
                 .iter()
                 .map(|r| {
-                    let n = |i: usize| r[i].as_f64().ok_or(format!("frame {k}: box field {i} is not a number"));
-                    Ok((n(0)? as u32, Box3 { x: n(2)?, y: n(3)?, z: n(4)?, l: n(5)?, w: n(6)?, h: n(7)?, yaw: n(10)? }))
+                    let n = |i: usize| {
+                        r[i].as_f64().ok_or(format!("frame {k}: box field {i} is not a number"))
+                    };
+                    Ok((
+                        n(0)? as u32,
+                        Box3 {
+                            x: n(2)?,
+                            y: n(3)?,
+                            z: n(4)?,
+                            l: n(5)?,
+                            w: n(6)?,
+                            h: n(7)?,
+                            yaw: n(10)?,
+                        },
+                    ))
                 })
                 .collect::<Result<Vec<_>, String>>()?;
             Ok((k.clone(), boxes))
@@ -81,7 +96,10 @@ pub fn read_global_boxes(text: &str) -> Result<Vec<(String, Vec<(u32, Box3)>)>, 
 /// Convert the native scenario folder `data` into `<out>/<scenario>.json`; returns its path.
 pub fn export(data: &Path, out: &Path) -> Result<PathBuf, ExportError> {
     let frames = super::read_frames(data)?;
-    let name = data.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".into());
+    let name = data
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scenario".into());
     std::fs::create_dir_all(out).map_err(|e| ExportError::io(out, e))?;
     let abs_data = std::path::absolute(data).map_err(|e| ExportError::io(data, e))?;
     let abs_out = std::path::absolute(out).map_err(|e| ExportError::io(out, e))?;

@@ -6,16 +6,16 @@
 pub mod carla;
 pub mod cosense3d;
 pub mod opv2v;
-mod trajectories;
 #[cfg(test)]
 mod tests;
+mod trajectories;
 
 use crate::frames::FrameRecord;
 use std::path::PathBuf;
 
-pub use trajectories::{read_trajectories_csv, trajectories_csv, write_trajectories_csv};
 use std::io::Write as _;
 use std::path::Path;
+pub use trajectories::{read_trajectories_csv, trajectories_csv, write_trajectories_csv};
 
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
 /// A reader never sees a half-written file, and an existing file stays intact on failure.
@@ -71,8 +71,10 @@ pub fn read_frames(data: &Path) -> Result<Vec<FrameRecord>, ExportError> {
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(i, l)| {
-            serde_json::from_str(l)
-                .map_err(|e| ExportError::Format { path: path.clone(), message: format!("line {}: {e}", i + 1) })
+            serde_json::from_str(l).map_err(|e| ExportError::Format {
+                path: path.clone(),
+                message: format!("line {}: {e}", i + 1),
+            })
         })
         .collect()
 }
@@ -88,7 +90,8 @@ mod atomic_tests {
         atomic_write(&p, b"one").unwrap();
         atomic_write(&p, b"two").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
-        let names: Vec<_> = std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> =
+            std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), 1, "{names:?}");
     }
 }

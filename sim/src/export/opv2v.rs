@@ -108,7 +108,10 @@ pub fn read_vehicles(yaml: &str) -> Result<BTreeMap<i64, Box3>, serde_norway::Er
 /// Convert the native scenario folder `data` into `<out>/<scenario>/`; returns that folder.
 pub fn export(data: &Path, out: &Path) -> Result<PathBuf, ExportError> {
     let frames = super::read_frames(data)?;
-    let name = data.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "scenario".into());
+    let name = data
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scenario".into());
     let dest = out.join(&name);
     for f in &frames {
         let folders = agent_folders(&f.agents);
@@ -116,12 +119,15 @@ pub fn export(data: &Path, out: &Path) -> Result<PathBuf, ExportError> {
             let dir = dest.join(folders[&a.id].to_string());
             let src = data.join(&a.pcd);
             let bytes = std::fs::read(&src).map_err(|e| ExportError::io(&src, e))?;
-            let points = pcd::decode(&bytes).map_err(|e| ExportError::Format { path: src.clone(), message: e.to_string() })?;
+            let points = pcd::decode(&bytes)
+                .map_err(|e| ExportError::Format { path: src.clone(), message: e.to_string() })?;
             let pcd_path = dir.join(format!("{:06}.pcd", f.frame));
-            atomic_write(&pcd_path, ascii_pcd(&points).as_bytes()).map_err(|e| ExportError::io(&pcd_path, e))?;
+            atomic_write(&pcd_path, ascii_pcd(&points).as_bytes())
+                .map_err(|e| ExportError::io(&pcd_path, e))?;
             let yaml = serde_norway::to_string(&frame_yaml(f, a)).expect("yaml serialises");
             let yaml_path = dir.join(format!("{:06}.yaml", f.frame));
-            atomic_write(&yaml_path, yaml.as_bytes()).map_err(|e| ExportError::io(&yaml_path, e))?;
+            atomic_write(&yaml_path, yaml.as_bytes())
+                .map_err(|e| ExportError::io(&yaml_path, e))?;
         }
     }
     Ok(dest)

@@ -37,7 +37,14 @@ fn object(id: u32, b: Box3, is_ego: bool) -> ObjectRecord {
         box_aligned_ego: b,
         velocity: [3.0, 4.0],
         velocity_ego: [3.0, 4.0],
-        observed: vec![ObservedRecord { agent: "cav1".into(), bbox: b, box_sensor: b, time: 0.65, velocity: [3.0, 4.0], num_points: 12 }],
+        observed: vec![ObservedRecord {
+            agent: "cav1".into(),
+            bbox: b,
+            box_sensor: b,
+            time: 0.65,
+            velocity: [3.0, 4.0],
+            num_points: 12,
+        }],
     }
 }
 

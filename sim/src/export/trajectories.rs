@@ -24,7 +24,17 @@ pub fn trajectories_csv(store: &TrajectoryStore) -> String {
         writeln!(
             out,
             "{:.3},{},{},{:.4},{:.4},{:.4},{:.6},{:.3},{:.3},{:.3},{:.4}",
-            s.t, id, inf.class.as_str(), s.x, s.y, s.z, s.yaw, inf.length, inf.width, inf.height, s.speed
+            s.t,
+            id,
+            inf.class.as_str(),
+            s.x,
+            s.y,
+            s.z,
+            s.yaw,
+            inf.length,
+            inf.width,
+            inf.height,
+            s.speed
         )
         .unwrap();
     }
@@ -35,14 +45,23 @@ pub fn write_trajectories_csv(store: &TrajectoryStore, path: &Path) -> std::io::
     atomic_write(path, trajectories_csv(store).as_bytes())
 }
 
-const CLASSES: [ObjectClass; 6] =
-    [ObjectClass::Car, ObjectClass::Truck, ObjectClass::Bus, ObjectClass::Motorcycle, ObjectClass::Bicycle, ObjectClass::Pedestrian];
+const CLASSES: [ObjectClass; 6] = [
+    ObjectClass::Car,
+    ObjectClass::Truck,
+    ObjectClass::Bus,
+    ObjectClass::Motorcycle,
+    ObjectClass::Bicycle,
+    ObjectClass::Pedestrian,
+];
 
 /// A store rebuilt from `trajectories.csv`: one track per id (names are the ids, vClass and type
 /// are not in the file), the step length the smallest time between two samples of one object.
 pub fn read_trajectories_csv(path: &Path) -> Result<TrajectoryStore, ExportError> {
     let text = std::fs::read_to_string(path).map_err(|e| ExportError::io(path, e))?;
-    let bad = |line: usize, message: String| ExportError::Format { path: path.to_path_buf(), message: format!("line {line}: {message}") };
+    let bad = |line: usize, message: String| ExportError::Format {
+        path: path.to_path_buf(),
+        message: format!("line {line}: {message}"),
+    };
     let mut lines = text.lines().enumerate();
     match lines.next() {
         Some((_, h)) if h.trim() == "t,id,class,x,y,z,yaw,l,w,h,speed" => {}
@@ -54,39 +73,74 @@ pub fn read_trajectories_csv(path: &Path) -> Result<TrajectoryStore, ExportError
         if f.len() != 11 {
             return Err(bad(i + 1, format!("expected 11 fields, found {}", f.len())));
         }
-        let num = |k: usize, name: &str| f[k].trim().parse::<f64>().map_err(|_| bad(i + 1, format!("field `{name}`: expected a number, found `{}`", f[k])));
-        let id: u32 = f[1].trim().parse().ok().filter(|&v| v > 0).ok_or_else(|| bad(i + 1, format!("field `id`: expected a positive integer, found `{}`", f[1])))?;
+        let num = |k: usize, name: &str| {
+            f[k].trim().parse::<f64>().map_err(|_| {
+                bad(i + 1, format!("field `{name}`: expected a number, found `{}`", f[k]))
+            })
+        };
+        let id: u32 = f[1].trim().parse().ok().filter(|&v| v > 0).ok_or_else(|| {
+            bad(i + 1, format!("field `id`: expected a positive integer, found `{}`", f[1]))
+        })?;
         let class = CLASSES
             .into_iter()
             .find(|c| c.as_str() == f[2].trim())
             .ok_or_else(|| bad(i + 1, format!("field `class`: expected one of car, truck, bus, motorcycle, bicycle, pedestrian, found `{}`", f[2])))?;
-        let sample = Sample { t: num(0, "t")?, x: num(3, "x")?, y: num(4, "y")?, z: num(5, "z")?, yaw: num(6, "yaw")?, speed: num(10, "speed")? };
+        let sample = Sample {
+            t: num(0, "t")?,
+            x: num(3, "x")?,
+            y: num(4, "y")?,
+            z: num(5, "z")?,
+            yaw: num(6, "yaw")?,
+            speed: num(10, "speed")?,
+        };
         let slot = id as usize - 1;
         if tracks.len() <= slot {
             tracks.resize_with(slot + 1, || None);
         }
         let track = tracks[slot].get_or_insert_with(|| Track {
-            info: ObjectInfo { id, name: id.to_string(), class, vclass: String::new(), type_id: String::new(), length: 0.0, width: 0.0, height: 0.0 },
+            info: ObjectInfo {
+                id,
+                name: id.to_string(),
+                class,
+                vclass: String::new(),
+                type_id: String::new(),
+                length: 0.0,
+                width: 0.0,
+                height: 0.0,
+            },
             samples: Vec::new(),
         });
-        (track.info.length, track.info.width, track.info.height) = (num(7, "l")?, num(8, "w")?, num(9, "h")?);
+        (track.info.length, track.info.width, track.info.height) =
+            (num(7, "l")?, num(8, "w")?, num(9, "h")?);
         if track.samples.last().is_some_and(|s| s.t >= sample.t) {
-            return Err(bad(i + 1, format!("object {id}: time {} does not follow its previous row", sample.t)));
+            return Err(bad(
+                i + 1,
+                format!("object {id}: time {} does not follow its previous row", sample.t),
+            ));
         }
         track.samples.push(sample);
     }
     let tracks: Vec<Track> = tracks
         .into_iter()
         .enumerate()
-        .map(|(i, t)| t.ok_or_else(|| bad(0, format!("object ids are not contiguous: id {} has no rows", i + 1))))
+        .map(|(i, t)| {
+            t.ok_or_else(|| {
+                bad(0, format!("object ids are not contiguous: id {} has no rows", i + 1))
+            })
+        })
         .collect::<Result<_, _>>()?;
     let step = tracks
         .iter()
         .flat_map(|t| t.samples.windows(2).map(|w| w[1].t - w[0].t))
         .fold(f64::INFINITY, f64::min);
     let mut store = TrajectoryStore::new(if step.is_finite() { step } else { 0.05 });
-    store.t_start = tracks.iter().filter_map(|t| t.samples.first()).map(|s| s.t).fold(f64::INFINITY, f64::min);
-    store.t_end = tracks.iter().filter_map(|t| t.samples.last()).map(|s| s.t).fold(f64::NEG_INFINITY, f64::max);
+    store.t_start =
+        tracks.iter().filter_map(|t| t.samples.first()).map(|s| s.t).fold(f64::INFINITY, f64::min);
+    store.t_end = tracks
+        .iter()
+        .filter_map(|t| t.samples.last())
+        .map(|s| s.t)
+        .fold(f64::NEG_INFINITY, f64::max);
     store.tracks = tracks;
     Ok(store)
 }
@@ -99,13 +153,34 @@ mod tests {
     #[test]
     fn csv_round_trip_keeps_states_and_gaps() {
         let mut store = TrajectoryStore::new(0.05);
-        let info = |class| move |id| ObjectInfo { id, name: String::new(), class, vclass: "passenger".into(), type_id: "car".into(), length: 4.5, width: 1.8, height: 1.5 };
+        let info = |class| {
+            move |id| ObjectInfo {
+                id,
+                name: String::new(),
+                class,
+                vclass: "passenger".into(),
+                type_id: "car".into(),
+                length: 4.5,
+                width: 1.8,
+                height: 1.5,
+            }
+        };
         for k in 0..40 {
             let t = k as f64 * 0.05;
-            store.record(t, info(ObjectClass::Car), "a", Sample { t, x: 10.0 * t, y: 1.0, z: 0.75, yaw: 3.1 + 0.1 * t, speed: 10.0 });
+            store.record(
+                t,
+                info(ObjectClass::Car),
+                "a",
+                Sample { t, x: 10.0 * t, y: 1.0, z: 0.75, yaw: 3.1 + 0.1 * t, speed: 10.0 },
+            );
             // "b" teleports: absent between 0.5 and 1.5 s.
             if !(0.5..1.5).contains(&t) {
-                store.record(t, info(ObjectClass::Pedestrian), "b", Sample { t, x: -3.0, y: t, z: 0.9, yaw: 1.57, speed: 1.0 });
+                store.record(
+                    t,
+                    info(ObjectClass::Pedestrian),
+                    "b",
+                    Sample { t, x: -3.0, y: t, z: 0.9, yaw: 1.57, speed: 1.0 },
+                );
             }
         }
         let dir = tempfile::tempdir().unwrap();
@@ -117,8 +192,14 @@ mod tests {
         assert_eq!(back.tracks[1].info.class, ObjectClass::Pedestrian);
         for t in [0.0, 0.33, 0.44, 1.6, 1.93] {
             for id in [1, 2] {
-                let (a, b) = (store.state_at(id, t).unwrap().bbox, back.state_at(id, t).unwrap().bbox);
-                assert!((a.x - b.x).abs() < 1e-4 && (a.y - b.y).abs() < 1e-4 && (a.yaw - b.yaw).abs() < 1e-6, "id {id} t {t}");
+                let (a, b) =
+                    (store.state_at(id, t).unwrap().bbox, back.state_at(id, t).unwrap().bbox);
+                assert!(
+                    (a.x - b.x).abs() < 1e-4
+                        && (a.y - b.y).abs() < 1e-4
+                        && (a.yaw - b.yaw).abs() < 1e-6,
+                    "id {id} t {t}"
+                );
                 assert_eq!((a.l, a.w, a.h), (b.l, b.w, b.h));
             }
         }
@@ -131,6 +212,9 @@ mod tests {
         let path = dir.path().join("trajectories.csv");
         std::fs::write(&path, "t,id,class,x,y,z,yaw,l,w,h,speed\n0.000,1,car,1.0,2.0,0.75,0.0,4.5,1.8,1.5,3.0\n0.050,1,tank,1.0,2.0,0.75,0.0,4.5,1.8,1.5,3.0\n").unwrap();
         let e = read_trajectories_csv(&path).unwrap_err().to_string();
-        assert!(e.contains("trajectories.csv") && e.contains("line 3") && e.contains("class"), "{e}");
+        assert!(
+            e.contains("trajectories.csv") && e.contains("line 3") && e.contains("class"),
+            "{e}"
+        );
     }
 }

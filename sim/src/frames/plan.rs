@@ -35,7 +35,11 @@ pub fn ego_index(sc: &Scenario, rigs: &[SensorRig]) -> Result<usize, FrameError>
 /// ends by the duration and during which its carrier is present. A cooperator contributes its
 /// latest revolution that ended at or before `t_aligned - latency`, if it was present for all
 /// of it and its sensor was within communication range of the ego's at `t_aligned`.
-pub fn plan_frames(sc: &Scenario, rigs: &[SensorRig], store: &TrajectoryStore) -> Result<Vec<FramePlan>, FrameError> {
+pub fn plan_frames(
+    sc: &Scenario,
+    rigs: &[SensorRig],
+    store: &TrajectoryStore,
+) -> Result<Vec<FramePlan>, FrameError> {
     let e = ego_index(sc, rigs)?;
     let ego = &rigs[e];
     let f = ego.spec.frequency;
@@ -57,12 +61,20 @@ pub fn plan_frames(sc: &Scenario, rigs: &[SensorRig], store: &TrajectoryStore) -
                     continue;
                 }
                 let p = r.pose_at(store, r.revolution_end(kc))?;
-                let d = ((p.x - ego_pos.x).powi(2) + (p.y - ego_pos.y).powi(2) + (p.z - ego_pos.z).powi(2)).sqrt();
+                let d = ((p.x - ego_pos.x).powi(2)
+                    + (p.y - ego_pos.y).powi(2)
+                    + (p.z - ego_pos.z).powi(2))
+                .sqrt();
                 if d <= sc.communication.range {
                     contributions.push(Contribution { rig: i, revolution: kc, latency });
                 }
             }
-            frames.push(FramePlan { frame: k, t_aligned, aligned: sc.ground_truth.aligned, contributions });
+            frames.push(FramePlan {
+                frame: k,
+                t_aligned,
+                aligned: sc.ground_truth.aligned,
+                contributions,
+            });
         }
         k += 1;
     }

@@ -82,7 +82,11 @@ pub struct ScanStats {
 impl AgentRecord {
     /// The sensor's world pose at time `t` (a CAV's from its carrier's trajectory, e.g. the store
     /// read back from the dataset's trajectories.csv; an RSU's is its mount).
-    pub fn sensor_pose_at(&self, store: &TrajectoryStore, t: f64) -> Result<Pose, crate::trajectory::TrajectoryError> {
+    pub fn sensor_pose_at(
+        &self,
+        store: &TrajectoryStore,
+        t: f64,
+    ) -> Result<Pose, crate::trajectory::TrajectoryError> {
         match self.carrier {
             Some(id) => Ok(store.state_at(id, t)?.bbox.carried_pose(&self.mount)),
             None => Ok(self.mount),
@@ -92,7 +96,10 @@ impl AgentRecord {
 
 impl ScanStats {
     pub fn of(points: &[Point]) -> ScanStats {
-        ScanStats { num_points: points.len(), observations: crate::lidar::scan::observations(points) }
+        ScanStats {
+            num_points: points.len(),
+            observations: crate::lidar::scan::observations(points),
+        }
     }
 }
 
@@ -107,7 +114,12 @@ fn rotate_into(v: [f64; 2], frame: &Pose) -> [f64; 2] {
 
 /// When a sensor's beam swept over the object's centre during revolution `k`: the column
 /// nearest its bearing, refined since both move (a fixed point of bearing -> column time).
-pub fn nearest_azimuth_time(rig: &SensorRig, store: &TrajectoryStore, id: ObjectId, k: i64) -> Option<f64> {
+pub fn nearest_azimuth_time(
+    rig: &SensorRig,
+    store: &TrajectoryStore,
+    id: ObjectId,
+    k: i64,
+) -> Option<f64> {
     let mut t = 0.5 * (rig.revolution_start(k) + rig.revolution_end(k));
     for _ in 0..4 {
         let b = store.state_at(id, t).ok()?.bbox;
@@ -123,7 +135,12 @@ pub fn nearest_azimuth_time(rig: &SensorRig, store: &TrajectoryStore, id: Object
 }
 
 /// The record of frame `plan`; `stats[i]` belongs to `plan.contributions[i]`.
-pub fn ground_truth(rigs: &[SensorRig], store: &TrajectoryStore, plan: &FramePlan, stats: &[ScanStats]) -> Result<FrameRecord, FrameError> {
+pub fn ground_truth(
+    rigs: &[SensorRig],
+    store: &TrajectoryStore,
+    plan: &FramePlan,
+    stats: &[ScanStats],
+) -> Result<FrameRecord, FrameError> {
     let ego = &rigs[plan.contributions[0].rig];
     let ego_pose = ego.pose_at(store, plan.t_aligned)?;
     let mut agents = Vec::new();
@@ -165,9 +182,14 @@ pub fn ground_truth(rigs: &[SensorRig], store: &TrajectoryStore, plan: &FramePla
                     None => continue,
                 },
             };
-            let (Ok(o), Ok(sensor)) = (store.state_at(info.id, time), r.pose_at(store, time)) else { continue };
+            let (Ok(o), Ok(sensor)) = (store.state_at(info.id, time), r.pose_at(store, time))
+            else {
+                continue;
+            };
             let b = o.bbox;
-            let dist = ((b.x - sensor.x).powi(2) + (b.y - sensor.y).powi(2) + (b.z - sensor.z).powi(2)).sqrt();
+            let dist =
+                ((b.x - sensor.x).powi(2) + (b.y - sensor.y).powi(2) + (b.z - sensor.z).powi(2))
+                    .sqrt();
             if num_points == 0 && dist > r.spec.max_range {
                 continue;
             }

@@ -36,8 +36,15 @@ pub enum BenchError {
 
 impl BenchScene {
     /// Every CAV of `sc` present around `t` and the four poles, all HDL-64E, phase 0.
-    pub fn new(sc: &Scenario, store: TrajectoryStore, world: World, t: f64) -> Result<BenchScene, BenchError> {
-        let spec = SensorSpec::preset(SensorPreset::Hdl64e).with_overrides(&SensorOverrides::default()).expect("preset is valid");
+    pub fn new(
+        sc: &Scenario,
+        store: TrajectoryStore,
+        world: World,
+        t: f64,
+    ) -> Result<BenchScene, BenchError> {
+        let spec = SensorSpec::preset(SensorPreset::Hdl64e)
+            .with_overrides(&SensorOverrides::default())
+            .expect("preset is valid");
         let revolution = (t * spec.frequency).round() as i64;
         let mut rigs = Vec::new();
         for a in sc.agents.iter().filter(|a| a.kind == AgentKind::Cav) {
@@ -66,7 +73,10 @@ impl BenchScene {
         }
         rigs.retain(|r| r.present_during(&store, revolution));
         if rigs.len() < 5 {
-            return Err(BenchError::Scene(format!("only {} sensors present at t = {t}", rigs.len())));
+            return Err(BenchError::Scene(format!(
+                "only {} sensors present at t = {t}",
+                rigs.len()
+            )));
         }
         let instant = rigs[0].revolution_start(revolution);
         Ok(BenchScene { world, store, rigs, revolution, instant, isa: super::caster::Isa::best() })
@@ -85,14 +95,28 @@ impl BenchScene {
     /// finished scans back would): their memory is reused, no fresh pages are faulted in.
     pub fn recast_all(&self, timing: Timing, previous: Vec<Scan>) -> Result<Vec<Scan>, BenchError> {
         use rayon::prelude::*;
-        let mut spare: Vec<Vec<super::scan::Point>> = previous.into_iter().map(|s| s.points).collect();
+        let mut spare: Vec<Vec<super::scan::Point>> =
+            previous.into_iter().map(|s| s.points).collect();
         spare.resize_with(self.rigs.len(), Vec::new);
         self.rigs
             .par_iter()
             .zip(spare)
             .map(|(r, buffer)| {
-                let scene = super::scene::RevolutionScene::new(&self.world, &self.store, r, self.revolution);
-                Ok(super::caster::cast_with(self.isa, &scene, r, self.revolution, timing, 0, buffer)?)
+                let scene = super::scene::RevolutionScene::new(
+                    &self.world,
+                    &self.store,
+                    r,
+                    self.revolution,
+                );
+                Ok(super::caster::cast_with(
+                    self.isa,
+                    &scene,
+                    r,
+                    self.revolution,
+                    timing,
+                    0,
+                    buffer,
+                )?)
             })
             .collect()
     }
@@ -112,7 +136,13 @@ impl BenchScene {
             push_shape(&s.shape, &s.bbox, 0, &mut tris, &mut owners);
         }
         for (info, st) in self.store.objects_at(self.instant) {
-            push_shape(&self.world.shape_of(info), &st.bbox, info.id as i32, &mut tris, &mut owners);
+            push_shape(
+                &self.world.shape_of(info),
+                &st.bbox,
+                info.id as i32,
+                &mut tris,
+                &mut owners,
+            );
         }
         let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join("triangles.bin"))?);
         for t in &tris {
@@ -123,12 +153,16 @@ impl BenchScene {
             }
         }
         f.flush()?;
-        std::fs::write(dir.join("owners.bin"), owners.iter().flat_map(|o| o.to_le_bytes()).collect::<Vec<u8>>())?;
+        std::fs::write(
+            dir.join("owners.bin"),
+            owners.iter().flat_map(|o| o.to_le_bytes()).collect::<Vec<u8>>(),
+        )?;
         let mut meta = Vec::new();
         for (i, r) in self.rigs.iter().enumerate() {
             let pose = r.pose_at(&self.store, self.instant).map_err(std::io::Error::other)?;
             let iso = pose.isometry();
-            let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(format!("rays_{i}.bin")))?);
+            let mut f =
+                std::io::BufWriter::new(std::fs::File::create(dir.join(format!("rays_{i}.bin")))?);
             for j in 0..r.spec.azimuth_steps {
                 let az = r.spec.column_azimuth(j);
                 for ring in 0..r.spec.channels() {
@@ -142,13 +176,22 @@ impl BenchScene {
             meta.push(serde_json::json!({"agent": r.agent, "carrier": r.carrier().map_or(-1, |c| c as i64),
                 "columns": r.spec.azimuth_steps, "channels": r.spec.channels(), "min_range": r.spec.min_range, "max_range": r.spec.max_range}));
         }
-        std::fs::write(dir.join("meta.json"), serde_json::to_vec(&meta).map_err(std::io::Error::other)?)?;
+        std::fs::write(
+            dir.join("meta.json"),
+            serde_json::to_vec(&meta).map_err(std::io::Error::other)?,
+        )?;
         Ok(tris.len())
     }
 }
 
 /// The triangles of `shape` placed at `b`.
-fn push_shape(shape: &Shape, b: &Box3, owner: i32, tris: &mut Vec<[[f32; 3]; 3]>, owners: &mut Vec<i32>) {
+fn push_shape(
+    shape: &Shape,
+    b: &Box3,
+    owner: i32,
+    tris: &mut Vec<[[f32; 3]; 3]>,
+    owners: &mut Vec<i32>,
+) {
     let Shape::Mesh(m) = shape else { return push_box(b, owner, tris, owners) };
     let (s, c) = b.yaw.sin_cos();
     let vs = m.mesh.vertices();
@@ -227,8 +270,16 @@ fn median(mut v: Vec<f64>) -> f64 {
 impl BenchScene {
     /// Median rays/s over `reps` casts of every rig (after one warm-up), on `threads` threads.
     /// Each cast reuses the point buffers of the one before (as `generate` does).
-    pub fn rays_per_second(&self, timing: Timing, threads: usize, reps: usize) -> Result<f64, BenchError> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| BenchError::Scene(e.to_string()))?;
+    pub fn rays_per_second(
+        &self,
+        timing: Timing,
+        threads: usize,
+        reps: usize,
+    ) -> Result<f64, BenchError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| BenchError::Scene(e.to_string()))?;
         pool.install(|| {
             let mut scans = self.cast_all(timing)?;
             let mut secs = Vec::new();
@@ -242,7 +293,12 @@ impl BenchScene {
     }
 
     /// Time ours and Open3D on the same rays and triangles; `python` has open3d and numpy.
-    pub fn compare_open3d(&mut self, python: &Path, threads: usize, reps: usize) -> Result<Report, BenchError> {
+    pub fn compare_open3d(
+        &mut self,
+        python: &Path,
+        threads: usize,
+        reps: usize,
+    ) -> Result<Report, BenchError> {
         let io = |e: std::io::Error| BenchError::Scene(e.to_string());
         let exact_single = self.rays_per_second(Timing::Exact, 1, reps)?;
         let exact_all = self.rays_per_second(Timing::Exact, threads, reps)?;
@@ -256,7 +312,11 @@ impl BenchScene {
         let triangles = self.export_instant(&dir).map_err(io)?;
         for (i, scan) in self.cast_all(Timing::Frozen)?.iter().enumerate() {
             let r = ranges(scan, &self.rigs[i]);
-            std::fs::write(dir.join(format!("ours_{i}.bin")), r.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()).map_err(io)?;
+            std::fs::write(
+                dir.join(format!("ours_{i}.bin")),
+                r.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>(),
+            )
+            .map_err(io)?;
         }
         let script = dir.join("open3d_raycast.py");
         std::fs::write(&script, OPEN3D_SCRIPT).map_err(io)?;
@@ -269,9 +329,13 @@ impl BenchScene {
                 .output()
                 .map_err(io)?;
             if !out.status.success() {
-                return Err(BenchError::Scene(format!("the Open3D script failed:\n{}", String::from_utf8_lossy(&out.stderr))));
+                return Err(BenchError::Scene(format!(
+                    "the Open3D script failed:\n{}",
+                    String::from_utf8_lossy(&out.stderr)
+                )));
             }
-            serde_json::from_slice(&out.stdout).map_err(|e| BenchError::Scene(format!("Open3D output: {e}")))
+            serde_json::from_slice(&out.stdout)
+                .map_err(|e| BenchError::Scene(format!("Open3D output: {e}")))
         };
         let rate = |v: &serde_json::Value| {
             let s = v["sensors"].as_array().cloned().unwrap_or_default();
@@ -282,7 +346,10 @@ impl BenchScene {
         let single = run(1)?;
         let all = run(threads)?;
         let sensors = all["sensors"].as_array().cloned().unwrap_or_default();
-        let agreement = sensors.iter().map(|x| x["agree"].as_f64().unwrap_or(0.0) * x["rays"].as_f64().unwrap_or(0.0)).sum::<f64>()
+        let agreement = sensors
+            .iter()
+            .map(|x| x["agree"].as_f64().unwrap_or(0.0) * x["rays"].as_f64().unwrap_or(0.0))
+            .sum::<f64>()
             / sensors.iter().map(|x| x["rays"].as_f64().unwrap_or(0.0)).sum::<f64>();
         let _ = std::fs::remove_dir_all(&dir);
         Ok(Report {
@@ -297,7 +364,10 @@ impl BenchScene {
             open3d_version: all["open3d"].as_str().unwrap_or("?").to_string(),
             open3d_single: rate(&single),
             open3d_all: rate(&all),
-            open3d_build_seconds: sensors.iter().map(|x| x["build_seconds"].as_f64().unwrap_or(0.0)).sum(),
+            open3d_build_seconds: sensors
+                .iter()
+                .map(|x| x["build_seconds"].as_f64().unwrap_or(0.0))
+                .sum(),
             agreement,
         })
     }

@@ -35,7 +35,8 @@ impl AzimuthBins {
             let near = ((dx * dx + dy * dy).sqrt() - radius - NEAR_SLACK).max(0.0);
             let r = radius + NEAR_SLACK;
             let g = [f[0] - r, f[1] - r, f[2] + r, f[3] + r];
-            let inside = centre[0] >= g[0] && centre[0] <= g[2] && centre[1] >= g[1] && centre[1] <= g[3];
+            let inside =
+                centre[0] >= g[0] && centre[0] <= g[2] && centre[1] >= g[1] && centre[1] <= g[3];
             let (lo, hi) = if !radius.is_finite() || inside {
                 (0, n as i64 - 1)
             } else {
@@ -51,7 +52,11 @@ impl AzimuthBins {
                 // (within 1.2e-5 rad; a bin is 3e-3).
                 let lo = ((base + a0 + PI) / w).floor() as i64 - 2;
                 let hi = ((base + a1 + PI) / w).floor() as i64 + 2;
-                if hi - lo + 1 >= n as i64 { (0, n as i64 - 1) } else { (lo, hi) }
+                if hi - lo + 1 >= n as i64 {
+                    (0, n as i64 - 1)
+                } else {
+                    (lo, hi)
+                }
             };
             spans.push((near, i as u32, lo, hi));
         }
@@ -82,7 +87,8 @@ impl AzimuthBins {
     #[inline(always)]
     pub fn along(&self, d: [f64; 2]) -> &[Candidate] {
         let a = approx_atan2(d[1], d[0]);
-        let b = (((a + PI) * (self.n as f64 / (2.0 * PI))).floor() as i64).rem_euclid(self.n as i64) as usize;
+        let b = (((a + PI) * (self.n as f64 / (2.0 * PI))).floor() as i64).rem_euclid(self.n as i64)
+            as usize;
         &self.items[self.offsets[b] as usize..self.offsets[b + 1] as usize]
     }
 }
@@ -95,14 +101,20 @@ pub fn approx_atan2(y: f64, x: f64) -> f64 {
     let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
     let a = if hi > 0.0 { lo / hi } else { 0.0 };
     let s = a * a;
-    let mut r = a * (0.999_866_0 + s * (-0.330_299_5 + s * (0.180_141_0 + s * (-0.085_133_0 + s * 0.020_835_1))));
+    let mut r = a
+        * (0.999_866_0
+            + s * (-0.330_299_5 + s * (0.180_141_0 + s * (-0.085_133_0 + s * 0.020_835_1))));
     if ay > ax {
         r = std::f64::consts::FRAC_PI_2 - r;
     }
     if x < 0.0 {
         r = PI - r;
     }
-    if y < 0.0 { -r } else { r }
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
 }
 
 #[cfg(test)]
@@ -118,8 +130,17 @@ mod tests {
             let (y, x) = (r * th.sin(), r * th.cos());
             worst = worst.max(crate::geometry::angle_diff(approx_atan2(y, x), y.atan2(x)).abs());
         }
-        for (y, x) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (-0.0, -1.0)] {
-            worst = worst.max(crate::geometry::angle_diff(approx_atan2(y, x), f64::atan2(y, x)).abs());
+        for (y, x) in [
+            (0.0, 1.0),
+            (1.0, 0.0),
+            (0.0, -1.0),
+            (-1.0, 0.0),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+            (-0.0, -1.0),
+        ] {
+            worst =
+                worst.max(crate::geometry::angle_diff(approx_atan2(y, x), f64::atan2(y, x)).abs());
         }
         assert!(worst < 1.2e-5, "{worst}");
     }
@@ -163,7 +184,12 @@ mod tests {
 
     #[test]
     fn an_unbounded_sensor_sees_every_target_everywhere() {
-        let bins = AzimuthBins::new(&[[1.0, 1.0, 2.0, 2.0], [-5.0, 3.0, -4.0, 4.0]], [0.0, 0.0], f64::INFINITY, 64);
+        let bins = AzimuthBins::new(
+            &[[1.0, 1.0, 2.0, 2.0], [-5.0, 3.0, -4.0, 4.0]],
+            [0.0, 0.0],
+            f64::INFINITY,
+            64,
+        );
         for k in 0..64 {
             let a = k as f64 * 0.1;
             assert_eq!(bins.along([a.cos(), a.sin()]).len(), 2);

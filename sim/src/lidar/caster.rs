@@ -21,8 +21,8 @@ use super::{pose_time, rng, tilted, upright, CastError};
 use crate::scenario::Timing;
 use crate::trajectory::ObjectId;
 use crate::world::Surface;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Columns per task: small enough to balance two threads and keep a task's points in cache
@@ -33,12 +33,27 @@ const COLUMNS_PER_TASK: u32 = 16;
 const UPRIGHT: f64 = 1e-12;
 
 /// Cast revolution `k` into `buffer` (its old contents are dropped, its capacity reused).
-pub fn cast(scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64, buffer: Vec<Point>) -> Result<Scan, CastError> {
+pub fn cast(
+    scene: &RevolutionScene,
+    rig: &SensorRig,
+    k: i64,
+    timing: Timing,
+    seed: u64,
+    buffer: Vec<Point>,
+) -> Result<Scan, CastError> {
     cast_with(Isa::best(), scene, rig, k, timing, seed, buffer)
 }
 
 /// `cast` with the variant compiled for `isa` (which the CPU must run: see `Isa::available`).
-pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, timing: Timing, seed: u64, mut buffer: Vec<Point>) -> Result<Scan, CastError> {
+pub fn cast_with(
+    isa: Isa,
+    scene: &RevolutionScene,
+    rig: &SensorRig,
+    k: i64,
+    timing: Timing,
+    seed: u64,
+    mut buffer: Vec<Point>,
+) -> Result<Scan, CastError> {
     assert!(Isa::available().contains(&isa), "{isa:?} is not available on this CPU");
     let spec = &rig.spec;
     let rings = Rings::new(&spec.elevations);
@@ -64,7 +79,12 @@ pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, tim
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| {
-                let mut scratch = Scratch { best: Best::new(n), stage: vec![MaybeUninit::uninit(); n], mesh: MeshScratch::new(isa == Isa::V4), finish: Finish::new(n) };
+                let mut scratch = Scratch {
+                    best: Best::new(n),
+                    stage: vec![MaybeUninit::uninit(); n],
+                    mesh: MeshScratch::new(isa == Isa::V4),
+                    finish: Finish::new(n),
+                };
                 let mut own = vec![MaybeUninit::<Point>::uninit(); COLUMNS_PER_TASK as usize * n];
                 loop {
                     let c = next.fetch_add(1, Ordering::Relaxed);
@@ -94,7 +114,9 @@ pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, tim
                         out.submit_direct(c, len);
                     } else {
                         // SAFETY: `finish` initialised the first len slots.
-                        out.submit(c, unsafe { std::slice::from_raw_parts(own.as_ptr() as *const Point, len) });
+                        out.submit(c, unsafe {
+                            std::slice::from_raw_parts(own.as_ptr() as *const Point, len)
+                        });
                     }
                 }
             });
@@ -106,7 +128,13 @@ pub fn cast_with(isa: Isa, scene: &RevolutionScene, rig: &SensorRig, k: i64, tim
     let len = out.len();
     // SAFETY: every task finished, so the first len slots hold initialised points, in order.
     unsafe { buffer.set_len(len) };
-    Ok(Scan { agent: rig.agent.clone(), revolution: k, scan_start: rig.revolution_start(k), scan_end: rig.revolution_end(k), points: buffer })
+    Ok(Scan {
+        agent: rig.agent.clone(),
+        revolution: k,
+        scan_start: rig.revolution_start(k),
+        scan_end: rig.revolution_end(k),
+        points: buffer,
+    })
 }
 
 /// Where a task's points go (straight into the scan, or the worker's own buffer, hot in
@@ -168,7 +196,15 @@ impl Finish {
     fn new(n: usize) -> Finish {
         // Whole groups of eight for the eight-wide pass.
         let g = n.div_ceil(8) * 8;
-        Finish { bits: vec![0; g], z: vec![0.0; g], keep: vec![false; n], range: vec![0.0; n], diffuse: vec![0.0; n], intensity: vec![0.0; n], object: vec![0; n] }
+        Finish {
+            bits: vec![0; g],
+            z: vec![0.0; g],
+            keep: vec![false; n],
+            range: vec![0.0; n],
+            diffuse: vec![0.0; n],
+            intensity: vec![0.0; n],
+            object: vec![0; n],
+        }
     }
 }
 
@@ -210,7 +246,13 @@ impl Isa {
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::is_x86_feature_detected as has;
-            if has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt") {
+            if has!("avx2")
+                && has!("fma")
+                && has!("bmi1")
+                && has!("bmi2")
+                && has!("lzcnt")
+                && has!("popcnt")
+            {
                 v.push(Isa::V3);
                 if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
                     v.push(Isa::V4);
@@ -241,19 +283,34 @@ impl Isa {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-unsafe fn cast_column_v3(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+unsafe fn cast_column_v3(
+    rev: &Revolution,
+    j: u32,
+    scratch: &mut Scratch,
+    w: &mut Writer,
+) -> Result<(), CastError> {
     cast_column::<false>(rev, j, scratch, w)
 }
 
 /// V3, and the measurement pass eight beams at a time with AVX-512 (`finish_avx512`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-unsafe fn cast_column_v4(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+unsafe fn cast_column_v4(
+    rev: &Revolution,
+    j: u32,
+    scratch: &mut Scratch,
+    w: &mut Writer,
+) -> Result<(), CastError> {
     cast_column::<true>(rev, j, scratch, w)
 }
 
 #[inline(always)]
-fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch, w: &mut Writer) -> Result<(), CastError> {
+fn cast_column<const WIDE: bool>(
+    rev: &Revolution,
+    j: u32,
+    scratch: &mut Scratch,
+    w: &mut Writer,
+) -> Result<(), CastError> {
     let Revolution { scene, rig, k, timing, rings, .. } = *rev;
     let spec = &rig.spec;
     let t_fire = rig.column_time(k, j);
@@ -273,7 +330,11 @@ fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch
         // A level sensor (the usual mount on flat ground): beam i climbs by its ring's sine,
         // so the ground is one multiply a beam.
         let h = gz - o[2];
-        let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.sin[..n].iter().zip(&rings.inv_sin[..n]));
+        let per_beam = best.range[..n]
+            .iter_mut()
+            .zip(&mut best.target[..n])
+            .zip(&mut best.cos[..n])
+            .zip(rings.sin[..n].iter().zip(&rings.inv_sin[..n]));
         for (((range, target), cos), (rs, inv)) in per_beam {
             let r = h * inv;
             let hit = (*rs < 0.0) & (r >= 0.0) & (r < max_range);
@@ -282,7 +343,11 @@ fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch
             *cos = -rs;
         }
     } else {
-        let per_beam = best.range[..n].iter_mut().zip(&mut best.target[..n]).zip(&mut best.cos[..n]).zip(rings.cos[..n].iter().zip(&rings.sin[..n]));
+        let per_beam = best.range[..n]
+            .iter_mut()
+            .zip(&mut best.target[..n])
+            .zip(&mut best.cos[..n])
+            .zip(rings.cos[..n].iter().zip(&rings.sin[..n]));
         for (((range, target), cos), (rc, rs)) in per_beam {
             let dz = rc * u[2] + rs * v[2];
             let r = (gz - o[2]) / dz;
@@ -306,10 +371,21 @@ fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch
         let mut k = 0;
         finish::<WIDE>(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, stage, &mut k);
         // SAFETY: `finish` initialised the first k staged slots.
-        super::output::stream(&mut w.points[w.len..w.len + k], unsafe { std::slice::from_raw_parts(stage.as_ptr() as *const Point, k) });
+        super::output::stream(&mut w.points[w.len..w.len + k], unsafe {
+            std::slice::from_raw_parts(stage.as_ptr() as *const Point, k)
+        });
         w.len += k;
     } else {
-        finish::<WIDE>(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, &mut w.points[w.len..w.len + n], &mut w.len);
+        finish::<WIDE>(
+            rev,
+            j,
+            t_fire,
+            [ca, sa],
+            &scratch.best,
+            &mut scratch.finish,
+            &mut w.points[w.len..w.len + n],
+            &mut w.len,
+        );
     }
     Ok(())
 }
@@ -319,7 +395,16 @@ fn cast_column<const WIDE: bool>(rev: &Revolution, j: u32, scratch: &mut Scratch
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
 #[inline(always)]
-fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+fn finish<const WIDE: bool>(
+    rev: &Revolution,
+    j: u32,
+    t: f64,
+    [ca, sa]: [f64; 2],
+    best: &Best,
+    f: &mut Finish,
+    dst: &mut [MaybeUninit<Point>],
+    len: &mut usize,
+) {
     #[cfg(target_arch = "x86_64")]
     if WIDE {
         // SAFETY: WIDE is only set by `cast_column_v4`, which runs where the CPU has AVX-512.
@@ -345,8 +430,15 @@ fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2]
     // every index is in range already).
     let (refl, obj) = (&looks.reflectivity[..], &looks.object[..]);
     let last = refl.len().min(obj.len()) - 1;
-    let per_beam = best.range[..n].iter().zip(&best.target[..n]).zip(&best.cos[..n]).zip(bits.iter().zip(z.iter()));
-    let out = f.keep[..n].iter_mut().zip(f.range[..n].iter_mut()).zip(f.diffuse[..n].iter_mut().zip(f.object[..n].iter_mut()));
+    let per_beam = best.range[..n]
+        .iter()
+        .zip(&best.target[..n])
+        .zip(&best.cos[..n])
+        .zip(bits.iter().zip(z.iter()));
+    let out = f.keep[..n]
+        .iter_mut()
+        .zip(f.range[..n].iter_mut())
+        .zip(f.diffuse[..n].iter_mut().zip(f.object[..n].iter_mut()));
     for ((((range, target), cos), (bits, z)), ((keep, noisy), (dif, object))) in per_beam.zip(out) {
         let hit = (target.wrapping_add(2) as usize).min(last);
         *keep = (*target != NO_HIT) & m.keeps(*range, *bits);
@@ -359,7 +451,14 @@ fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2]
     }
     let dst = &mut dst[..n];
     // Every per-beam slice cut to n: no bounds checks in the loop.
-    let (range, cos, sin, inten, object, keep) = (&f.range[..n], &rings.cos[..n], &rings.sin[..n], &f.intensity[..n], &f.object[..n], &f.keep[..n]);
+    let (range, cos, sin, inten, object, keep) = (
+        &f.range[..n],
+        &rings.cos[..n],
+        &rings.sin[..n],
+        &f.intensity[..n],
+        &f.object[..n],
+        &f.keep[..n],
+    );
     let mut k = 0;
     for i in 0..n {
         let r = range[i];
@@ -383,9 +482,23 @@ fn finish<const WIDE: bool>(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2]
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2")]
-fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Best, f: &mut Finish, dst: &mut [MaybeUninit<Point>], len: &mut usize) {
+fn finish_avx512(
+    rev: &Revolution,
+    j: u32,
+    t: f64,
+    [ca, sa]: [f64; 2],
+    best: &Best,
+    f: &mut Finish,
+    dst: &mut [MaybeUninit<Point>],
+    len: &mut usize,
+) {
     use std::arch::x86_64::*;
-    const _: () = assert!(std::mem::size_of::<Point>() == 32 && std::mem::offset_of!(Point, t) == 16 && std::mem::offset_of!(Point, ring) == 24 && std::mem::offset_of!(Point, object) == 28);
+    const _: () = assert!(
+        std::mem::size_of::<Point>() == 32
+            && std::mem::offset_of!(Point, t) == 16
+            && std::mem::offset_of!(Point, ring) == 24
+            && std::mem::offset_of!(Point, object) == 28
+    );
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let (min_range, max_range, sigma, drop_below) = m.limits();
@@ -403,7 +516,10 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
             // SAFETY: the scratch slices hold 8 * groups lanes (`Finish::new`).
             unsafe {
                 _mm512_storeu_si512(f.bits.as_mut_ptr().add(8 * g) as *mut _, bits);
-                _mm512_storeu_pd(f.z.as_mut_ptr().add(8 * g), if noise { m.normal().draw_high_avx512(bits) } else { zero });
+                _mm512_storeu_pd(
+                    f.z.as_mut_ptr().add(8 * g),
+                    if noise { m.normal().draw_high_avx512(bits) } else { zero },
+                );
             }
         }
     }
@@ -413,28 +529,56 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
         let lanes: __mmask8 = ((1u32 << (n - i0).min(8)) - 1) as u8;
         // SAFETY (loads): the masks keep every read inside the beams' slices, which hold n.
         let ld = |v: &[f64]| unsafe { _mm512_maskz_loadu_pd(lanes, v.as_ptr().add(i0)) };
-        let (range, cos, rcos, rsin) = (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin));
+        let (range, cos, rcos, rsin) =
+            (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin));
         // SAFETY: as above.
-        let target = unsafe { _mm256_maskz_loadu_epi32(lanes, best.target.as_ptr().add(i0) as *const i32) };
+        let target =
+            unsafe { _mm256_maskz_loadu_epi32(lanes, best.target.as_ptr().add(i0) as *const i32) };
         // SAFETY: as the loads above (the scratch slices hold whole groups).
-        let (bits, z) = if draws { unsafe { (_mm512_loadu_si512(f.bits.as_ptr().add(i0) as *const _), _mm512_loadu_pd(f.z.as_ptr().add(i0))) } } else { (_mm512_set1_epi64(-1), zero) };
+        let (bits, z) = if draws {
+            unsafe {
+                (
+                    _mm512_loadu_si512(f.bits.as_ptr().add(i0) as *const _),
+                    _mm512_loadu_pd(f.z.as_ptr().add(i0)),
+                )
+            }
+        } else {
+            (_mm512_set1_epi64(-1), zero)
+        };
         // What was hit, as `finish` clamps it into the tables.
-        let hit = _mm256_min_epu32(_mm256_add_epi32(target, _mm256_set1_epi32(2)), _mm256_set1_epi32(last as i32));
+        let hit = _mm256_min_epu32(
+            _mm256_add_epi32(target, _mm256_set1_epi32(2)),
+            _mm256_set1_epi32(last as i32),
+        );
         let keep = lanes
             & !_mm256_cmpeq_epu32_mask(target, _mm256_set1_epi32(super::column::NO_HIT as i32))
             & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(range, pd(min_range))
             & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(range, pd(max_range))
-            & _mm512_cmpge_epu64_mask(_mm512_and_si512(bits, _mm512_set1_epi64(0xFFFF_FFFF)), _mm512_set1_epi64(drop_below as i64));
+            & _mm512_cmpge_epu64_mask(
+                _mm512_and_si512(bits, _mm512_set1_epi64(0xFFFF_FFFF)),
+                _mm512_set1_epi64(drop_below as i64),
+            );
         let noise_m = if sigma > 0.0 { _mm512_mul_pd(pd(sigma), z) } else { zero };
         let noisy = _mm512_max_pd(_mm512_add_pd(range, noise_m), zero);
         // SAFETY: every hit index is at most `last`, inside both tables.
-        let (refl, object) = unsafe { (_mm512_i32gather_pd::<8>(hit, looks.reflectivity.as_ptr()), _mm256_i32gather_epi32::<4>(looks.object.as_ptr() as *const i32, hit)) };
+        let (refl, object) = unsafe {
+            (
+                _mm512_i32gather_pd::<8>(hit, looks.reflectivity.as_ptr()),
+                _mm256_i32gather_epi32::<4>(looks.object.as_ptr() as *const i32, hit),
+            )
+        };
         // cos.clamp(0, 1): below 0 -> 0, then above 1 -> 1 (keeps -0 as clamp does).
         let cl = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_LT_OQ>(cos, zero), cos, zero);
         let cl = _mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(cl, one), cl, one);
         let dif = _mm512_cvtpd_ps(_mm512_mul_pd(refl, cl));
         let r32 = _mm512_cvtpd_ps(range);
-        let inten = _mm256_mul_ps(dif, super::measure::exp_neg_avx2(_mm256_mul_ps(_mm256_xor_ps(r32, _mm256_set1_ps(-0.0)), _mm256_set1_ps(super::measure::INTENSITY_FALLOFF))));
+        let inten = _mm256_mul_ps(
+            dif,
+            super::measure::exp_neg_avx2(_mm256_mul_ps(
+                _mm256_xor_ps(r32, _mm256_set1_ps(-0.0)),
+                _mm256_set1_ps(super::measure::INTENSITY_FALLOFF),
+            )),
+        );
         let x = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, _mm512_mul_pd(rcos, ca8)));
         let y = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, _mm512_mul_pd(rcos, sa8)));
         let zc = _mm512_cvtpd_ps(_mm512_mul_pd(noisy, rsin));
@@ -445,7 +589,12 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
             let (a, b) = (_mm256_castps_pd(a), _mm256_castps_pd(b));
             _mm256_castpd_ps(if hi { _mm256_unpackhi_pd(a, b) } else { _mm256_unpacklo_pd(a, b) })
         };
-        let p = [cast(xy_lo, zi_lo, false), cast(xy_lo, zi_lo, true), cast(xy_hi, zi_hi, false), cast(xy_hi, zi_hi, true)];
+        let p = [
+            cast(xy_lo, zi_lo, false),
+            cast(xy_lo, zi_lo, true),
+            cast(xy_hi, zi_hi, false),
+            cast(xy_hi, zi_hi, true),
+        ];
         let heads: [__m128; 8] = [
             _mm256_castps256_ps128(p[0]),
             _mm256_castps256_ps128(p[1]),
@@ -457,9 +606,13 @@ fn finish_avx512(rev: &Revolution, j: u32, t: f64, [ca, sa]: [f64; 2], best: &Be
             _mm256_extractf128_ps::<1>(p[3]),
         ];
         // Second halves: t, then ring (u16, the padding zero) and object.
-        let ring = _mm512_add_epi64(_mm512_set1_epi64(i0 as i64), _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7));
+        let ring = _mm512_add_epi64(
+            _mm512_set1_epi64(i0 as i64),
+            _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7),
+        );
         let tail = _mm512_or_si512(ring, _mm512_slli_epi64::<32>(_mm512_cvtepu32_epi64(object)));
-        let (even, odd) = (_mm512_unpacklo_epi64(t_bits, tail), _mm512_unpackhi_epi64(t_bits, tail));
+        let (even, odd) =
+            (_mm512_unpacklo_epi64(t_bits, tail), _mm512_unpackhi_epi64(t_bits, tail));
         let tails: [__m128i; 8] = [
             _mm512_extracti32x4_epi32::<0>(even),
             _mm512_extracti32x4_epi32::<0>(odd),
@@ -500,18 +653,34 @@ mod tests {
     #[test]
     fn scan_does_not_depend_on_threads_or_a_reused_buffer() {
         let mut world = World::flat(0.0);
-        for (x, y, h) in [(-12.0, 8.0, 6.0), (15.0, 3.0, 10.0), (2.0, -14.0, 4.0), (3.0, 4.0, 1.5)] {
-            world.statics.push(StaticBlock::solid(Box3 { x, y, z: h / 2.0, l: 4.0, w: 3.0, h, yaw: 0.2 }, Surface::Building));
+        for (x, y, h) in [(-12.0, 8.0, 6.0), (15.0, 3.0, 10.0), (2.0, -14.0, 4.0), (3.0, 4.0, 1.5)]
+        {
+            world.statics.push(StaticBlock::solid(
+                Box3 { x, y, z: h / 2.0, l: 4.0, w: 3.0, h, yaw: 0.2 },
+                Surface::Building,
+            ));
         }
         let store = TrajectoryStore::new(0.05);
         let spec = SensorSpec::preset(SensorPreset::Hdl64e);
-        let rig = SensorRig { agent: "rsu".into(), kind: AgentKind::Rsu, index: 0, spec, mount: Pose::default(), mounting: Mounting::Fixed(Pose { z: 2.5, ..Default::default() }), phase: 0.0 };
+        let rig = SensorRig {
+            agent: "rsu".into(),
+            kind: AgentKind::Rsu,
+            index: 0,
+            spec,
+            mount: Pose::default(),
+            mounting: Mounting::Fixed(Pose { z: 2.5, ..Default::default() }),
+            phase: 0.0,
+        };
         let cast = |threads: usize, buffer: Vec<crate::lidar::scan::Point>| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| crate::lidar::cast_into(&world, &store, &rig, 3, Timing::Exact, 11, buffer).unwrap())
+            pool.install(|| {
+                crate::lidar::cast_into(&world, &store, &rig, 3, Timing::Exact, 11, buffer).unwrap()
+            })
         };
         let one = cast(1, Vec::new());
-        assert!(one.points.len() > 50_000 && one.points.len() < 64 * rig.spec.azimuth_steps as usize);
+        assert!(
+            one.points.len() > 50_000 && one.points.len() < 64 * rig.spec.azimuth_steps as usize
+        );
         for threads in [2, 3, 7] {
             assert_eq!(cast(threads, Vec::new()), one, "{threads} threads");
             // A buffer full of stale points (this scan's, reversed).

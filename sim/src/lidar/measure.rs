@@ -43,7 +43,13 @@ impl Measurement {
         while x < 1 << 32 && unit(x) < p {
             x += 1;
         }
-        Measurement { min_range: spec.min_range, max_range: spec.max_range, range_noise: spec.range_noise, drop_below: x, normal: rng::FastNormal::default() }
+        Measurement {
+            min_range: spec.min_range,
+            max_range: spec.max_range,
+            range_noise: spec.range_noise,
+            drop_below: x,
+            normal: rng::FastNormal::default(),
+        }
     }
 
     /// Turn a beam's hit into a point; `dir` is the beam's unit direction in the sensor frame and
@@ -58,7 +64,10 @@ impl Measurement {
         let r = self.noisy_range(h.range, self.noise_draw(bits));
         Some(Point {
             xyz: [(r * dir[0]) as f32, (r * dir[1]) as f32, (r * dir[2]) as f32],
-            intensity: intensity(diffuse(h.surface.reflectivity(), h.cos_incidence), h.range as f32),
+            intensity: intensity(
+                diffuse(h.surface.reflectivity(), h.cos_incidence),
+                h.range as f32,
+            ),
             t,
             ring: ring as u16,
             object: h.object,
@@ -68,7 +77,9 @@ impl Measurement {
     /// Whether a hit at `range` returns (range limits, then the ray's dropout draw).
     #[inline]
     pub fn keeps(&self, range: f64, bits: u64) -> bool {
-        (range >= self.min_range) & (range <= self.max_range) & ((bits & 0xFFFF_FFFF) >= self.drop_below)
+        (range >= self.min_range)
+            & (range <= self.max_range)
+            & ((bits & 0xFFFF_FFFF) >= self.drop_below)
     }
 
     /// Whether any ray's draw matters (noise or dropout): else a hit in range always returns,
@@ -127,7 +138,8 @@ pub fn exp_neg(x: f32) -> f32 {
     let k = t - SHIFT;
     let r = (x - k * LN2_HI) - k * LN2_LO;
     let r2 = r * r;
-    let p = ((1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0))) + (r2 * r2) * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0));
+    let p = ((1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0)))
+        + (r2 * r2) * ((1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0));
     // 2^k from k's low bits: (k + 127) << 23 is the exponent field.
     p * f32::from_bits(t.to_bits().wrapping_add(127) << 23)
 }
@@ -142,14 +154,19 @@ pub fn exp_neg_avx2(x: std::arch::x86_64::__m256) -> std::arch::x86_64::__m256 {
     const LN2_LO: f32 = 1.428_606_8e-6;
     const SHIFT: f32 = 12_582_912.0;
     let c = _mm256_set1_ps;
-    let (add, sub, mul) = (|a, b| _mm256_add_ps(a, b), |a, b| _mm256_sub_ps(a, b), |a, b| _mm256_mul_ps(a, b));
+    let (add, sub, mul) =
+        (|a, b| _mm256_add_ps(a, b), |a, b| _mm256_sub_ps(a, b), |a, b| _mm256_mul_ps(a, b));
     let x = _mm256_max_ps(x, c(-87.0));
     let t = add(mul(x, c(std::f32::consts::LOG2_E)), c(SHIFT));
     let k = sub(t, c(SHIFT));
     let r = sub(sub(x, mul(k, c(LN2_HI))), mul(k, c(LN2_LO)));
     let r2 = mul(r, r);
-    let p = add(add(add(c(1.0), r), mul(r2, add(c(0.5), mul(r, c(1.0 / 6.0))))), mul(mul(r2, r2), add(add(c(1.0 / 24.0), mul(r, c(1.0 / 120.0))), mul(r2, c(1.0 / 720.0)))));
-    let scale = _mm256_slli_epi32::<23>(_mm256_add_epi32(_mm256_castps_si256(t), _mm256_set1_epi32(127)));
+    let p = add(
+        add(add(c(1.0), r), mul(r2, add(c(0.5), mul(r, c(1.0 / 6.0))))),
+        mul(mul(r2, r2), add(add(c(1.0 / 24.0), mul(r, c(1.0 / 120.0))), mul(r2, c(1.0 / 720.0)))),
+    );
+    let scale =
+        _mm256_slli_epi32::<23>(_mm256_add_epi32(_mm256_castps_si256(t), _mm256_set1_epi32(127)));
     mul(p, _mm256_castsi256_ps(scale))
 }
 
@@ -167,7 +184,11 @@ mod tests {
     use crate::scenario::{SensorOverrides, SensorPreset};
 
     fn model(dropout: f64, noise: f64) -> Measurement {
-        let o = SensorOverrides { dropout: Some(dropout), range_noise: Some(noise), ..Default::default() };
+        let o = SensorOverrides {
+            dropout: Some(dropout),
+            range_noise: Some(noise),
+            ..Default::default()
+        };
         Measurement::new(&SensorSpec::preset(SensorPreset::Hdl64e).with_overrides(&o).unwrap())
     }
 
@@ -189,13 +210,18 @@ mod tests {
         if !is_x86_feature_detected!("avx2") {
             return;
         }
-        let xs: Vec<f32> = (0..80_000).map(|k| -(k as f32) * 0.0013).chain([0.0, -0.0, -86.9, -87.0, -87.1, -1e6, f32::MIN]).collect();
+        let xs: Vec<f32> = (0..80_000)
+            .map(|k| -(k as f32) * 0.0013)
+            .chain([0.0, -0.0, -86.9, -87.0, -87.1, -1e6, f32::MIN])
+            .collect();
         for c in xs.chunks(8) {
             let mut a = [0.0f32; 8];
             a[..c.len()].copy_from_slice(c);
             let mut got = [0.0f32; 8];
             // SAFETY: the CPU has AVX2 (checked); the arrays hold 8 lanes.
-            unsafe { _mm256_storeu_ps(got.as_mut_ptr(), exp_neg_avx2(_mm256_loadu_ps(a.as_ptr()))) };
+            unsafe {
+                _mm256_storeu_ps(got.as_mut_ptr(), exp_neg_avx2(_mm256_loadu_ps(a.as_ptr())))
+            };
             for l in 0..8 {
                 assert_eq!(got[l].to_bits(), exp_neg(a[l]).to_bits(), "{}", a[l]);
             }

@@ -35,7 +35,10 @@ impl Scratch {
     /// Eight at a time where `wide` and the CPU has AVX-512 (F, DQ, VL).
     pub fn new(wide: bool) -> Scratch {
         #[cfg(target_arch = "x86_64")]
-        let wide = wide && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512dq") && std::arch::is_x86_feature_detected!("avx512vl");
+        let wide = wide
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl");
         #[cfg(not(target_arch = "x86_64"))]
         let wide = false;
         Scratch { play: Vec::new(), wide }
@@ -58,7 +61,16 @@ const CHUNK: usize = 32;
 /// beyond where any beam can still find a nearer one.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: f64, s1: f64, beams: &mut [Beam], scratch: &mut Scratch) {
+pub fn column_mesh(
+    index: &MeshIndex,
+    b: &Box3,
+    ol: [f64; 3],
+    hl: [f64; 3],
+    s0: f64,
+    s1: f64,
+    beams: &mut [Beam],
+    scratch: &mut Scratch,
+) {
     if beams.is_empty() {
         return;
     }
@@ -82,7 +94,8 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         let start = hi(ta, (chunk[0].key as f64 - index.turn - q_along) * inv_len - 1e-9);
         // How far (horizontally) the beams still in play can find a nearer surface, and the
         // least and greatest tan among them: a beam whose best hit is nearer is done.
-        let (mut reach, mut tan_lo, mut tan_hi) = (f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut reach, mut tan_lo, mut tan_hi) =
+            (f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         scratch.play.clear();
         for (i, b) in beams.iter().enumerate() {
             let r = lo(b.best * b.cos, s1);
@@ -96,7 +109,19 @@ pub fn column_mesh(index: &MeshIndex, b: &Box3, ol: [f64; 3], hl: [f64; 3], s0: 
         if !(reach >= start) {
             return;
         }
-        let test = PlaneTest { normal: trace.normal, offset: trace.offset, dir: trace.dir, q_along, inv_len, height: s[2], centre_z: ol[2], start, reach, tan_lo, tan_hi };
+        let test = PlaneTest {
+            normal: trace.normal,
+            offset: trace.offset,
+            dir: trace.dir,
+            q_along,
+            inv_len,
+            height: s[2],
+            centre_z: ol[2],
+            start,
+            reach,
+            tan_lo,
+            tan_hi,
+        };
         #[cfg(target_arch = "x86_64")]
         if scratch.wide {
             // SAFETY: `wide` is only set where the CPU has AVX-512 F, DQ and VL (`Scratch::new`).
@@ -157,12 +182,17 @@ impl PlaneTest {
         for l in chunk {
             let v = &tris[l.tri as usize];
             let d = v.map(|v| self.normal[0] * v[0] + self.normal[1] * v[1] - self.offset);
-            let t = v.map(|v| (self.dir[0] * v[0] + self.dir[1] * v[1] - self.q_along) * self.inv_len);
+            let t =
+                v.map(|v| (self.dir[0] * v[0] + self.dir[1] * v[1] - self.q_along) * self.inv_len);
             let z = v.map(|v| v[2] * self.height - self.centre_z);
             let straddles = (lo(lo(d[0], d[1]), d[2]) <= 0.0) & (hi(hi(d[0], d[1]), d[2]) >= 0.0);
-            let (t0, t1) = (hi(lo(lo(t[0], t[1]), t[2]), self.start) - 1e-9, lo(hi(hi(t[0], t[1]), t[2]), self.reach) + 1e-9);
+            let (t0, t1) = (
+                hi(lo(lo(t[0], t[1]), t[2]), self.start) - 1e-9,
+                lo(hi(hi(t[0], t[1]), t[2]), self.reach) + 1e-9,
+            );
             let (z0, z1) = (lo(lo(z[0], z[1]), z[2]), hi(hi(z[0], z[1]), z[2]));
-            let (fan_lo, fan_hi) = (lo(t0 * self.tan_lo, t1 * self.tan_lo), hi(t0 * self.tan_hi, t1 * self.tan_hi));
+            let (fan_lo, fan_hi) =
+                (lo(t0 * self.tan_lo, t1 * self.tan_lo), hi(t0 * self.tan_hi, t1 * self.tan_hi));
             let slack = 1e-9 * (1.0 + hi(z0.abs(), z1.abs()));
             if straddles & (t0 <= t1) & (z1 >= fan_lo - slack) & (z0 <= fan_hi + slack) {
                 out.push(l.tri, d, t, z);
@@ -176,12 +206,16 @@ impl PlaneTest {
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
     unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
         use std::arch::x86_64::*;
-        const _: () = assert!(std::mem::size_of::<Listing>() == 8 && std::mem::size_of::<[[f64; 3]; 3]>() == 72);
+        const _: () = assert!(
+            std::mem::size_of::<Listing>() == 8 && std::mem::size_of::<[[f64; 3]; 3]>() == 72
+        );
         let set = _mm512_set1_pd;
         let (n0, n1, off) = (set(self.normal[0]), set(self.normal[1]), set(self.offset));
-        let (d0, d1, qa, inv) = (set(self.dir[0]), set(self.dir[1]), set(self.q_along), set(self.inv_len));
+        let (d0, d1, qa, inv) =
+            (set(self.dir[0]), set(self.dir[1]), set(self.q_along), set(self.inv_len));
         let (hz, cz) = (set(self.height), set(self.centre_z));
-        let (start, reach, tlo, thi) = (set(self.start), set(self.reach), set(self.tan_lo), set(self.tan_hi));
+        let (start, reach, tlo, thi) =
+            (set(self.start), set(self.reach), set(self.tan_lo), set(self.tan_hi));
         let (eps, one, zero) = (set(1e-9), set(1.0), _mm512_setzero_pd());
         let base = tris.as_ptr() as *const f64;
         out.n = 0;
@@ -193,19 +227,44 @@ impl PlaneTest {
             let tri = _mm512_cvtepi64_epi32(raw);
             let idx = _mm256_mullo_epi32(tri, _mm256_set1_epi32(9));
             // SAFETY: every unmasked index is a triangle of `tris` (listings index the mesh).
-            let at = |c: i32| unsafe { _mm512_mask_i32gather_pd::<8>(zero, lanes, _mm256_add_epi32(idx, _mm256_set1_epi32(c)), base) };
+            let at = |c: i32| unsafe {
+                _mm512_mask_i32gather_pd::<8>(
+                    zero,
+                    lanes,
+                    _mm256_add_epi32(idx, _mm256_set1_epi32(c)),
+                    base,
+                )
+            };
             let (x, y, zv) = ([at(0), at(3), at(6)], [at(1), at(4), at(7)], [at(2), at(5), at(8)]);
-            let d: [__m512d; 3] = std::array::from_fn(|i| _mm512_sub_pd(_mm512_add_pd(_mm512_mul_pd(n0, x[i]), _mm512_mul_pd(n1, y[i])), off));
-            let t: [__m512d; 3] = std::array::from_fn(|i| _mm512_mul_pd(_mm512_sub_pd(_mm512_add_pd(_mm512_mul_pd(d0, x[i]), _mm512_mul_pd(d1, y[i])), qa), inv));
-            let z: [__m512d; 3] = std::array::from_fn(|i| _mm512_sub_pd(_mm512_mul_pd(zv[i], hz), cz));
-            let (mn, mx) = (|a: &[__m512d; 3]| _mm512_min_pd(_mm512_min_pd(a[0], a[1]), a[2]), |a: &[__m512d; 3]| _mm512_max_pd(_mm512_max_pd(a[0], a[1]), a[2]));
-            let straddles = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(mn(&d), zero) & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(mx(&d), zero);
+            let d: [__m512d; 3] = std::array::from_fn(|i| {
+                _mm512_sub_pd(_mm512_add_pd(_mm512_mul_pd(n0, x[i]), _mm512_mul_pd(n1, y[i])), off)
+            });
+            let t: [__m512d; 3] = std::array::from_fn(|i| {
+                _mm512_mul_pd(
+                    _mm512_sub_pd(
+                        _mm512_add_pd(_mm512_mul_pd(d0, x[i]), _mm512_mul_pd(d1, y[i])),
+                        qa,
+                    ),
+                    inv,
+                )
+            });
+            let z: [__m512d; 3] =
+                std::array::from_fn(|i| _mm512_sub_pd(_mm512_mul_pd(zv[i], hz), cz));
+            let (mn, mx) = (
+                |a: &[__m512d; 3]| _mm512_min_pd(_mm512_min_pd(a[0], a[1]), a[2]),
+                |a: &[__m512d; 3]| _mm512_max_pd(_mm512_max_pd(a[0], a[1]), a[2]),
+            );
+            let straddles = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(mn(&d), zero)
+                & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(mx(&d), zero);
             let t0 = _mm512_sub_pd(_mm512_max_pd(mn(&t), start), eps);
             let t1 = _mm512_add_pd(_mm512_min_pd(mx(&t), reach), eps);
             let (z0, z1) = (mn(&z), mx(&z));
             let fan_lo = _mm512_min_pd(_mm512_mul_pd(t0, tlo), _mm512_mul_pd(t1, tlo));
             let fan_hi = _mm512_max_pd(_mm512_mul_pd(t0, thi), _mm512_mul_pd(t1, thi));
-            let slack = _mm512_mul_pd(eps, _mm512_add_pd(one, _mm512_max_pd(_mm512_abs_pd(z0), _mm512_abs_pd(z1))));
+            let slack = _mm512_mul_pd(
+                eps,
+                _mm512_add_pd(one, _mm512_max_pd(_mm512_abs_pd(z0), _mm512_abs_pd(z1))),
+            );
             // Which side of the plane each vertex lies on (d >= 0), and the vertex alone on
             // its side (`Segments::push`'s choice, by masks).
             let side = d.map(|v| _mm512_cmp_pd_mask::<_CMP_GE_OQ>(v, zero));
@@ -223,7 +282,9 @@ impl PlaneTest {
                 continue;
             }
             // lone, and the other two (p, q) = (1, 2), (0, 2) or (0, 1).
-            let pick_l = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone0, _mm512_mask_blend_pd(lone1, v[2], v[1]), v[0]);
+            let pick_l = |v: &[__m512d; 3]| {
+                _mm512_mask_blend_pd(lone0, _mm512_mask_blend_pd(lone1, v[2], v[1]), v[0])
+            };
             let pick_p = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone0, v[0], v[1]);
             let pick_q = |v: &[__m512d; 3]| _mm512_mask_blend_pd(lone2, v[2], v[1]);
             let side_l = (lone0 & side[0]) | (lone1 & side[1]) | (lone2 & side[2]);
@@ -231,7 +292,11 @@ impl PlaneTest {
             let (dl, tl, zl) = (_mm512_mul_pd(pick_l(&d), sign), pick_l(&t), pick_l(&z));
             let end = |dk: __m512d, tk: __m512d, zk: __m512d| {
                 let dk = _mm512_mul_pd(dk, sign);
-                [_mm512_sub_pd(_mm512_mul_pd(dl, tk), _mm512_mul_pd(dk, tl)), _mm512_sub_pd(_mm512_mul_pd(dl, zk), _mm512_mul_pd(dk, zl)), _mm512_sub_pd(dl, dk)]
+                [
+                    _mm512_sub_pd(_mm512_mul_pd(dl, tk), _mm512_mul_pd(dk, tl)),
+                    _mm512_sub_pd(_mm512_mul_pd(dl, zk), _mm512_mul_pd(dk, zl)),
+                    _mm512_sub_pd(dl, dk),
+                ]
             };
             let ea = end(pick_p(&d), pick_p(&t), pick_p(&z));
             let ec = end(pick_q(&d), pick_q(&t), pick_q(&z));
@@ -250,7 +315,11 @@ impl PlaneTest {
                 _mm512_mask_compressstoreu_pd(out.d1.as_mut_ptr().add(n), keep, dv[1]);
                 _mm512_mask_compressstoreu_pd(out.scale.as_mut_ptr().add(n), keep, scale);
                 _mm512_mask_compressstoreu_pd(out.cross.as_mut_ptr().add(n), keep, cross);
-                _mm256_mask_compressstoreu_epi32(out.tri.as_mut_ptr().add(n) as *mut i32, keep, tri);
+                _mm256_mask_compressstoreu_epi32(
+                    out.tri.as_mut_ptr().add(n) as *mut i32,
+                    keep,
+                    tri,
+                );
             }
             out.n = n + keep.count_ones() as usize;
         }
@@ -268,7 +337,13 @@ impl Segments {
             return;
         }
         // The vertex alone on its side, and the other two: the plane cuts the edges from it.
-        let lone = if side[0] == side[1] { 2 } else if side[0] == side[2] { 1 } else { 0 };
+        let lone = if side[0] == side[1] {
+            2
+        } else if side[0] == side[2] {
+            1
+        } else {
+            0
+        };
         let (p, q) = [(1, 2), (0, 2), (0, 1)][lone];
         let sign = if side[lone] { 1.0 } else { -1.0 };
         // End e = (X, Z) / W with W = |d_lone - d_other| > 0.
@@ -303,9 +378,16 @@ impl Segments {
                 let den = beam.cos * self.d1[s] - beam.sin * self.d0[s];
                 let num = self.a0[s] * beam.sin - self.a1[s] * beam.cos;
                 // With den's sign folded in: u in [-slack, 1 + slack], range in (0, best].
-                let (den, num, cross) = if den < 0.0 { (-den, -num, -self.cross[s]) } else { (den, num, self.cross[s]) };
+                let (den, num, cross) = if den < 0.0 {
+                    (-den, -num, -self.cross[s])
+                } else {
+                    (den, num, self.cross[s])
+                };
                 let scaled = self.scale[s] * den;
-                let inside = (num >= -SEGMENT_SLACK * den) & (num <= (1.0 + SEGMENT_SLACK) * den) & (cross > 0.0) & (den > 0.0);
+                let inside = (num >= -SEGMENT_SLACK * den)
+                    & (num <= (1.0 + SEGMENT_SLACK) * den)
+                    & (cross > 0.0)
+                    & (den > 0.0);
                 if inside & (cross <= beam.best * scaled * (1.0 + 1e-12)) {
                     beam.take(cross / scaled, self.tri[s]);
                 }
@@ -319,14 +401,22 @@ impl Segments {
     unsafe fn cut_avx512(&self, play: &[u32], beams: &mut [Beam]) {
         use std::arch::x86_64::*;
         let set = _mm512_set1_pd;
-        let (zero, lo_slack, hi_slack, tie) = (_mm512_setzero_pd(), set(-SEGMENT_SLACK), set(1.0 + SEGMENT_SLACK), set(1.0 + 1e-12));
+        let (zero, lo_slack, hi_slack, tie) =
+            (_mm512_setzero_pd(), set(-SEGMENT_SLACK), set(1.0 + SEGMENT_SLACK), set(1.0 + 1e-12));
         let mut g = 0;
         while g < self.n {
             let lanes: __mmask8 = ((1u32 << (self.n - g).min(8)) - 1) as u8;
             // SAFETY: g + 8 <= CHUNK (n <= CHUNK, g a multiple of 8 below n); lanes past n are
             // masked off.
             let load = |a: &[f64; CHUNK]| unsafe { _mm512_loadu_pd(a.as_ptr().add(g)) };
-            let (a0, a1, d0, d1, scale, cross) = (load(&self.a0), load(&self.a1), load(&self.d0), load(&self.d1), load(&self.scale), load(&self.cross));
+            let (a0, a1, d0, d1, scale, cross) = (
+                load(&self.a0),
+                load(&self.a1),
+                load(&self.d0),
+                load(&self.d1),
+                load(&self.scale),
+                load(&self.cross),
+            );
             for &i in play {
                 let beam = &mut beams[i as usize];
                 let (c, s) = (set(beam.cos), set(beam.sin));
@@ -343,7 +433,10 @@ impl Segments {
                     & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(num, _mm512_mul_pd(hi_slack, den))
                     & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(cr, zero)
                     & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(den, zero)
-                    & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(cr, _mm512_mul_pd(_mm512_mul_pd(set(beam.best), scaled), tie));
+                    & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(
+                        cr,
+                        _mm512_mul_pd(_mm512_mul_pd(set(beam.best), scaled), tie),
+                    );
                 if pass == 0 {
                     continue;
                 }
@@ -367,7 +460,8 @@ impl Beam {
     /// triangle index; a surface other than this mesh keeps a tie).
     #[inline(always)]
     fn take(&mut self, range: f64, t: u32) {
-        let nearer = (range < self.best) | ((range == self.best) & (self.triangle != NO_TRIANGLE) & (t < self.triangle));
+        let nearer = (range < self.best)
+            | ((range == self.best) & (self.triangle != NO_TRIANGLE) & (t < self.triangle));
         if range > 0.0 && nearer {
             self.best = range;
             self.triangle = t;
@@ -379,12 +473,20 @@ impl Beam {
 /// `f64::min`/`max` also order NaN.
 #[inline(always)]
 fn lo(a: f64, b: f64) -> f64 {
-    if a < b { a } else { b }
+    if a < b {
+        a
+    } else {
+        b
+    }
 }
 
 #[inline(always)]
 fn hi(a: f64, b: f64) -> f64 {
-    if a > b { a } else { b }
+    if a > b {
+        a
+    } else {
+        b
+    }
 }
 
 /// |cos| of the incidence of a beam (local direction `d`) on triangle `t` of a mesh scaled to `b`.
@@ -393,12 +495,22 @@ pub fn triangle_incidence(index: &MeshIndex, t: u32, b: &Box3, d: [f64; 3]) -> f
     // Normals map with the inverse transpose of the scaling.
     let m = [n[0] / b.l, n[1] / b.w, n[2] / b.h];
     let norm = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
-    if norm > 0.0 { (m[0] * d[0] + m[1] * d[1] + m[2] * d[2]).abs() / norm } else { 1.0 }
+    if norm > 0.0 {
+        (m[0] * d[0] + m[1] * d[1] + m[2] * d[2]).abs() / norm
+    } else {
+        1.0
+    }
 }
 
 /// First hit of a local-frame ray on a unit-box mesh scaled to `b`: range and |cos incidence|.
 /// The scaling is linear, so the ray parameter is the same in the unit space.
-pub(crate) fn mesh_hit(mesh: &parry3d::shape::TriMesh, b: &Box3, o: [f64; 3], d: [f64; 3], max: f64) -> Option<(f64, f64)> {
+pub(crate) fn mesh_hit(
+    mesh: &parry3d::shape::TriMesh,
+    b: &Box3,
+    o: [f64; 3],
+    d: [f64; 3],
+    max: f64,
+) -> Option<(f64, f64)> {
     let hit = mesh.cast_local_ray_and_get_normal(&unit_ray(b, o, d), max as f32, false)?;
     Some(scaled_hit(b, d, &hit))
 }
@@ -418,7 +530,8 @@ fn scaled_hit(b: &Box3, d: [f64; 3], hit: &parry3d::query::RayIntersection) -> (
     // Normals map with the inverse transpose of the scaling.
     let nl = [hit.normal.x as f64 / s[0], hit.normal.y as f64 / s[1], hit.normal.z as f64 / s[2]];
     let norm = (nl[0] * nl[0] + nl[1] * nl[1] + nl[2] * nl[2]).sqrt();
-    let cos = if norm > 0.0 { (nl[0] * d[0] + nl[1] * d[1] + nl[2] * d[2]).abs() / norm } else { 1.0 };
+    let cos =
+        if norm > 0.0 { (nl[0] * d[0] + nl[1] * d[1] + nl[2] * d[2]).abs() / norm } else { 1.0 };
     (hit.time_of_impact as f64, cos)
 }
 
@@ -440,7 +553,8 @@ mod tests {
         for i in 0..rings {
             for k in 0..segments {
                 let v = |i: usize, k: usize| i * segments + k % segments + 1;
-                s += &format!("f {} {} {} {}\n", v(i, k), v(i, k + 1), v(i + 1, k + 1), v(i + 1, k));
+                s +=
+                    &format!("f {} {} {} {}\n", v(i, k), v(i, k + 1), v(i + 1, k + 1), v(i + 1, k));
             }
         }
         s
@@ -461,21 +575,58 @@ mod tests {
                 let mut beams: Vec<Beam> = (0..64)
                     .map(|i| {
                         let (sin, cos) = (-25.0 + 27.0 * i as f64 / 63.0f64).to_radians().sin_cos();
-                        Beam { ring: i, tan: sin / cos, cos, sin, best: 100.0, triangle: NO_TRIANGLE }
+                        Beam {
+                            ring: i,
+                            tan: sin / cos,
+                            cos,
+                            sin,
+                            best: 100.0,
+                            triangle: NO_TRIANGLE,
+                        }
                     })
                     .collect();
                 // The eight-wide plane test (where the CPU has it) finds the same, bit for bit.
                 let mut wide = beams.clone();
-                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut beams, &mut Scratch::new(false));
-                column_mesh(&model.index, &b, ol, hl, f64::NEG_INFINITY, 100.0, &mut wide, &mut Scratch::new(true));
-                assert!(beams.iter().zip(&wide).all(|(a, w)| a.best.to_bits() == w.best.to_bits() && a.triangle == w.triangle), "azimuth {az}");
+                column_mesh(
+                    &model.index,
+                    &b,
+                    ol,
+                    hl,
+                    f64::NEG_INFINITY,
+                    100.0,
+                    &mut beams,
+                    &mut Scratch::new(false),
+                );
+                column_mesh(
+                    &model.index,
+                    &b,
+                    ol,
+                    hl,
+                    f64::NEG_INFINITY,
+                    100.0,
+                    &mut wide,
+                    &mut Scratch::new(true),
+                );
+                assert!(
+                    beams
+                        .iter()
+                        .zip(&wide)
+                        .all(|(a, w)| a.best.to_bits() == w.best.to_bits()
+                            && a.triangle == w.triangle),
+                    "azimuth {az}"
+                );
                 for e in &beams {
                     let d = [e.cos * hl[0], e.cos * hl[1], e.sin];
                     let want = mesh_hit(&model.mesh, &b, ol, d, 100.0);
-                    let got = (e.triangle != NO_TRIANGLE).then(|| (e.best, triangle_incidence(&model.index, e.triangle, &b, d)));
+                    let got = (e.triangle != NO_TRIANGLE)
+                        .then(|| (e.best, triangle_incidence(&model.index, e.triangle, &b, d)));
                     match (got, want) {
                         (Some(g), Some(w)) => {
-                            assert!((g.0 - w.0).abs() < 1e-4 && (g.1 - w.1).abs() < 1e-3, "azimuth {az}, ring {}: {g:?} vs {w:?}", e.ring);
+                            assert!(
+                                (g.0 - w.0).abs() < 1e-4 && (g.1 - w.1).abs() < 1e-3,
+                                "azimuth {az}, ring {}: {g:?} vs {w:?}",
+                                e.ring
+                            );
                             hits += 1;
                         }
                         (None, None) => {}

@@ -58,13 +58,28 @@ pub fn pose_time(timing: Timing, rig: &SensorRig, k: i64, j: u32) -> f64 {
 }
 
 /// Cast revolution `k` of `rig` with the fast caster.
-pub fn cast(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, timing: Timing, seed: u64) -> Result<Scan, CastError> {
+pub fn cast(
+    world: &World,
+    store: &TrajectoryStore,
+    rig: &SensorRig,
+    k: i64,
+    timing: Timing,
+    seed: u64,
+) -> Result<Scan, CastError> {
     cast_into(world, store, rig, k, timing, seed, Vec::new())
 }
 
 /// `cast`, reusing `buffer`'s memory for the points (e.g. a finished scan's `points`): no
 /// fresh pages to fault in for every revolution.
-pub fn cast_into(world: &World, store: &TrajectoryStore, rig: &SensorRig, k: i64, timing: Timing, seed: u64, buffer: Vec<scan::Point>) -> Result<Scan, CastError> {
+pub fn cast_into(
+    world: &World,
+    store: &TrajectoryStore,
+    rig: &SensorRig,
+    k: i64,
+    timing: Timing,
+    seed: u64,
+    buffer: Vec<scan::Point>,
+) -> Result<Scan, CastError> {
     let scene = scene::RevolutionScene::new(world, store, rig, k);
     caster::cast(&scene, rig, k, timing, seed, buffer)
 }

@@ -49,7 +49,12 @@ impl Ordered {
         buffer.clear();
         buffer.reserve(tasks * per_task);
         let base = buffer.spare_capacity_mut().as_mut_ptr();
-        Ordered { base, per_task, tasks, state: Mutex::new(State { done: vec![None; tasks], next: 0, len: 0, direct: None }) }
+        Ordered {
+            base,
+            per_task,
+            tasks,
+            state: Mutex::new(State { done: vec![None; tasks], next: 0, len: 0, direct: None }),
+        }
     }
 
     /// Where task c (not yet submitted) writes: straight into the scan when tasks `0..c` are
@@ -57,7 +62,10 @@ impl Ordered {
     /// finished with `submit`.
     pub fn claim(&self, c: usize) -> Destination<'_> {
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        assert!(c < self.tasks && s.done[c].is_none() && c >= s.next && s.direct.is_none_or(|d| d != c), "task {c} claimed after it finished");
+        assert!(
+            c < self.tasks && s.done[c].is_none() && c >= s.next && s.direct.is_none_or(|d| d != c),
+            "task {c} claimed after it finished"
+        );
         if s.next != c {
             return Destination::Own;
         }
@@ -66,7 +74,9 @@ impl Ordered {
         // only slots of moved tasks and of task c; `next` stays at c until c submits, so no
         // move lands there meanwhile, and every other running task c' > c writes only its own
         // slots, from (c + 1) * per_task >= len + per_task.
-        Destination::Direct(unsafe { std::slice::from_raw_parts_mut(self.base.add(s.len), self.per_task) })
+        Destination::Direct(unsafe {
+            std::slice::from_raw_parts_mut(self.base.add(s.len), self.per_task)
+        })
     }
 
     /// Task c, which `claim` sent straight into the scan, wrote its first `n` slots.
@@ -88,12 +98,21 @@ impl Ordered {
         assert!(c < self.tasks && points.len() <= self.per_task);
         let n = points.len();
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
-        assert!(s.done[c].is_none() && c >= s.next && s.direct != Some(c), "task {c} submitted twice");
+        assert!(
+            s.done[c].is_none() && c >= s.next && s.direct != Some(c),
+            "task {c} submitted twice"
+        );
         let at = if s.next == c { s.len } else { c * self.per_task };
         // SAFETY: [at, at + n) lies in the capacity and holds only slots of moved tasks and of
         // task c (at <= c * per_task, n <= per_task): no other task writes there, and no
         // moved point lies at or beyond s.len. The source is another buffer.
-        unsafe { std::ptr::copy_nonoverlapping(points.as_ptr() as *const MaybeUninit<Point>, self.base.add(at), n) };
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                points.as_ptr() as *const MaybeUninit<Point>,
+                self.base.add(at),
+                n,
+            )
+        };
         if s.next == c {
             s.len += n;
             s.next += 1;
@@ -166,11 +185,24 @@ pub fn fence() {
 mod tests {
     use super::*;
 
-    fn submit_in(order: &[usize], tasks: usize, per: usize, count: impl Fn(usize) -> usize) -> Vec<(f32, f32)> {
+    fn submit_in(
+        order: &[usize],
+        tasks: usize,
+        per: usize,
+        count: impl Fn(usize) -> usize,
+    ) -> Vec<(f32, f32)> {
         let mut buf = Vec::new();
         let out = Ordered::new(&mut buf, tasks, per);
         for &c in order {
-            let pts: Vec<Point> = (0..count(c)).map(|k| Point { xyz: [c as f32, k as f32, 0.0], intensity: 0.0, t: 0.0, ring: 0, object: 0 }).collect();
+            let pts: Vec<Point> = (0..count(c))
+                .map(|k| Point {
+                    xyz: [c as f32, k as f32, 0.0],
+                    intensity: 0.0,
+                    t: 0.0,
+                    ring: 0,
+                    object: 0,
+                })
+                .collect();
             out.submit(c, &pts);
         }
         let len = out.len();
@@ -182,13 +214,15 @@ mod tests {
     fn points_come_out_in_task_order_whatever_order_tasks_finish() {
         let (tasks, per) = (9, 5);
         let count = |c: usize| c % 4 + (c == 8) as usize;
-        let want: Vec<(f32, f32)> = (0..tasks).flat_map(|c| (0..count(c)).map(move |k| (c as f32, k as f32))).collect();
+        let want: Vec<(f32, f32)> =
+            (0..tasks).flat_map(|c| (0..count(c)).map(move |k| (c as f32, k as f32))).collect();
         // Out of order (copies into own slots, moves later), in order (straight to the final
         // place), reversed, and full tasks.
         assert_eq!(submit_in(&[4, 0, 8, 1, 2, 7, 3, 6, 5], tasks, per, count), want);
         assert_eq!(submit_in(&(0..tasks).collect::<Vec<_>>(), tasks, per, count), want);
         assert_eq!(submit_in(&(0..tasks).rev().collect::<Vec<_>>(), tasks, per, count), want);
-        let full: Vec<(f32, f32)> = (0..tasks).flat_map(|c| (0..per).map(move |k| (c as f32, k as f32))).collect();
+        let full: Vec<(f32, f32)> =
+            (0..tasks).flat_map(|c| (0..per).map(move |k| (c as f32, k as f32))).collect();
         assert_eq!(submit_in(&[1, 0, 3, 2, 5, 4, 8, 7, 6], tasks, per, |_| per), full);
     }
 
@@ -199,7 +233,17 @@ mod tests {
     fn direct_and_buffered_tasks_interleave_in_order() {
         let (tasks, per) = (6, 4);
         let count = |c: usize| [4, 1, 0, 3, 4, 2][c];
-        let pts = |c: usize| (0..count(c)).map(|k| Point { xyz: [c as f32, k as f32, 0.0], intensity: 0.0, t: 0.0, ring: 0, object: 0 }).collect::<Vec<_>>();
+        let pts = |c: usize| {
+            (0..count(c))
+                .map(|k| Point {
+                    xyz: [c as f32, k as f32, 0.0],
+                    intensity: 0.0,
+                    t: 0.0,
+                    ring: 0,
+                    object: 0,
+                })
+                .collect::<Vec<_>>()
+        };
         let mut buf = Vec::new();
         let out = Ordered::new(&mut buf, tasks, per);
         // Task 0 starts direct; task 1 starts while 0 runs (buffered) and finishes first.
@@ -225,7 +269,8 @@ mod tests {
         let len = out.len();
         unsafe { buf.set_len(len) };
         let got: Vec<(f32, f32)> = buf.iter().map(|p| (p.xyz[0], p.xyz[1])).collect();
-        let want: Vec<(f32, f32)> = (0..tasks).flat_map(|c| (0..count(c)).map(move |k| (c as f32, k as f32))).collect();
+        let want: Vec<(f32, f32)> =
+            (0..tasks).flat_map(|c| (0..count(c)).map(move |k| (c as f32, k as f32))).collect();
         assert_eq!(got, want);
     }
 

@@ -63,7 +63,15 @@ impl TrackWindow {
         }
         let p = interpolate(&s[i], &s[i + 1], t);
         let info = &track.info;
-        Some(Box3 { x: p.x, y: p.y, z: p.z, l: info.length, w: info.width, h: info.height, yaw: p.yaw })
+        Some(Box3 {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+            l: info.length,
+            w: info.width,
+            h: info.height,
+            yaw: p.yaw,
+        })
     }
 }
 
@@ -112,7 +120,10 @@ impl SensorPath {
                 let iso = rig.mount.isometry();
                 let t = iso.translation.vector;
                 let mount = Frame { origin: [t.x, t.y, t.z], rot: matrix(&iso) };
-                let window = store.track(id).ok().and_then(|tr| TrackWindow::new(tr, store.step_length, t0, t1));
+                let window = store
+                    .track(id)
+                    .ok()
+                    .and_then(|tr| TrackWindow::new(tr, store.step_length, t0, t1));
                 SensorPath::Carrier { id, window, mount }
             }
         }
@@ -137,7 +148,11 @@ impl SensorPath {
                 let cols = [col(0), col(1), col(2)];
                 Ok(Frame {
                     origin: [b.x + o[0], b.y + o[1], b.z - b.h / 2.0 + o[2]],
-                    rot: [[cols[0][0], cols[1][0], cols[2][0]], [cols[0][1], cols[1][1], cols[2][1]], [cols[0][2], cols[1][2], cols[2][2]]],
+                    rot: [
+                        [cols[0][0], cols[1][0], cols[2][0]],
+                        [cols[0][1], cols[1][1], cols[2][1]],
+                        [cols[0][2], cols[1][2], cols[2][2]],
+                    ],
                 })
             }
         }
@@ -157,8 +172,29 @@ mod tests {
             if (4.0..5.0).contains(&t) {
                 continue;
             }
-            let info = |id| ObjectInfo { id, name: "a".into(), class: ObjectClass::Car, vclass: "passenger".into(), type_id: "t".into(), length: 4.5, width: 1.8, height: 1.5 };
-            st.record(t, info, "a", Sample { t, x: 3.0 * t, y: (t * 0.7).sin() * 5.0, z: 0.75, yaw: crate::geometry::wrap_angle(3.0 + 0.4 * t), speed: 3.0 });
+            let info = |id| ObjectInfo {
+                id,
+                name: "a".into(),
+                class: ObjectClass::Car,
+                vclass: "passenger".into(),
+                type_id: "t".into(),
+                length: 4.5,
+                width: 1.8,
+                height: 1.5,
+            };
+            st.record(
+                t,
+                info,
+                "a",
+                Sample {
+                    t,
+                    x: 3.0 * t,
+                    y: (t * 0.7).sin() * 5.0,
+                    z: 0.75,
+                    yaw: crate::geometry::wrap_angle(3.0 + 0.4 * t),
+                    speed: 3.0,
+                },
+            );
         }
         st
     }
@@ -177,7 +213,11 @@ mod tests {
             windows += 1;
             for j in 0..=64 {
                 let t = t0 + (t1 - t0) * j as f64 / 64.0;
-                assert_eq!(w.bbox(tr, t), tr.state_at(t, st.step_length).map(|s| s.bbox), "t = {t}");
+                assert_eq!(
+                    w.bbox(tr, t),
+                    tr.state_at(t, st.step_length).map(|s| s.bbox),
+                    "t = {t}"
+                );
             }
             // Sample instants themselves.
             for s in tr.samples.iter().filter(|s| s.t >= t0 && s.t <= t1) {
@@ -192,8 +232,17 @@ mod tests {
     fn carrier_frame_is_the_rigs_pose() {
         let st = store();
         let spec = super::super::preset::SensorSpec::preset(crate::scenario::SensorPreset::Vlp16);
-        let mount = crate::geometry::Pose { x: 0.7, y: -0.2, z: 1.9, roll: 0.02, pitch: -0.05, yaw: 0.3 };
-        let rig = SensorRig { agent: "a".into(), kind: crate::scenario::AgentKind::Cav, index: 0, spec, mount, mounting: Mounting::Carrier(1), phase: 0.0 };
+        let mount =
+            crate::geometry::Pose { x: 0.7, y: -0.2, z: 1.9, roll: 0.02, pitch: -0.05, yaw: 0.3 };
+        let rig = SensorRig {
+            agent: "a".into(),
+            kind: crate::scenario::AgentKind::Cav,
+            index: 0,
+            spec,
+            mount,
+            mounting: Mounting::Carrier(1),
+            phase: 0.0,
+        };
         let path = SensorPath::new(&rig, &st, 1.0, 1.1);
         for t in [1.0, 1.03, 1.0999, 4.5] {
             let Ok(p) = rig.pose_at(&st, t) else {

@@ -41,23 +41,29 @@ impl SensorSpec {
     /// The published geometry of each model; Velodynes spin clockwise seen from above and
     /// start their revolution facing backwards (-x), so the front is scanned mid-revolution.
     pub fn preset(p: SensorPreset) -> SensorSpec {
-        let base = |model: &str, elevations: Vec<f64>, steps: u32, max_range: f64, noise: f64| SensorSpec {
-            model: model.into(),
-            elevations,
-            azimuth_steps: steps,
-            frequency: 10.0,
-            ccw: false,
-            start_azimuth: PI,
-            min_range: 0.9,
-            max_range,
-            range_noise: noise,
-            dropout: 0.0,
+        let base = |model: &str, elevations: Vec<f64>, steps: u32, max_range: f64, noise: f64| {
+            SensorSpec {
+                model: model.into(),
+                elevations,
+                azimuth_steps: steps,
+                frequency: 10.0,
+                ccw: false,
+                start_azimuth: PI,
+                min_range: 0.9,
+                max_range,
+                range_noise: noise,
+                dropout: 0.0,
+            }
         };
         match p {
             SensorPreset::Vlp16 => base("vlp-16", linspace_deg(-15.0, 15.0, 16), 1800, 100.0, 0.03),
-            SensorPreset::Hdl32e => base("hdl-32e", linspace_deg(-30.67, 10.67, 32), 2170, 100.0, 0.02),
+            SensorPreset::Hdl32e => {
+                base("hdl-32e", linspace_deg(-30.67, 10.67, 32), 2170, 100.0, 0.02)
+            }
             // As OPV2V configures CARLA's sensor: 64 channels from +2 to -25 degrees, 120 m.
-            SensorPreset::Hdl64e => base("hdl-64e", linspace_deg(-25.0, 2.0, 64), 2048, 120.0, 0.02),
+            SensorPreset::Hdl64e => {
+                base("hdl-64e", linspace_deg(-25.0, 2.0, 64), 2048, 120.0, 0.02)
+            }
             SensorPreset::Os128 => SensorSpec {
                 min_range: 0.5,
                 ..base("os-128", linspace_deg(-22.5, 22.5, 128), 1024, 120.0, 0.03)
@@ -69,8 +75,14 @@ impl SensorSpec {
     pub fn with_overrides(mut self, o: &SensorOverrides) -> Result<SensorSpec, SpecError> {
         let err = |field, message: String| Err(SpecError { field, message });
         if let Some(e) = &o.elevations_deg {
-            if e.is_empty() || e.len() > u16::MAX as usize || e.iter().any(|v| !(v.is_finite() && v.abs() < 90.0)) {
-                return err("elevations_deg", "expected 1 to 65535 angles in (-90, 90) degrees".into());
+            if e.is_empty()
+                || e.len() > u16::MAX as usize
+                || e.iter().any(|v| !(v.is_finite() && v.abs() < 90.0))
+            {
+                return err(
+                    "elevations_deg",
+                    "expected 1 to 65535 angles in (-90, 90) degrees".into(),
+                );
             }
             let mut v: Vec<f64> = e.iter().map(|d| d.to_radians()).collect();
             v.sort_by(f64::total_cmp);
@@ -109,14 +121,24 @@ impl SensorSpec {
         if !(self.frequency.is_finite() && self.frequency > 0.0) {
             return err("frequency", format!("expected Hz > 0, got {}", self.frequency));
         }
-        if !(self.min_range >= 0.0 && self.max_range.is_finite() && self.max_range > self.min_range) {
-            return err("max_range", format!("expected 0 <= min_range ({}) < max_range ({})", self.min_range, self.max_range));
+        if !(self.min_range >= 0.0 && self.max_range.is_finite() && self.max_range > self.min_range)
+        {
+            return err(
+                "max_range",
+                format!(
+                    "expected 0 <= min_range ({}) < max_range ({})",
+                    self.min_range, self.max_range
+                ),
+            );
         }
         if !(self.range_noise.is_finite() && self.range_noise >= 0.0) {
             return err("range_noise", format!("expected metres >= 0, got {}", self.range_noise));
         }
         if !(0.0..=1.0).contains(&self.dropout) {
-            return err("dropout", format!("expected a probability in [0, 1], got {}", self.dropout));
+            return err(
+                "dropout",
+                format!("expected a probability in [0, 1], got {}", self.dropout),
+            );
         }
         Ok(self)
     }
@@ -144,8 +166,14 @@ impl SensorSpec {
         type Tables = Mutex<HashMap<(u32, bool, u64), Arc<[(f64, f64)]>>>;
         static TABLES: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
         let key = (self.azimuth_steps, self.ccw, self.start_azimuth.to_bits());
-        let mut tables = TABLES.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
-        tables.entry(key).or_insert_with(|| (0..self.azimuth_steps).map(|j| self.column_azimuth(j).sin_cos()).collect()).clone()
+        let mut tables =
+            TABLES.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        tables
+            .entry(key)
+            .or_insert_with(|| {
+                (0..self.azimuth_steps).map(|j| self.column_azimuth(j).sin_cos()).collect()
+            })
+            .clone()
     }
 
     /// The column whose azimuth is nearest `azimuth` (sensor frame).
@@ -170,19 +198,28 @@ mod tests {
 
     #[test]
     fn presets_have_their_channel_counts_and_are_valid() {
-        for (p, n) in [(SensorPreset::Vlp16, 16), (SensorPreset::Hdl32e, 32), (SensorPreset::Hdl64e, 64), (SensorPreset::Os128, 128)] {
+        for (p, n) in [
+            (SensorPreset::Vlp16, 16),
+            (SensorPreset::Hdl32e, 32),
+            (SensorPreset::Hdl64e, 64),
+            (SensorPreset::Os128, 128),
+        ] {
             let s = SensorSpec::preset(p).with_overrides(&SensorOverrides::default()).unwrap();
             assert_eq!(s.channels(), n);
             assert!(s.elevations.windows(2).all(|w| w[0] < w[1]));
         }
         let h = SensorSpec::preset(SensorPreset::Hdl64e);
-        assert!((h.elevations[0].to_degrees() + 25.0).abs() < 1e-9 && (h.elevations[63].to_degrees() - 2.0).abs() < 1e-9);
+        assert!(
+            (h.elevations[0].to_degrees() + 25.0).abs() < 1e-9
+                && (h.elevations[63].to_degrees() - 2.0).abs() < 1e-9
+        );
     }
 
     #[test]
     fn nearest_column_inverts_column_azimuth() {
         for ccw in [false, true] {
-            let o = SensorOverrides { ccw: Some(ccw), azimuth_steps: Some(360), ..Default::default() };
+            let o =
+                SensorOverrides { ccw: Some(ccw), azimuth_steps: Some(360), ..Default::default() };
             let s = SensorSpec::preset(SensorPreset::Vlp16).with_overrides(&o).unwrap();
             for j in [0, 1, 90, 359] {
                 assert_eq!(s.nearest_column(s.column_azimuth(j) + 0.3f64.to_radians()), j);
@@ -193,6 +230,9 @@ mod tests {
     #[test]
     fn bad_overrides_name_the_field() {
         let o = SensorOverrides { dropout: Some(1.5), ..Default::default() };
-        assert_eq!(SensorSpec::preset(SensorPreset::Vlp16).with_overrides(&o).unwrap_err().field, "dropout");
+        assert_eq!(
+            SensorSpec::preset(SensorPreset::Vlp16).with_overrides(&o).unwrap_err().field,
+            "dropout"
+        );
     }
 }

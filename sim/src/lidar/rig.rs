@@ -44,7 +44,10 @@ impl SensorRig {
     /// One rig per scenario agent, carriers resolved in `store`, phases drawn from the seed
     /// where the scenario leaves them open. A cooperator whose vehicle never appears in the
     /// simulated time is left out (with a warning); the ego's is an error.
-    pub fn from_scenario(sc: &Scenario, store: &TrajectoryStore) -> Result<Vec<SensorRig>, RigError> {
+    pub fn from_scenario(
+        sc: &Scenario,
+        store: &TrajectoryStore,
+    ) -> Result<Vec<SensorRig>, RigError> {
         let ego = sc.ego_agent().map(|a| a.id.as_str());
         sc.agents
             .iter()
@@ -140,5 +143,15 @@ fn merge(base: &mut crate::scenario::SensorOverrides, over: &crate::scenario::Se
     macro_rules! take {
         ($($f:ident),*) => { $( if over.$f.is_some() { base.$f = over.$f.clone(); } )* };
     }
-    take!(elevations_deg, azimuth_steps, frequency, ccw, min_range, max_range, range_noise, dropout, start_azimuth_deg);
+    take!(
+        elevations_deg,
+        azimuth_steps,
+        frequency,
+        ccw,
+        min_range,
+        max_range,
+        range_noise,
+        dropout,
+        start_azimuth_deg
+    );
 }

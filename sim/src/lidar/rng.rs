@@ -60,12 +60,21 @@ impl RayDraws {
         use std::arch::x86_64::*;
         let c = |v: u64| _mm512_set1_epi64(v as i64);
         // (column << 16 | ring0) + l = column << 16 | (ring0 + l) while ring0 + l < 2^16.
-        let n = _mm512_add_epi64(c(((column as u64) << 16) | ring0 as u64), _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7));
+        let n = _mm512_add_epi64(
+            c(((column as u64) << 16) | ring0 as u64),
+            _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7),
+        );
         let mut z = _mm512_add_epi64(c(self.key), _mm512_mullo_epi64(n, c(0x9E37_79B9_7F4A_7C15)));
         // splitmix
         z = _mm512_add_epi64(z, c(0x9E37_79B9_7F4A_7C15));
-        z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<30>(z)), c(0xBF58_476D_1CE4_E5B9));
-        z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<27>(z)), c(0x94D0_49BB_1331_11EB));
+        z = _mm512_mullo_epi64(
+            _mm512_xor_si512(z, _mm512_srli_epi64::<30>(z)),
+            c(0xBF58_476D_1CE4_E5B9),
+        );
+        z = _mm512_mullo_epi64(
+            _mm512_xor_si512(z, _mm512_srli_epi64::<27>(z)),
+            c(0x94D0_49BB_1331_11EB),
+        );
         _mm512_xor_si512(z, _mm512_srli_epi64::<31>(z))
     }
 }
@@ -143,7 +152,8 @@ impl FastNormal {
         if !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&k) {
             return normal_from(unit(x));
         }
-        let frac = ((x & ((1 << (32 - TABLE_BITS)) - 1)) as f64 + 0.5) * (1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
+        let frac = ((x & ((1 << (32 - TABLE_BITS)) - 1)) as f64 + 0.5)
+            * (1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
         let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
         a + frac * (b - a)
     }
@@ -158,7 +168,8 @@ impl FastNormal {
         let scale = 1.0 / (1u64 << (32 - TABLE_BITS)) as f64;
         for (o, b) in out.iter_mut().zip(bits) {
             let x = (*b >> 32) as u32;
-            let k = ((x >> (32 - TABLE_BITS)) as usize).clamp(TABLE_EDGE, TABLE_BINS - TABLE_EDGE - 1);
+            let k =
+                ((x >> (32 - TABLE_BITS)) as usize).clamp(TABLE_EDGE, TABLE_BINS - TABLE_EDGE - 1);
             let frac = ((x & LOW) as f64 + 0.5) * scale;
             let (a, b) = (self.table[k] as f64, self.table[k + 1] as f64);
             *o = a + frac * (b - a);
@@ -185,17 +196,27 @@ impl FastNormal {
         let c = |v: u64| _mm512_set1_epi64(v as i64);
         let x = _mm512_srli_epi64::<32>(bits);
         let k_raw = _mm512_srli_epi64::<{ 32 - TABLE_BITS }>(x);
-        let k = _mm512_min_epu64(_mm512_max_epu64(k_raw, c(TABLE_EDGE as u64)), c((TABLE_BINS - TABLE_EDGE - 1) as u64));
+        let k = _mm512_min_epu64(
+            _mm512_max_epu64(k_raw, c(TABLE_EDGE as u64)),
+            c((TABLE_BINS - TABLE_EDGE - 1) as u64),
+        );
         // (x & LOW) < 2^20: exact in f64 either way.
         let scale = _mm512_set1_pd(1.0 / (1u64 << (32 - TABLE_BITS)) as f64);
-        let frac = _mm512_mul_pd(_mm512_add_pd(_mm512_cvtepi64_pd(_mm512_and_si512(x, c(LOW))), _mm512_set1_pd(0.5)), scale);
+        let frac = _mm512_mul_pd(
+            _mm512_add_pd(_mm512_cvtepi64_pd(_mm512_and_si512(x, c(LOW))), _mm512_set1_pd(0.5)),
+            scale,
+        );
         let t = self.table.as_ptr();
         // SAFETY: k and k + 1 lie in [TABLE_EDGE, TABLE_BINS - TABLE_EDGE], inside the table.
         let (a, b) = unsafe {
-            (_mm512_cvtps_pd(_mm512_i64gather_ps::<4>(k, t)), _mm512_cvtps_pd(_mm512_i64gather_ps::<4>(_mm512_add_epi64(k, c(1)), t)))
+            (
+                _mm512_cvtps_pd(_mm512_i64gather_ps::<4>(k, t)),
+                _mm512_cvtps_pd(_mm512_i64gather_ps::<4>(_mm512_add_epi64(k, c(1)), t)),
+            )
         };
         let o = _mm512_add_pd(a, _mm512_mul_pd(frac, _mm512_sub_pd(b, a)));
-        let edge = _mm512_cmplt_epu64_mask(k_raw, c(TABLE_EDGE as u64)) | _mm512_cmpge_epu64_mask(k_raw, c((TABLE_BINS - TABLE_EDGE) as u64));
+        let edge = _mm512_cmplt_epu64_mask(k_raw, c(TABLE_EDGE as u64))
+            | _mm512_cmpge_epu64_mask(k_raw, c((TABLE_BINS - TABLE_EDGE) as u64));
         if edge == 0 {
             return o;
         }
@@ -224,17 +245,46 @@ pub fn in_tail(p: f64) -> bool {
 /// `normal_from` for p outside the tails: pure arithmetic, no branch.
 #[inline]
 pub fn normal_central(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02, 1.38357751867269e+02, -3.066479806614716e+01, 2.506628277459239e+00];
-    const B: [f64; 5] = [-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02, 6.680131188771972e+01, -1.328068155288572e+01];
+    const A: [f64; 6] = [
+        -3.969683028665376e+01,
+        2.209460984245205e+02,
+        -2.759285104469687e+02,
+        1.38357751867269e+02,
+        -3.066479806614716e+01,
+        2.506628277459239e+00,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e+01,
+        1.615858368580409e+02,
+        -1.556989798598866e+02,
+        6.680131188771972e+01,
+        -1.328068155288572e+01,
+    ];
     let q = p - 0.5;
     let r = q * q;
-    (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+        / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
 }
 
 fn normal_tail(p: f64) -> f64 {
-    const C: [f64; 6] = [-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00, -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00];
-    const D: [f64; 4] = [7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00];
-    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    const C: [f64; 6] = [
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e+00,
+        -2.549732539343734e+00,
+        4.374664141464968e+00,
+        2.938163982698783e+00,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-03,
+        3.224671290700398e-01,
+        2.445134137142996e+00,
+        3.754408661907416e+00,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
     if p < NORMAL_LOW {
         tail((-2.0 * p.ln()).sqrt())
     } else {
@@ -252,7 +302,11 @@ mod tests {
         assert_eq!(a, RayDraws::new(7, MEASUREMENT, 2, 40));
         assert_eq!(a.bits(1000, 33), RayDraws::new(7, MEASUREMENT, 2, 40).bits(1000, 33));
         // Any change of seed, sensor, revolution, column or ring changes the draw.
-        let others = [RayDraws::new(8, MEASUREMENT, 2, 40), RayDraws::new(7, MEASUREMENT, 3, 40), RayDraws::new(7, MEASUREMENT, 2, 41)];
+        let others = [
+            RayDraws::new(8, MEASUREMENT, 2, 40),
+            RayDraws::new(7, MEASUREMENT, 3, 40),
+            RayDraws::new(7, MEASUREMENT, 2, 41),
+        ];
         for o in others {
             assert_ne!(o.bits(1000, 33), a.bits(1000, 33));
         }
@@ -288,7 +342,12 @@ mod tests {
             assert!((f - 0.5).abs() < 0.002, "{f}");
         }
         // Uniforms from either half are uniform: mean 1/2, variance 1/12.
-        let us: Vec<f64> = (0..n as u32).flat_map(|i| { let x = a.bits(i / 64, (i % 64) as usize); [unit(x as u32), unit((x >> 32) as u32)] }).collect();
+        let us: Vec<f64> = (0..n as u32)
+            .flat_map(|i| {
+                let x = a.bits(i / 64, (i % 64) as usize);
+                [unit(x as u32), unit((x >> 32) as u32)]
+            })
+            .collect();
         let mean = us.iter().sum::<f64>() / us.len() as f64;
         let var = us.iter().map(|u| (u - mean).powi(2)).sum::<f64>() / us.len() as f64;
         assert!((mean - 0.5).abs() < 0.003 && (var - 1.0 / 12.0).abs() < 0.001, "{mean} {var}");
@@ -307,11 +366,15 @@ mod tests {
         assert_eq!(f.draw(u32::MAX), normal_from(unit(u32::MAX)));
         let d = RayDraws::new(4, MEASUREMENT, 0, 0);
         let n = 400_000;
-        let xs: Vec<f64> = (0..n).map(|i| f.draw((d.bits(i / 64, (i % 64) as usize) >> 32) as u32)).collect();
+        let xs: Vec<f64> =
+            (0..n).map(|i| f.draw((d.bits(i / 64, (i % 64) as usize) >> 32) as u32)).collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         let beyond2 = xs.iter().filter(|x| x.abs() > 2.0).count() as f64 / n as f64;
-        assert!(mean.abs() < 0.006 && (var - 1.0).abs() < 0.006 && (beyond2 - 0.0455).abs() < 0.002, "{mean} {var} {beyond2}");
+        assert!(
+            mean.abs() < 0.006 && (var - 1.0).abs() < 0.006 && (beyond2 - 0.0455).abs() < 0.002,
+            "{mean} {var} {beyond2}"
+        );
     }
 
     /// The eight-wide hash and normal draw give the per-ray functions' bits, outer bins included.
@@ -319,7 +382,10 @@ mod tests {
     #[test]
     fn eight_wide_draws_are_the_per_ray_draws() {
         use std::arch::x86_64::*;
-        if !(is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("avx512dq") && is_x86_feature_detected!("avx512vl")) {
+        if !(is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx512dq")
+            && is_x86_feature_detected!("avx512vl"))
+        {
             eprintln!("no AVX-512 here: nothing to compare");
             return;
         }
@@ -346,13 +412,29 @@ mod tests {
             }
         }
         // Draws chosen to land in the outer bins and on every bin edge.
-        for x in [0u32, 1, 0x00FF_FFFF, 0x0100_0000, 0xFEFF_FFFF, 0xFF00_0000, u32::MAX, 0x7FFF_FFFF, 0x8000_0000] {
+        for x in [
+            0u32,
+            1,
+            0x00FF_FFFF,
+            0x0100_0000,
+            0xFEFF_FFFF,
+            0xFF00_0000,
+            u32::MAX,
+            0x7FFF_FFFF,
+            0x8000_0000,
+        ] {
             let bits = [(x as u64) << 32; 8];
             let mut z = [0.0f64; 8];
             // SAFETY: as above.
-            unsafe { _mm512_storeu_pd(z.as_mut_ptr(), f.draw_high_avx512(_mm512_loadu_si512(bits.as_ptr() as *const _))) };
+            unsafe {
+                _mm512_storeu_pd(
+                    z.as_mut_ptr(),
+                    f.draw_high_avx512(_mm512_loadu_si512(bits.as_ptr() as *const _)),
+                )
+            };
             assert_eq!(z[0].to_bits(), f.draw(x).to_bits(), "{x:#x}");
-            edges += !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE).contains(&((x >> (32 - TABLE_BITS)) as usize)) as usize;
+            edges += !(TABLE_EDGE..TABLE_BINS - TABLE_EDGE)
+                .contains(&((x >> (32 - TABLE_BITS)) as usize)) as usize;
         }
         assert!(lanes > 500 && edges >= 4, "{lanes} {edges}");
     }
@@ -363,7 +445,9 @@ mod tests {
         assert!((normal_from(0.01) + 2.326347874040841).abs() < 1e-8);
         let mut r = stream(1, 0, 0, 0, 0);
         let n = 200_000;
-        let xs: Vec<f64> = (0..n).map(|_| normal_from((rand::Rng::random::<u32>(&mut r) as f64 + 0.5) / 4_294_967_296.0)).collect();
+        let xs: Vec<f64> = (0..n)
+            .map(|_| normal_from((rand::Rng::random::<u32>(&mut r) as f64 + 0.5) / 4_294_967_296.0))
+            .collect();
         let mean = xs.iter().sum::<f64>() / n as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
         assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "{mean} {var}");

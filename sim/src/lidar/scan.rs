@@ -40,5 +40,7 @@ pub fn observations(points: &[Point]) -> BTreeMap<ObjectId, Observation> {
         e.0 += 1;
         e.1 += p.t;
     }
-    acc.into_iter().map(|(id, (n, s))| (id, Observation { num_points: n, mean_time: s / n as f64 })).collect()
+    acc.into_iter()
+        .map(|(id, (n, s))| (id, Observation { num_points: n, mean_time: s / n as f64 }))
+        .collect()
 }

@@ -75,7 +75,12 @@ fn swept_bounds(states: &[Box3], any_yaw: bool) -> ([f64; 4], [f64; 2]) {
 }
 
 impl<'a> RevolutionScene<'a> {
-    pub fn new(world: &'a World, store: &'a TrajectoryStore, rig: &SensorRig, k: i64) -> RevolutionScene<'a> {
+    pub fn new(
+        world: &'a World,
+        store: &'a TrajectoryStore,
+        rig: &SensorRig,
+        k: i64,
+    ) -> RevolutionScene<'a> {
         let (t0, t1) = (rig.revolution_start(k), rig.revolution_end(k));
         let mut targets: Vec<Target> = world
             .statics
@@ -101,22 +106,33 @@ impl<'a> RevolutionScene<'a> {
             }
             // Position is piecewise linear in t, so the states at the ends and at the samples
             // inside the revolution bound every intermediate one.
-            let mut states: Vec<Box3> = [t0, t1].iter().filter_map(|t| tr.state_at(*t, step)).map(|s| s.bbox).collect();
+            let mut states: Vec<Box3> =
+                [t0, t1].iter().filter_map(|t| tr.state_at(*t, step)).map(|s| s.bbox).collect();
             let lo = tr.samples.partition_point(|s| s.t < t0);
             let hi = tr.samples.partition_point(|s| s.t <= t1);
-            states.extend(tr.samples[lo..hi].iter().filter_map(|s| tr.state_at(s.t, step)).map(|s| s.bbox));
+            states.extend(
+                tr.samples[lo..hi].iter().filter_map(|s| tr.state_at(s.t, step)).map(|s| s.bbox),
+            );
             if states.is_empty() {
                 continue;
             }
             let n = states.len() as f64;
             let c = [0, 1, 2].map(|a| states.iter().map(|b| [b.x, b.y, b.z][a]).sum::<f64>() / n);
-            let r = states.iter().map(|b| ((b.x - c[0]).powi(2) + (b.y - c[1]).powi(2) + (b.z - c[2]).powi(2)).sqrt()).fold(0.0, f64::max);
+            let r = states
+                .iter()
+                .map(|b| {
+                    ((b.x - c[0]).powi(2) + (b.y - c[1]).powi(2) + (b.z - c[2]).powi(2)).sqrt()
+                })
+                .fold(0.0, f64::max);
             let (footprint, heights) = swept_bounds(&states, true);
             targets.push(Target {
                 id: tr.info.id,
                 shape: world.shape_of(&tr.info),
                 surface: World::surface_of(&tr.info),
-                placement: Placement::Moving { track: ti, window: TrackWindow::new(tr, step, t0, t1) },
+                placement: Placement::Moving {
+                    track: ti,
+                    window: TrackWindow::new(tr, step, t0, t1),
+                },
                 sphere_centre: c,
                 sphere_radius: r + half_diagonal(&states[0]) + 1e-6,
                 footprint,
@@ -124,7 +140,12 @@ impl<'a> RevolutionScene<'a> {
             });
         }
         let (centre, radius) = sensor_disc(rig, store, t0, t1);
-        let bins = AzimuthBins::new(&targets.iter().map(|t| t.footprint).collect::<Vec<_>>(), centre, radius, AZIMUTH_BINS);
+        let bins = AzimuthBins::new(
+            &targets.iter().map(|t| t.footprint).collect::<Vec<_>>(),
+            centre,
+            radius,
+            AZIMUTH_BINS,
+        );
         RevolutionScene { world, store, targets, bins, sensor: SensorPath::new(rig, store, t0, t1) }
     }
 
@@ -133,7 +154,10 @@ impl<'a> RevolutionScene<'a> {
     pub fn pose(&self, target: &Target, t: f64) -> Option<Posed> {
         match &target.placement {
             Placement::Fixed(p) => Some(*p),
-            Placement::Moving { track, window } => track_bbox(&self.store.tracks[*track], window.as_ref(), self.store.step_length, t).map(Posed::new),
+            Placement::Moving { track, window } => {
+                track_bbox(&self.store.tracks[*track], window.as_ref(), self.store.step_length, t)
+                    .map(Posed::new)
+            }
         }
     }
 }
@@ -149,14 +173,27 @@ fn sensor_disc(rig: &SensorRig, store: &TrajectoryStore, t0: f64, t1: f64) -> ([
             // place at t0.
             let Ok(track) = store.track(id) else { return ([0.0, 0.0], f64::INFINITY) };
             let step = store.step_length;
-            let (Some(a), Some(b)) = (track.state_at(t0, step), track.state_at(t1, step)) else { return ([0.0, 0.0], f64::INFINITY) };
+            let (Some(a), Some(b)) = (track.state_at(t0, step), track.state_at(t1, step)) else {
+                return ([0.0, 0.0], f64::INFINITY);
+            };
             let lo = track.samples.partition_point(|s| s.t < t0);
             let hi = track.samples.partition_point(|s| s.t <= t1);
             let c = [a.bbox.x, a.bbox.y];
-            let far = track.samples[lo..hi].iter().map(|s| [s.x, s.y]).chain([[b.bbox.x, b.bbox.y]]).map(|p| (p[0] - c[0]).hypot(p[1] - c[1])).fold(0.0, f64::max);
+            let far = track.samples[lo..hi]
+                .iter()
+                .map(|s| [s.x, s.y])
+                .chain([[b.bbox.x, b.bbox.y]])
+                .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
+                .fold(0.0, f64::max);
             let m = rig.mount.x.hypot(rig.mount.y);
             let (s, co) = a.bbox.yaw.sin_cos();
-            ([c[0] + co * rig.mount.x - s * rig.mount.y, c[1] + s * rig.mount.x + co * rig.mount.y], far + 2.0 * m + 1e-6)
+            (
+                [
+                    c[0] + co * rig.mount.x - s * rig.mount.y,
+                    c[1] + s * rig.mount.x + co * rig.mount.y,
+                ],
+                far + 2.0 * m + 1e-6,
+            )
         }
     }
 }
@@ -170,6 +207,7 @@ pub fn to_local(b: &Box3, p: [f64; 3], is_point: bool) -> [f64; 3] {
 /// `to_local` with the heading's sine and cosine given.
 #[inline]
 pub fn to_local_sc(b: &Box3, s: f64, c: f64, p: [f64; 3], is_point: bool) -> [f64; 3] {
-    let (x, y, z) = if is_point { (p[0] - b.x, p[1] - b.y, p[2] - b.z) } else { (p[0], p[1], p[2]) };
+    let (x, y, z) =
+        if is_point { (p[0] - b.x, p[1] - b.y, p[2] - b.z) } else { (p[0], p[1], p[2]) };
     [c * x + s * y, -s * x + c * y, z]
 }

@@ -10,7 +10,13 @@ use crate::world::Shape;
 
 /// A tilted column plane: every target's swept sphere against the plane, then the beams its
 /// box's angular extent in the plane selects, slab-tested.
-pub fn cast(scene: &RevolutionScene, rings: &super::column::Rings, elevations: &[f64], c: &Column, best: &mut Best) {
+pub fn cast(
+    scene: &RevolutionScene,
+    rings: &super::column::Rings,
+    elevations: &[f64],
+    c: &Column,
+    best: &mut Best,
+) {
     let Column { o, u, v, t_pose, max_range } = *c;
     let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
     let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -28,7 +34,8 @@ pub fn cast(scene: &RevolutionScene, rings: &super::column::Rings, elevations: &
             continue;
         }
         let ol = to_local_sc(&b, p.sin, p.cos, o, true);
-        let (ul, vl) = (to_local_sc(&b, p.sin, p.cos, u, false), to_local_sc(&b, p.sin, p.cos, v, false));
+        let (ul, vl) =
+            (to_local_sc(&b, p.sin, p.cos, u, false), to_local_sc(&b, p.sin, p.cos, v, false));
         let half = [b.l / 2.0, b.w / 2.0, b.h / 2.0];
         for i in lo..hi {
             let (ce, se) = (rings.cos[i], rings.sin[i]);
@@ -48,7 +55,14 @@ pub fn cast(scene: &RevolutionScene, rings: &super::column::Rings, elevations: &
 
 /// Beams `lo..hi` (elevations ascending) whose direction can reach the box's bounding sphere:
 /// the sphere cuts the column plane in a disc, seen from the origin under an angular interval.
-fn beam_range(b: &Box3, o: [f64; 3], u: [f64; 3], v: [f64; 3], n: [f64; 3], elevations: &[f64]) -> (usize, usize) {
+fn beam_range(
+    b: &Box3,
+    o: [f64; 3],
+    u: [f64; 3],
+    v: [f64; 3],
+    n: [f64; 3],
+    elevations: &[f64],
+) -> (usize, usize) {
     let w = [b.x - o[0], b.y - o[1], b.z - o[2]];
     let dot = |a: [f64; 3], c: [f64; 3]| a[0] * c[0] + a[1] * c[1] + a[2] * c[2];
     let r = 0.5 * (b.l * b.l + b.w * b.w + b.h * b.h).sqrt() + 1e-6;
@@ -98,4 +112,3 @@ pub(crate) fn slab(o: [f64; 3], d: [f64; 3], half: [f64; 3], max: f64) -> Option
     }
     (t0 > 0.0).then_some((t0, axis))
 }
-

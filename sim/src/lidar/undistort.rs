@@ -7,13 +7,21 @@ use crate::geometry::Pose;
 use crate::trajectory::{TrajectoryError, TrajectoryStore};
 
 /// World coordinates of `points` (sensor frame at their own firing times).
-pub fn points_to_world(points: &[Point], rig: &SensorRig, store: &TrajectoryStore) -> Result<Vec<[f64; 3]>, TrajectoryError> {
+pub fn points_to_world(
+    points: &[Point],
+    rig: &SensorRig,
+    store: &TrajectoryStore,
+) -> Result<Vec<[f64; 3]>, TrajectoryError> {
     points_in_frame(points, |t| rig.pose_at(store, t), None)
 }
 
 /// Coordinates of `points` in `frame` (a world pose; the world itself when `None`), each point
 /// moved with `sensor_pose_at(its time)`.
-pub fn points_in_frame<E>(points: &[Point], sensor_pose_at: impl Fn(f64) -> Result<Pose, E>, frame: Option<&Pose>) -> Result<Vec<[f64; 3]>, E> {
+pub fn points_in_frame<E>(
+    points: &[Point],
+    sensor_pose_at: impl Fn(f64) -> Result<Pose, E>,
+    frame: Option<&Pose>,
+) -> Result<Vec<[f64; 3]>, E> {
     let to_frame = frame.map_or_else(nalgebra::Isometry3::identity, |f| f.isometry().inverse());
     let mut out = Vec::with_capacity(points.len());
     let mut cached: Option<(f64, nalgebra::Isometry3<f64>)> = None;

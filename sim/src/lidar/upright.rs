@@ -27,7 +27,14 @@ impl MeshScratch {
 
 /// `h` = the column's horizontal direction (unit).
 #[inline(always)]
-pub fn cast(scene: &RevolutionScene, rings: &Rings, c: &Column, h: [f64; 2], best: &mut Best, mesh: &mut MeshScratch) {
+pub fn cast(
+    scene: &RevolutionScene,
+    rings: &Rings,
+    c: &Column,
+    h: [f64; 2],
+    best: &mut Best,
+    mesh: &mut MeshScratch,
+) {
     let mut horizon = best.reach(rings);
     for cand in scene.bins.along(h) {
         if cand.near > horizon {
@@ -68,7 +75,16 @@ impl FaceKind {
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c: &Column, h: [f64; 2], best: &mut Best, mesh: &mut MeshScratch) {
+fn target(
+    scene: &RevolutionScene,
+    target: &Target,
+    index: u32,
+    rings: &Rings,
+    c: &Column,
+    h: [f64; 2],
+    best: &mut Best,
+    mesh: &mut MeshScratch,
+) {
     let Some(p) = scene.pose(target, c.t_pose) else { return };
     let b = &p.b;
     // The ground trace in the box's frame, clipped against its footprint: s in [s0, s1].
@@ -104,11 +120,23 @@ fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c
     let mut faces = [const { None }; 3];
     if s0 > 0.0 {
         if zl > 0.0 {
-            faces[0] = Some(Face { lo: rings.lower(zl / s1), hi: rings.lower(zl / s0), kind: FaceKind::Cap { z: zl } });
+            faces[0] = Some(Face {
+                lo: rings.lower(zl / s1),
+                hi: rings.lower(zl / s0),
+                kind: FaceKind::Cap { z: zl },
+            });
         }
-        faces[1] = Some(Face { lo: rings.lower(zl / s0), hi: rings.upper(zh / s0), kind: FaceKind::Side { s0, cos_h: hl[axis].abs() } });
+        faces[1] = Some(Face {
+            lo: rings.lower(zl / s0),
+            hi: rings.upper(zh / s0),
+            kind: FaceKind::Side { s0, cos_h: hl[axis].abs() },
+        });
         if zh < 0.0 {
-            faces[2] = Some(Face { lo: rings.upper(zh / s0), hi: rings.upper(zh / s1), kind: FaceKind::Cap { z: zh } });
+            faces[2] = Some(Face {
+                lo: rings.upper(zh / s0),
+                hi: rings.upper(zh / s1),
+                kind: FaceKind::Cap { z: zh },
+            });
         }
     } else if zl > 0.0 {
         faces[0] = Some(Face { lo: rings.lower(zl / s1), hi: n, kind: FaceKind::Cap { z: zl } });
@@ -136,13 +164,21 @@ fn target(scene: &RevolutionScene, target: &Target, index: u32, rings: &Rings, c
         for i in f.lo..f.hi {
             let (range, _) = f.kind.range_cos(rings, i);
             if range < best.range[i] {
-                beams.push(Beam { ring: i, tan: rings.tan[i], cos: rings.cos[i], sin: rings.sin[i], best: best.range[i], triangle: NO_TRIANGLE });
+                beams.push(Beam {
+                    ring: i,
+                    tan: rings.tan[i],
+                    cos: rings.cos[i],
+                    sin: rings.sin[i],
+                    best: best.range[i],
+                    triangle: NO_TRIANGLE,
+                });
             }
         }
     }
     column_mesh(&m.index, b, ol, hl, s0, s1, beams, &mut mesh.mesh);
     for e in beams.iter().filter(|e| e.triangle != NO_TRIANGLE) {
-        let cos = triangle_incidence(&m.index, e.triangle, b, [e.cos * hl[0], e.cos * hl[1], e.sin]);
+        let cos =
+            triangle_incidence(&m.index, e.triangle, b, [e.cos * hl[0], e.cos * hl[1], e.sin]);
         best.set(e.ring, e.best, index, cos);
     }
 }

@@ -16,7 +16,11 @@ pub struct Layer {
 impl Layer {
     /// `agent`'s points (sensor frame at their own times) moved into the world, each with
     /// `sensor_pose_at` its own time.
-    pub fn new<E>(agent: &str, points: &[crate::lidar::scan::Point], sensor_pose_at: impl Fn(f64) -> Result<crate::geometry::Pose, E>) -> Result<Layer, E> {
+    pub fn new<E>(
+        agent: &str,
+        points: &[crate::lidar::scan::Point],
+        sensor_pose_at: impl Fn(f64) -> Result<crate::geometry::Pose, E>,
+    ) -> Result<Layer, E> {
         let world = crate::lidar::undistort::points_in_frame(points, sensor_pose_at, None)?;
         Ok(Layer { agent: agent.to_string(), world, times: points.iter().map(|p| p.t).collect() })
     }
@@ -45,7 +49,10 @@ impl Canvas {
 
     fn pixel(&self, p: [f64; 2]) -> (i64, i64) {
         let n = self.img.width() as f64;
-        (((p[0] - self.centre[0] + HALF_EXTENT) / RESOLUTION) as i64, (n - (p[1] - self.centre[1] + HALF_EXTENT) / RESOLUTION) as i64)
+        (
+            ((p[0] - self.centre[0] + HALF_EXTENT) / RESOLUTION) as i64,
+            (n - (p[1] - self.centre[1] + HALF_EXTENT) / RESOLUTION) as i64,
+        )
     }
 
     fn put(&mut self, (x, y): (i64, i64), c: Rgb<u8>) {
@@ -59,7 +66,10 @@ impl Canvas {
         let steps = (pb.0 - pa.0).abs().max((pb.1 - pa.1).abs()).max(1);
         for s in 0..=steps {
             let f = s as f64 / steps as f64;
-            let p = (pa.0 + ((pb.0 - pa.0) as f64 * f).round() as i64, pa.1 + ((pb.1 - pa.1) as f64 * f).round() as i64);
+            let p = (
+                pa.0 + ((pb.0 - pa.0) as f64 * f).round() as i64,
+                pa.1 + ((pb.1 - pa.1) as f64 * f).round() as i64,
+            );
             self.put(p, c);
         }
     }
@@ -90,7 +100,11 @@ impl Canvas {
 }
 
 /// `(name, png)` for each agent and `"fused"`. `detections` are world boxes.
-pub fn frame_pngs(record: &FrameRecord, layers: &[Layer], detections: Option<&[Box3]>) -> Vec<(String, Vec<u8>)> {
+pub fn frame_pngs(
+    record: &FrameRecord,
+    layers: &[Layer],
+    detections: Option<&[Box3]>,
+) -> Vec<(String, Vec<u8>)> {
     let centre = record
         .objects
         .iter()
@@ -106,7 +120,11 @@ pub fn frame_pngs(record: &FrameRecord, layers: &[Layer], detections: Option<&[B
             c.points(l, t0, t1);
         }
         for o in record.objects.iter().filter(|o| !o.is_ego) {
-            for ob in o.observed.iter().filter(|ob| ob.num_points > 0 && agent.is_none_or(|a| a == ob.agent)) {
+            for ob in o
+                .observed
+                .iter()
+                .filter(|ob| ob.num_points > 0 && agent.is_none_or(|a| a == ob.agent))
+            {
                 c.bbox(&ob.bbox, YELLOW);
             }
             c.bbox(&o.box_aligned, GREEN);
@@ -116,7 +134,8 @@ pub fn frame_pngs(record: &FrameRecord, layers: &[Layer], detections: Option<&[B
         }
         c.png()
     };
-    let mut out: Vec<(String, Vec<u8>)> = layers.iter().map(|l| (l.agent.clone(), draw(&[l], Some(&l.agent)))).collect();
+    let mut out: Vec<(String, Vec<u8>)> =
+        layers.iter().map(|l| (l.agent.clone(), draw(&[l], Some(&l.agent)))).collect();
     out.push(("fused".into(), draw(&layers.iter().collect::<Vec<_>>(), None)));
     out
 }

@@ -52,6 +52,8 @@ mod tests {
             slope_deg: 0.0,
         };
         let s = sample_from_sumo(1.0, &o);
-        assert!((s.x - 10.0).abs() < 1e-12 && (s.y - 3.0).abs() < 1e-12 && (s.z - 0.75).abs() < 1e-12);
+        assert!(
+            (s.x - 10.0).abs() < 1e-12 && (s.y - 3.0).abs() < 1e-12 && (s.z - 0.75).abs() < 1e-12
+        );
     }
 }

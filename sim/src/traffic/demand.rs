@@ -8,7 +8,12 @@ use std::process::Command;
 
 /// Write `<dir>/demand.rou.xml` (and `<dir>/demand.persons.xml` when pedestrians are asked for)
 /// for the scenario's seed; return the files to load.
-pub fn generate(sc: &Scenario, d: &Demand, env: &PythonEnv, dir: &Path) -> Result<Vec<PathBuf>, TrafficError> {
+pub fn generate(
+    sc: &Scenario,
+    d: &Demand,
+    env: &PythonEnv,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, TrafficError> {
     // randomTrips runs inside `dir`, so every path it gets is absolute.
     let abs = |p: &Path| std::path::absolute(p).map_err(TrafficError::Io);
     let dir = &abs(dir)?;
@@ -69,7 +74,8 @@ fn run(env: &PythonEnv, args: &[String], dir: &Path, what: &str) -> Result<(), T
         .map_err(|e| TrafficError::Demand(format!("cannot run {}: {e}", script.display())))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
-        let last = err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
+        let last =
+            err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string();
         return Err(TrafficError::Demand(format!("randomTrips.py ({what}) failed: {last}")));
     }
     Ok(())

@@ -78,7 +78,11 @@ pub struct RunSummary {
 
 /// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
 /// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None).
-pub fn simulate(sc: &Scenario, work_dir: Option<&Path>, progress: bool) -> Result<(TrajectoryStore, RunSummary), TrafficError> {
+pub fn simulate(
+    sc: &Scenario,
+    work_dir: Option<&Path>,
+    progress: bool,
+) -> Result<(TrajectoryStore, RunSummary), TrafficError> {
     // A first-use set-up of the Python environment is not part of the run's wall time.
     crate::python_env::PythonEnv::ensure()?;
     let started = std::time::Instant::now();
@@ -97,11 +101,17 @@ pub fn simulate(sc: &Scenario, work_dir: Option<&Path>, progress: bool) -> Resul
     let mut source = sumo::SumoSource::start(sc, &dir)?;
     let mut store = TrajectoryStore::new(source.step_length());
     let steps = (sc.duration / sc.traffic.step_length).round() as usize;
-    let bar = if progress { indicatif::ProgressBar::new(steps as u64) } else { indicatif::ProgressBar::hidden() };
+    let bar = if progress {
+        indicatif::ProgressBar::new(steps as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}")
-            .unwrap()
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{msg:10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
     );
     bar.set_message("traffic");
     let (mut max_concurrent, mut warnings) = (0, 0);
@@ -115,16 +125,21 @@ pub fn simulate(sc: &Scenario, work_dir: Option<&Path>, progress: bool) -> Resul
         warnings += r.warnings.len();
         for o in &r.objects {
             let sample = convert::sample_from_sumo(r.t, o);
-            store.record(r.t, |id| ObjectInfo {
-                id,
-                name: o.name.clone(),
-                class: ObjectClass::from_vclass(&o.vclass),
-                vclass: o.vclass.clone(),
-                type_id: o.type_id.clone(),
-                length: o.length,
-                width: o.width,
-                height: o.height,
-            }, &o.name, sample);
+            store.record(
+                r.t,
+                |id| ObjectInfo {
+                    id,
+                    name: o.name.clone(),
+                    class: ObjectClass::from_vclass(&o.vclass),
+                    vclass: o.vclass.clone(),
+                    type_id: o.type_id.clone(),
+                    length: o.length,
+                    width: o.width,
+                    height: o.height,
+                },
+                &o.name,
+                sample,
+            );
         }
         for (name, kind) in r.events {
             store.events.push(Event { t: r.t, name, kind });

@@ -92,11 +92,25 @@ impl SumoSource {
         }
         if !sc.traffic.additional.is_empty() {
             args.push("--additional-files".into());
-            args.push(sc.traffic.additional.iter().map(|p| sc.resolve(p).to_string_lossy().into_owned()).collect::<Vec<_>>().join(","));
+            args.push(
+                sc.traffic
+                    .additional
+                    .iter()
+                    .map(|p| sc.resolve(p).to_string_lossy().into_owned())
+                    .collect::<Vec<_>>()
+                    .join(","),
+            );
         }
         Python::attach(|py| -> Result<SumoSource, TrafficError> {
             let sys = py.import("sys").map_err(|e| py_err(py, e))?;
-            let info: (u32, u32) = sys.getattr("version_info").and_then(|v| v.get_item(0)?.extract::<u32>().and_then(|a| Ok((a, v.get_item(1)?.extract::<u32>()?)))).map_err(|e| py_err(py, e))?;
+            let info: (u32, u32) = sys
+                .getattr("version_info")
+                .and_then(|v| {
+                    v.get_item(0)?
+                        .extract::<u32>()
+                        .and_then(|a| Ok((a, v.get_item(1)?.extract::<u32>()?)))
+                })
+                .map_err(|e| py_err(py, e))?;
             let embedded = format!("{}.{}", info.0, info.1);
             if embedded != env.version {
                 return Err(TrafficError::Python(format!(
@@ -112,7 +126,8 @@ impl SumoSource {
                 path.call_method1("insert", (0, sp)).map_err(|e| py_err(py, e))?;
             }
             let code = CString::new(BRIDGE).expect("bridge has no NUL");
-            let module = PyModule::from_code(py, &code, c"sumo_bridge.py", c"tacood_sumo_bridge").map_err(|e| py_err(py, e))?;
+            let module = PyModule::from_code(py, &code, c"sumo_bridge.py", c"tacood_sumo_bridge")
+                .map_err(|e| py_err(py, e))?;
             module.getattr("start").and_then(|f| f.call1((args,))).map_err(|e| py_err(py, e))?;
             Ok(SumoSource {
                 bridge: module.unbind(),
@@ -151,7 +166,10 @@ impl SumoSource {
     /// SUMO's own geometry for a vehicle (front from getPosition, back from the lane shape at
     /// lane position - length): `(front, back)` in the network frame; None where the back is
     /// not on the vehicle's current lane.
-    pub fn vehicle_front_back(&self, name: &str) -> Result<Option<([f64; 2], [f64; 2])>, TrafficError> {
+    pub fn vehicle_front_back(
+        &self,
+        name: &str,
+    ) -> Result<Option<([f64; 2], [f64; 2])>, TrafficError> {
         Python::attach(|py| {
             let r: Option<(f64, f64, f64, f64, f64, f64, String)> = self
                 .bridge
@@ -167,14 +185,15 @@ impl SumoSource {
 
 impl TrafficSource for SumoSource {
     fn step(&mut self) -> Result<StepResult, TrafficError> {
-        let (t, objs, ev) = Python::attach(|py| -> Result<(f64, Vec<ObjTuple>, Events), TrafficError> {
-            self.bridge
-                .bind(py)
-                .getattr("step")
-                .and_then(|f| f.call1((self.with_persons,)))
-                .and_then(|v| v.extract())
-                .map_err(|e| py_err(py, e))
-        })?;
+        let (t, objs, ev) =
+            Python::attach(|py| -> Result<(f64, Vec<ObjTuple>, Events), TrafficError> {
+                self.bridge
+                    .bind(py)
+                    .getattr("step")
+                    .and_then(|f| f.call1((self.with_persons,)))
+                    .and_then(|v| v.extract())
+                    .map_err(|e| py_err(py, e))
+            })?;
         self.time = t;
         let objects = objs
             .into_iter()
@@ -192,7 +211,13 @@ impl TrafficSource for SumoSource {
             })
             .collect();
         let mut events = Vec::new();
-        let kinds = [EventKind::Departed, EventKind::Arrived, EventKind::TeleportStart, EventKind::TeleportEnd, EventKind::Collision];
+        let kinds = [
+            EventKind::Departed,
+            EventKind::Arrived,
+            EventKind::TeleportStart,
+            EventKind::TeleportEnd,
+            EventKind::Collision,
+        ];
         for (names, kind) in [ev.0, ev.1, ev.2, ev.3, ev.4].into_iter().zip(kinds) {
             events.extend(names.into_iter().map(|n| (n, kind)));
         }

@@ -37,7 +37,9 @@ pub fn generate(roads: &RoadMap, keep_clear: &[[f64; 2]], rng: &mut impl Rng) ->
 fn clear(b: &Box3, roads: &RoadMap, keep_clear: &[[f64; 2]], others: &[Box3]) -> bool {
     let poly = b.bev_corners();
     let lanes_ok = roads.lanes.iter().all(|lane| {
-        lane.shape.windows(2).all(|s| segment_polygon_distance(s[0], s[1], &poly) > lane.width / 2.0 + ROAD_CLEARANCE)
+        lane.shape.windows(2).all(|s| {
+            segment_polygon_distance(s[0], s[1], &poly) > lane.width / 2.0 + ROAD_CLEARANCE
+        })
     });
     let points_ok = keep_clear.iter().all(|p| segment_polygon_distance(*p, *p, &poly) > 3.0);
     let others_ok = others.iter().all(|o| {
@@ -57,12 +59,18 @@ fn inside_convex(p: [f64; 2], poly: &[[f64; 2]; 4]) -> bool {
 fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len2 = dx * dx + dy * dy;
-    let s = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let s = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     ((p[0] - a[0] - s * dx).powi(2) + (p[1] - a[1] - s * dy).powi(2)).sqrt()
 }
 
 fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
-    let o = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]);
+    let o = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
+        (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    };
     o(a, b, c) * o(a, b, d) < 0.0 && o(c, d, a) * o(c, d, b) < 0.0
 }
 
@@ -122,12 +130,22 @@ impl Footprint {
         let b = self.block();
         let (s, c) = b.yaw.sin_cos();
         // The outline in the block's frame (ground at z = 0).
-        let local: Vec<[f64; 2]> = self.outline.iter().map(|p| [c * (p[0] - b.x) + s * (p[1] - b.y), -s * (p[0] - b.x) + c * (p[1] - b.y)]).collect();
+        let local: Vec<[f64; 2]> = self
+            .outline
+            .iter()
+            .map(|p| [c * (p[0] - b.x) + s * (p[1] - b.y), -s * (p[0] - b.x) + c * (p[1] - b.y)])
+            .collect();
         let n = local.len() as u32;
         let flat: Vec<f64> = local.iter().flat_map(|p| [p[0], p[1]]).collect();
-        let cap = earcutr::earcut(&flat, &[], 2).map_err(|e| MeshError::Invalid { file: file.into(), message: format!("building `{}`: outline cannot be triangulated: {e:?}", self.id) })?;
+        let cap = earcutr::earcut(&flat, &[], 2).map_err(|e| MeshError::Invalid {
+            file: file.into(),
+            message: format!("building `{}`: outline cannot be triangulated: {e:?}", self.id),
+        })?;
         if cap.len() < 3 {
-            return Err(MeshError::Invalid { file: file.into(), message: format!("building `{}`: outline encloses no area", self.id) });
+            return Err(MeshError::Invalid {
+                file: file.into(),
+                message: format!("building `{}`: outline encloses no area", self.id),
+            });
         }
         let mut verts: Vec<[f64; 3]> = local.iter().map(|p| [p[0], p[1], 0.0]).collect();
         verts.extend(local.iter().map(|p| [p[0], p[1], self.height]));
@@ -148,10 +166,13 @@ impl Footprint {
 
 /// Signed area (positive counter-clockwise).
 fn signed_area(p: &[[f64; 2]]) -> f64 {
-    (0..p.len()).map(|i| {
-        let (a, b) = (p[i], p[(i + 1) % p.len()]);
-        a[0] * b[1] - b[0] * a[1]
-    }).sum::<f64>() / 2.0
+    (0..p.len())
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+        / 2.0
 }
 
 fn polygon_area(p: &[[f64; 2]]) -> f64 {
@@ -162,16 +183,24 @@ fn polygon_area(p: &[[f64; 2]]) -> f64 {
 /// (10 m when absent).
 pub fn from_poly_file(path: &Path) -> Result<Vec<Footprint>, PolyError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| PolyError::Io { file: file.clone(), source })?;
-    let doc = roxmltree::Document::parse(&text).map_err(|e| PolyError::Parse { file: file.clone(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| PolyError::Io { file: file.clone(), source })?;
+    let doc = roxmltree::Document::parse(&text)
+        .map_err(|e| PolyError::Parse { file: file.clone(), message: e.to_string() })?;
     let mut out = Vec::new();
     for p in doc.descendants().filter(|n| n.has_tag_name("poly")) {
         if !p.attribute("type").unwrap_or("").contains("building") {
             continue;
         }
         let id = p.attribute("id").unwrap_or("?");
-        let bad = |message: String| PolyError::Parse { file: file.clone(), message: format!("poly `{id}`: {message}") };
-        let mut outline = p.attribute("shape").and_then(parse_shape).ok_or_else(|| bad("`shape` must hold points `x,y`".into()))?;
+        let bad = |message: String| PolyError::Parse {
+            file: file.clone(),
+            message: format!("poly `{id}`: {message}"),
+        };
+        let mut outline = p
+            .attribute("shape")
+            .and_then(parse_shape)
+            .ok_or_else(|| bad("`shape` must hold points `x,y`".into()))?;
         // SUMO closes shapes by repeating the first point; drop repeats of any kind.
         outline.dedup();
         if outline.len() > 1 && outline.first() == outline.last() {
@@ -183,11 +212,19 @@ pub fn from_poly_file(path: &Path) -> Result<Vec<Footprint>, PolyError> {
         if signed_area(&outline) < 0.0 {
             outline.reverse();
         }
-        let height = match p.children().find(|c| c.has_tag_name("param") && c.attribute("key") == Some("height")) {
+        let height = match p
+            .children()
+            .find(|c| c.has_tag_name("param") && c.attribute("key") == Some("height"))
+        {
             None => 10.0,
             Some(c) => match c.attribute("value").and_then(|v| v.parse::<f64>().ok()) {
                 Some(h) if h.is_finite() && h > 0.0 => h,
-                _ => return Err(bad(format!("param `height` must be metres > 0, got `{}`", c.attribute("value").unwrap_or("")))),
+                _ => {
+                    return Err(bad(format!(
+                        "param `height` must be metres > 0, got `{}`",
+                        c.attribute("value").unwrap_or("")
+                    )))
+                }
             },
         };
         out.push(Footprint { id: id.to_string(), outline, height });
@@ -216,7 +253,15 @@ fn min_area_rect(pts: &[[f64; 2]], h: f64) -> Box3 {
             best = Some((l * w, bx));
         }
     }
-    best.map(|b| b.1).unwrap_or(Box3 { x: pts[0][0], y: pts[0][1], z: h / 2.0, l: 0.1, w: 0.1, h, yaw: 0.0 })
+    best.map(|b| b.1).unwrap_or(Box3 {
+        x: pts[0][0],
+        y: pts[0][1],
+        z: h / 2.0,
+        l: 0.1,
+        w: 0.1,
+        h,
+        yaw: 0.0,
+    })
 }
 
 #[cfg(test)]
@@ -229,7 +274,11 @@ mod tests {
     fn generated_blocks_keep_clear_of_a_cross() {
         let lane = |a: [f64; 2], b: [f64; 2]| Lane { shape: vec![a, b], width: 3.2 };
         let roads = RoadMap {
-            lanes: vec![lane([-100.0, 1.6], [100.0, 1.6]), lane([-100.0, -1.6], [100.0, -1.6]), lane([1.6, -100.0], [1.6, 100.0])],
+            lanes: vec![
+                lane([-100.0, 1.6], [100.0, 1.6]),
+                lane([-100.0, -1.6], [100.0, -1.6]),
+                lane([1.6, -100.0], [1.6, 100.0]),
+            ],
             junctions: vec![[0.0, 0.0]],
         };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -238,8 +287,16 @@ mod tests {
         // Road edges: |y| = 3.2 (two lanes along x), |x - 1.6| = 1.6 (one lane along y).
         for bx in &b {
             let k = bx.bev_corners();
-            assert!(k.iter().all(|c| c[1] > 3.2 + ROAD_CLEARANCE) || k.iter().all(|c| c[1] < -3.2 - ROAD_CLEARANCE), "{bx:?}");
-            assert!(k.iter().all(|c| c[0] - 1.6 > 1.6 + ROAD_CLEARANCE) || k.iter().all(|c| 1.6 - c[0] > 1.6 + ROAD_CLEARANCE), "{bx:?}");
+            assert!(
+                k.iter().all(|c| c[1] > 3.2 + ROAD_CLEARANCE)
+                    || k.iter().all(|c| c[1] < -3.2 - ROAD_CLEARANCE),
+                "{bx:?}"
+            );
+            assert!(
+                k.iter().all(|c| c[0] - 1.6 > 1.6 + ROAD_CLEARANCE)
+                    || k.iter().all(|c| 1.6 - c[0] > 1.6 + ROAD_CLEARANCE),
+                "{bx:?}"
+            );
         }
     }
 
@@ -253,13 +310,23 @@ mod tests {
     #[test]
     fn outlines_are_closed_counter_clockwise_and_checked() {
         // Clockwise, closed by repeating the first point.
-        let (_d, p) = poly_file(r#"<poly id="a" type="building" shape="0,0 0,4 4,4 4,0 0,0"><param key="height" value="7.5"/></poly>"#);
+        let (_d, p) = poly_file(
+            r#"<poly id="a" type="building" shape="0,0 0,4 4,4 4,0 0,0"><param key="height" value="7.5"/></poly>"#,
+        );
         let f = from_poly_file(&p).unwrap();
         assert_eq!(f[0].outline, vec![[4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]]);
         assert!(signed_area(&f[0].outline) > 0.0 && f[0].height == 7.5 && f[0].is_rectangle());
         let bad = |body: &str| from_poly_file(&poly_file(body).1).unwrap_err().to_string();
-        let e = bad(r#"<poly id="b" type="building" shape="0,0 4,0 4,4"><param key="height" value="-3"/></poly>"#);
-        assert!(e.contains("b.poly.xml") && e.contains("poly `b`") && e.contains("height") && e.contains("-3"), "{e}");
+        let e = bad(
+            r#"<poly id="b" type="building" shape="0,0 4,0 4,4"><param key="height" value="-3"/></poly>"#,
+        );
+        assert!(
+            e.contains("b.poly.xml")
+                && e.contains("poly `b`")
+                && e.contains("height")
+                && e.contains("-3"),
+            "{e}"
+        );
         let e = bad(r#"<poly id="c" type="building" shape="0,0 4,0 8,0"/>"#);
         assert!(e.contains("poly `c`") && e.contains("enclose an area"), "{e}");
     }
@@ -267,12 +334,23 @@ mod tests {
     /// The prism of an L: its walls and caps are the outline's, in the block's unit box.
     #[test]
     fn prism_of_an_l_has_its_area_and_walls() {
-        let f = Footprint { id: "l".into(), outline: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [1.0, 1.0], [1.0, 3.0], [0.0, 3.0]], height: 5.0 };
+        let f = Footprint {
+            id: "l".into(),
+            outline: vec![[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [1.0, 1.0], [1.0, 3.0], [0.0, 3.0]],
+            height: 5.0,
+        };
         assert!(!f.is_rectangle());
         let m = f.prism("test").unwrap();
         let b = f.block();
         // Cap triangles (normal along z) sum to twice the L's area (floor and roof), in metres.
-        let area: f64 = m.index.tris.iter().zip(&m.index.normals).filter(|(_, n)| n[0] == 0.0 && n[1] == 0.0).map(|(_, n)| n[2].abs() / 2.0 * b.l * b.w).sum();
+        let area: f64 = m
+            .index
+            .tris
+            .iter()
+            .zip(&m.index.normals)
+            .filter(|(_, n)| n[0] == 0.0 && n[1] == 0.0)
+            .map(|(_, n)| n[2].abs() / 2.0 * b.l * b.w)
+            .sum();
         assert!((area - 2.0 * 6.0).abs() < 1e-5, "{area}");
         assert_eq!(m.triangles, 2 * 4 + 2 * 6);
     }
@@ -280,7 +358,10 @@ mod tests {
     #[test]
     fn min_area_rect_of_rotated_square() {
         let (s, c) = 0.3f64.sin_cos();
-        let sq: Vec<[f64; 2]> = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]].iter().map(|p| [c * p[0] - s * p[1] + 5.0, s * p[0] + c * p[1]]).collect();
+        let sq: Vec<[f64; 2]> = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]
+            .iter()
+            .map(|p| [c * p[0] - s * p[1] + 5.0, s * p[0] + c * p[1]])
+            .collect();
         let b = min_area_rect(&sq, 4.0);
         assert!((b.l * b.w - 4.0).abs() < 1e-9 && (b.x - 5.0).abs() < 1e-9 && b.y.abs() < 1e-9);
     }

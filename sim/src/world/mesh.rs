@@ -37,7 +37,8 @@ pub enum MeshError {
 /// box. SUMO's models are y-up with the front towards +z, so (x, y, z)_obj -> (z, x, y).
 pub fn load_obj(path: &Path) -> Result<MeshModel, MeshError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| MeshError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| MeshError::Io { file: file.clone(), source })?;
     parse_obj(&text, &file)
 }
 
@@ -49,7 +50,11 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
         let mut it = line.split_whitespace();
         match it.next() {
             Some("v") => {
-                let c: Vec<f64> = it.take(3).map(|s| s.parse::<f64>()).collect::<Result<_, _>>().map_err(|e| perr(ln + 1, format!("bad vertex: {e}")))?;
+                let c: Vec<f64> = it
+                    .take(3)
+                    .map(|s| s.parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| perr(ln + 1, format!("bad vertex: {e}")))?;
                 if c.len() != 3 {
                     return Err(perr(ln + 1, "vertex needs 3 coordinates".into()));
                 }
@@ -59,7 +64,9 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
                 let mut idx = Vec::new();
                 for tok in it {
                     let first = tok.split('/').next().unwrap_or("");
-                    let i: i64 = first.parse().map_err(|_| perr(ln + 1, format!("bad face index `{tok}`")))?;
+                    let i: i64 = first
+                        .parse()
+                        .map_err(|_| perr(ln + 1, format!("bad face index `{tok}`")))?;
                     let n = verts.len() as i64;
                     let k = if i < 0 { n + i } else { i - 1 };
                     if !(0..n).contains(&k) {
@@ -74,13 +81,19 @@ pub fn parse_obj(text: &str, file: &str) -> Result<MeshModel, MeshError> {
             _ => {}
         }
     }
-    let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name =
+        Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     from_triangles(name, &verts, tris, file)
 }
 
 /// A model from triangles over `verts` (any frame), normalised into the unit box; `file`
 /// names the source in errors.
-pub fn from_triangles(name: String, verts: &[[f64; 3]], tris: Vec<[u32; 3]>, file: &str) -> Result<MeshModel, MeshError> {
+pub fn from_triangles(
+    name: String,
+    verts: &[[f64; 3]],
+    tris: Vec<[u32; 3]>,
+    file: &str,
+) -> Result<MeshModel, MeshError> {
     if tris.is_empty() {
         return Err(MeshError::Invalid { file: file.into(), message: "no faces".into() });
     }
@@ -103,7 +116,8 @@ pub fn from_triangles(name: String, verts: &[[f64; 3]], tris: Vec<[u32; 3]>, fil
         })
         .collect();
     let triangles = tris.len();
-    let mesh = TriMesh::new(unit, tris).map_err(|e| MeshError::Invalid { file: file.into(), message: format!("{e:?}") })?;
+    let mesh = TriMesh::new(unit, tris)
+        .map_err(|e| MeshError::Invalid { file: file.into(), message: format!("{e:?}") })?;
     let index = MeshIndex::new(&mesh);
     Ok(MeshModel { name, mesh, triangles, index })
 }
@@ -111,9 +125,8 @@ pub fn from_triangles(name: String, verts: &[[f64; 3]], tris: Vec<[u32; 3]>, fil
 /// The wheel's model for a SUMO vClass, or None where no model fits (a box is used).
 pub fn model_for_vclass(vclass: &str) -> Option<&'static str> {
     match vclass {
-        "passenger" | "private" | "taxi" | "evehicle" | "emergency" | "authority" | "army" | "vip" | "custom1" | "custom2" => {
-            Some("car-normal-citrus")
-        }
+        "passenger" | "private" | "taxi" | "evehicle" | "emergency" | "authority" | "army"
+        | "vip" | "custom1" | "custom2" => Some("car-normal-citrus"),
         "delivery" => Some("car-microcargo-citrus"),
         "bus" | "coach" => Some("car-minibus-citrus"),
         "tram" => Some("tram"),

@@ -75,7 +75,8 @@ pub struct MeshIndex {
 
 impl MeshIndex {
     pub fn new(mesh: &TriMesh) -> MeshIndex {
-        let verts: Vec<[f64; 3]> = mesh.vertices().iter().map(|v| [v.x as f64, v.y as f64, v.z as f64]).collect();
+        let verts: Vec<[f64; 3]> =
+            mesh.vertices().iter().map(|v| [v.x as f64, v.y as f64, v.z as f64]).collect();
         let tris: Vec<[[f64; 3]; 3]> = mesh
             .indices()
             .iter()
@@ -89,13 +90,22 @@ impl MeshIndex {
             .iter()
             .map(|t| {
                 let [a, b, c] = *t;
-                let (e, f) = ([b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - a[0], c[1] - a[1], c[2] - a[2]]);
+                let (e, f) = (
+                    [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                    [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+                );
                 [e[1] * f[2] - e[2] * f[1], e[2] * f[0] - e[0] * f[2], e[0] * f[1] - e[1] * f[0]]
             })
             .collect();
-        let footprints: Vec<Footprint> =
-            tris.iter().map(|p| Footprint { xy: p.map(|v| [v[0], v[1]]), z: [p[0][2].min(p[1][2]).min(p[2][2]), p[0][2].max(p[1][2]).max(p[2][2])] }).collect();
-        let radius = verts.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max) * (1.0 + 1e-12) + SLACK;
+        let footprints: Vec<Footprint> = tris
+            .iter()
+            .map(|p| Footprint {
+                xy: p.map(|v| [v[0], v[1]]),
+                z: [p[0][2].min(p[1][2]).min(p[2][2]), p[0][2].max(p[1][2]).max(p[2][2])],
+            })
+            .collect();
+        let radius =
+            verts.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max) * (1.0 + 1e-12) + SLACK;
         // Angle bins over the full turn (a direction, not only a line: the lists are sorted
         // along it), as many as the budget allows; offset bins about twice as wide as a bin's
         // lines turn a point (so a small triangle is listed in two or three of them).
@@ -167,7 +177,11 @@ impl MeshIndex {
 /// The largest f32 at or below `x`.
 fn lower_f32(x: f64) -> f32 {
     let f = x as f32;
-    if f as f64 > x { f.next_down() } else { f }
+    if f as f64 > x {
+        f.next_down()
+    } else {
+        f
+    }
 }
 
 #[cfg(test)]
@@ -195,7 +209,12 @@ mod tests {
         }
         // Slivers corner to corner.
         let c = v.len() as u32;
-        v.extend([Vector::new(-0.5, -0.5, 0.0), Vector::new(0.5, 0.5, 0.1), Vector::new(0.49, 0.5, -0.1), Vector::new(0.5, -0.5, 0.2)]);
+        v.extend([
+            Vector::new(-0.5, -0.5, 0.0),
+            Vector::new(0.5, 0.5, 0.1),
+            Vector::new(0.49, 0.5, -0.1),
+            Vector::new(0.5, -0.5, 0.2),
+        ]);
         t.push([c, c + 1, c + 2]);
         t.push([c + 3, c + 2, c]);
         TriMesh::new(v, t).unwrap()
@@ -216,13 +235,20 @@ mod tests {
             listed += list.len();
             assert!(list.windows(2).all(|w| w[0].key <= w[1].key));
             for (i, f) in index.footprints.iter().enumerate() {
-                let d = f.xy.map(|v| trace.normal[0] * (v[0] - q[0]) + trace.normal[1] * (v[1] - q[1]));
+                let d =
+                    f.xy.map(|v| trace.normal[0] * (v[0] - q[0]) + trace.normal[1] * (v[1] - q[1]));
                 let crosses = d.iter().any(|x| *x >= 0.0) && d.iter().any(|x| *x <= 0.0);
                 if crosses {
                     crossings += 1;
                     let l = list.iter().find(|l| l.tri == i as u32);
-                    let first = f.xy.iter().map(|v| trace.dir[0] * v[0] + trace.dir[1] * v[1]).fold(f64::INFINITY, f64::min);
-                    assert!(l.is_some_and(|l| l.key as f64 - index.turn <= first), "line {k} misses triangle {i}");
+                    let first =
+                        f.xy.iter()
+                            .map(|v| trace.dir[0] * v[0] + trace.dir[1] * v[1])
+                            .fold(f64::INFINITY, f64::min);
+                    assert!(
+                        l.is_some_and(|l| l.key as f64 - index.turn <= first),
+                        "line {k} misses triangle {i}"
+                    );
                 }
             }
         }

@@ -98,7 +98,12 @@ impl World {
     /// `world.meshes` is false.
     pub fn build(sc: &Scenario, mesh_dir: Option<&Path>) -> Result<World, WorldError> {
         let mut w = World::flat(0.0);
-        let poles: Vec<[f64; 3]> = sc.agents.iter().filter(|a| a.kind == AgentKind::Rsu).filter_map(|a| a.position).collect();
+        let poles: Vec<[f64; 3]> = sc
+            .agents
+            .iter()
+            .filter(|a| a.kind == AgentKind::Rsu)
+            .filter_map(|a| a.position)
+            .collect();
         match &sc.world.buildings {
             Some(p) => {
                 // A polygon file's buildings as their outlines extruded (a box where the
@@ -106,30 +111,60 @@ impl World {
                 let path = sc.resolve(p);
                 let file = path.display().to_string();
                 for f in buildings::from_poly_file(&path)? {
-                    let shape = if f.is_rectangle() { Shape::Box } else { Shape::Mesh(Arc::new(f.prism(&file)?)) };
-                    w.statics.push(StaticBlock { bbox: f.block(), surface: Surface::Building, shape });
+                    let shape = if f.is_rectangle() {
+                        Shape::Box
+                    } else {
+                        Shape::Mesh(Arc::new(f.prism(&file)?))
+                    };
+                    w.statics.push(StaticBlock {
+                        bbox: f.block(),
+                        surface: Surface::Building,
+                        shape,
+                    });
                 }
             }
             None => {
                 let roads = net::RoadMap::load(&sc.resolve(&sc.traffic.net))?;
                 let keep: Vec<[f64; 2]> = poles.iter().map(|p| [p[0], p[1]]).collect();
-                let mut rng = crate::lidar::rng::stream(sc.seed, crate::lidar::rng::BUILDINGS, 0, 0, 0);
-                w.statics.extend(buildings::generate(&roads, &keep, &mut rng).into_iter().map(|b| StaticBlock::solid(b, Surface::Building)));
+                let mut rng =
+                    crate::lidar::rng::stream(sc.seed, crate::lidar::rng::BUILDINGS, 0, 0, 0);
+                w.statics.extend(
+                    buildings::generate(&roads, &keep, &mut rng)
+                        .into_iter()
+                        .map(|b| StaticBlock::solid(b, Surface::Building)),
+                );
             }
         }
         for a in sc.agents.iter().filter(|a| a.kind == AgentKind::Rsu) {
             let p = a.position.unwrap_or_default();
             let h = (a.mount.z - POLE_GAP).max(0.1);
-            let bbox = Box3 { x: p[0] + a.mount.x, y: p[1] + a.mount.y, z: p[2] + h / 2.0, l: POLE_SIZE, w: POLE_SIZE, h, yaw: 0.0 };
+            let bbox = Box3 {
+                x: p[0] + a.mount.x,
+                y: p[1] + a.mount.y,
+                z: p[2] + h / 2.0,
+                l: POLE_SIZE,
+                w: POLE_SIZE,
+                h,
+                yaw: 0.0,
+            };
             w.statics.push(StaticBlock::solid(bbox, Surface::Pole));
         }
         if let (Some(dir), true) = (mesh_dir, sc.world.meshes.unwrap_or(true)) {
-            for name in ["car-normal-citrus", "car-microcargo-citrus", "car-minibus-citrus", "tram", "humanResting"] {
+            for name in [
+                "car-normal-citrus",
+                "car-microcargo-citrus",
+                "car-minibus-citrus",
+                "tram",
+                "humanResting",
+            ] {
                 let path = dir.join(format!("{name}.obj"));
                 if path.is_file() {
                     w.models.insert(name, Arc::new(mesh::load_obj(&path)?));
                 } else {
-                    tracing::warn!("mesh {} not found; objects that would use it are boxes", path.display());
+                    tracing::warn!(
+                        "mesh {} not found; objects that would use it are boxes",
+                        path.display()
+                    );
                 }
             }
         }

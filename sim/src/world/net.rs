@@ -36,22 +36,31 @@ pub fn parse_shape(s: &str) -> Option<Vec<[f64; 2]>> {
 impl RoadMap {
     pub fn load(path: &Path) -> Result<RoadMap, NetError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| NetError::Io { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| NetError::Io { file: file.clone(), source })?;
         Self::parse(&text, &file)
     }
 
     pub fn parse(text: &str, file: &str) -> Result<RoadMap, NetError> {
-        let doc = roxmltree::Document::parse(text).map_err(|e| NetError::Parse { file: file.into(), message: e.to_string() })?;
+        let doc = roxmltree::Document::parse(text)
+            .map_err(|e| NetError::Parse { file: file.into(), message: e.to_string() })?;
         let mut map = RoadMap::default();
         for n in doc.descendants() {
             match n.tag_name().name() {
                 "edge" if n.attribute("function") != Some("internal") => {
                     for lane in n.children().filter(|c| c.has_tag_name("lane")) {
-                        let shape = lane.attribute("shape").and_then(parse_shape).ok_or_else(|| NetError::Parse {
-                            file: file.into(),
-                            message: format!("lane `{}` has no valid `shape`", lane.attribute("id").unwrap_or("?")),
-                        })?;
-                        let width = lane.attribute("width").and_then(|w| w.parse().ok()).unwrap_or(3.2);
+                        let shape =
+                            lane.attribute("shape").and_then(parse_shape).ok_or_else(|| {
+                                NetError::Parse {
+                                    file: file.into(),
+                                    message: format!(
+                                        "lane `{}` has no valid `shape`",
+                                        lane.attribute("id").unwrap_or("?")
+                                    ),
+                                }
+                            })?;
+                        let width =
+                            lane.attribute("width").and_then(|w| w.parse().ok()).unwrap_or(3.2);
                         map.lanes.push(Lane { shape, width });
                     }
                 }

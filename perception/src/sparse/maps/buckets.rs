@@ -25,7 +25,11 @@ impl Buckets {
 
     /// From per-offset `(blocked-side rows, other-side rows)` pair lists; the order of pairs
     /// inside a bucket is their order in the offset's list.
-    pub fn build<'a>(n_rows: usize, volume: usize, pairs: impl Fn(usize) -> (&'a [u32], &'a [u32])) -> Self {
+    pub fn build<'a>(
+        n_rows: usize,
+        volume: usize,
+        pairs: impl Fn(usize) -> (&'a [u32], &'a [u32]),
+    ) -> Self {
         let block = Self::block_size(n_rows);
         let n_blocks = n_rows.div_ceil(block).max(1);
         let mut start = vec![0usize; n_blocks * volume + 1];
@@ -76,7 +80,13 @@ mod tests {
         let ins0: Vec<u32> = (0..700).collect();
         let outs1: Vec<u32> = (0..695).step_by(3).collect();
         let ins1: Vec<u32> = outs1.iter().map(|r| r + 5).collect();
-        let b = Buckets::build(700, 2, |k| if k == 0 { (&ins0[..], &ins0[..]) } else { (&outs1[..], &ins1[..]) });
+        let b = Buckets::build(700, 2, |k| {
+            if k == 0 {
+                (&ins0[..], &ins0[..])
+            } else {
+                (&outs1[..], &ins1[..])
+            }
+        });
         assert_eq!(b.block, 256);
         assert_eq!(b.n_blocks(), 3);
         let mut seen = 0;

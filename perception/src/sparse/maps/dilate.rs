@@ -10,10 +10,11 @@ pub fn dilate_2d(set: &CoordSet, kernel: u8) -> (CoordSet, KernelMap) {
     let r = i32::from(kernel / 2);
     let offsets = cube_offsets(2, -r, r);
     let grown = CoordSet::from_coords(
-        set.coords()
-            .iter()
-            .copied()
-            .chain(set.coords().iter().flat_map(|c| offsets.iter().map(move |d| [c[0], c[1] + d[0], c[2] + d[1], c[3]]))),
+        set.coords().iter().copied().chain(
+            set.coords()
+                .iter()
+                .flat_map(|c| offsets.iter().map(move |d| [c[0], c[1] + d[0], c[2] + d[1], c[3]])),
+        ),
     );
     let per_offset = offsets
         .par_iter()

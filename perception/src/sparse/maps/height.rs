@@ -12,7 +12,10 @@ pub struct HeightError {
 }
 
 /// BEV set `{(b, x, y)}` and the map `y[b,x,y] = sum_z x[b,x,y,z] W[z]`, one offset per z level.
-pub fn height_compress(voxels: &CoordSet, levels: u8) -> Result<(CoordSet, KernelMap), HeightError> {
+pub fn height_compress(
+    voxels: &CoordSet,
+    levels: u8,
+) -> Result<(CoordSet, KernelMap), HeightError> {
     let bev = CoordSet::from_coords(voxels.coords().iter().map(|c| [c[0], c[1], c[2], 0]));
     let mut per_offset = vec![(Vec::new(), Vec::new()); usize::from(levels)];
     for (i, c) in voxels.coords().iter().enumerate() {

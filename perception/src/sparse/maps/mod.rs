@@ -68,12 +68,23 @@ impl KernelMap {
             let is_id = |v: &[u32]| v.iter().enumerate().all(|(r, &x)| x as usize == r);
             identity.push(n_in == n_out && i.len() == n_in && is_id(&i) && is_id(&o));
             assert_eq!(i.len(), o.len(), "kernel map offset with unequal pair lists");
-            debug_assert!(i.iter().all(|&r| (r as usize) < n_in) && o.iter().all(|&r| (r as usize) < n_out));
+            debug_assert!(
+                i.iter().all(|&r| (r as usize) < n_in) && o.iter().all(|&r| (r as usize) < n_out)
+            );
             in_idx.extend_from_slice(&i);
             out_idx.extend_from_slice(&o);
             start.push(in_idx.len());
         }
-        Self { n_in, n_out, start, in_idx, out_idx, identity, by_out: OnceLock::new(), by_in: OnceLock::new() }
+        Self {
+            n_in,
+            n_out,
+            start,
+            in_idx,
+            out_idx,
+            identity,
+            by_out: OnceLock::new(),
+            by_in: OnceLock::new(),
+        }
     }
 
     /// Pairs bucketed by output row block (for passes that own output rows).
@@ -88,7 +99,8 @@ impl KernelMap {
 
     /// Pairs bucketed by input row block (for passes that own input rows).
     pub fn by_input(&self) -> &Buckets {
-        self.by_in.get_or_init(|| Arc::new(Buckets::build(self.n_in, self.volume(), |k| self.pairs(k))))
+        self.by_in
+            .get_or_init(|| Arc::new(Buckets::build(self.n_in, self.volume(), |k| self.pairs(k))))
     }
 
     /// Kernel volume (number of offsets).
