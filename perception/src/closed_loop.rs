@@ -56,7 +56,7 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     if !reuse {
         let (st, summary) = sim::traffic::simulate(sc, Some(&out.join("sumo")), progress)?;
         let store = store.insert(st);
-        write(out, "trajectories.csv", sim::export::trajectories_csv(&store).as_bytes())?;
+        write(out, "trajectories.csv", sim::export::trajectories_csv(store).as_bytes())?;
         write(
             out,
             "summary.json",

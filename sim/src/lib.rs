@@ -5,6 +5,7 @@
 //! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
 //! - `trajectory`: the trajectory store and the one pose interpolation rule.
 //! - `geometry`: boxes, poses, angle wrapping.
+//! - `isa`: the instruction set of both crates' hand-written kernels, chosen once per process.
 //! - `world`: static geometry (ground, buildings as blocks or extruded polygon outlines, poles)
 //!   and object shapes (meshes indexed by the planes that cut them, boxes).
 //! - `lidar`: rotating LiDARs cast column by column at each column's own firing time.
@@ -18,6 +19,7 @@ pub mod dataset;
 pub mod export;
 pub mod frames;
 pub mod geometry;
+pub mod isa;
 pub mod lidar;
 pub mod python_env;
 pub mod render;

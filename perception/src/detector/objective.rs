@@ -66,6 +66,26 @@ impl Frames {
         }
     }
 
+    /// Held-out frame `i`'s folder (an index into `val_folders`) and its frame number there:
+    /// the generated dataset's own numbers, or the synthetic scene's index.
+    pub fn val_origin(&self, i: usize) -> (usize, u64) {
+        match self {
+            Frames::Synthetic(s) => (0, (s.train_scenes + i) as u64),
+            Frames::Generated { val, .. } => {
+                let (folder, frame) = val.origin(i);
+                (folder, u64::try_from(frame).expect("generated frames are numbered from 0"))
+            }
+        }
+    }
+
+    /// The held-out scenario folders (none for synthetic scenes).
+    pub fn val_folders(&self) -> Vec<std::path::PathBuf> {
+        match self {
+            Frames::Synthetic(_) => Vec::new(),
+            Frames::Generated { val, .. } => val.folders().map(|p| p.to_path_buf()).collect(),
+        }
+    }
+
     /// Points and scored ground truth of held-out frame `i`.
     pub fn val_frame(&self, i: usize) -> Result<(Vec<[f32; 4]>, Vec<GtObject>), DatasetError> {
         match self {
@@ -109,7 +129,8 @@ impl Objective for DetectorObjective<'_> {
     }
 }
 
-/// Detections and ground truth of every held-out frame, numbered 0.. in held-out order.
+/// Detections and ground truth of every held-out frame, in held-out order, each numbered as in
+/// its dataset (`Frames::val_origin`), so a detections file re-scores with `tacood eval`.
 pub fn detect_held_out(
     detector: &Detector,
     frames: &Frames,
@@ -120,7 +141,7 @@ pub fn detect_held_out(
     for i in 0..frames.num_val() {
         let (points, objects) = frames.val_frame(i).map_err(candle_core::Error::wrap)?;
         let found = detector.detect(&points, nms)?;
-        let frame = i as u64;
+        let (_, frame) = frames.val_origin(i);
         gts.push(GtFrame { frame, objects });
         dets.push(FrameDetections {
             frame,

@@ -95,8 +95,25 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     plot_losses(&trainer.log_path(), &plot)?;
     let nms = cfg.inference.nms();
     let (gts, dets) = detect_held_out(&detector, &frames, &nms)?;
-    let dets_path = opts.out.join("detections.jsonl");
-    write_detections(&dets_path, &dets).map_err(io(&dets_path))?;
+    // One detections file per held-out folder, in its own frame numbers: `detections.jsonl`
+    // for one folder (or synthetic scenes), `detections/<k>_<scenario>.jsonl` for several.
+    let folders = frames.val_folders();
+    if folders.len() <= 1 {
+        let dets_path = opts.out.join("detections.jsonl");
+        write_detections(&dets_path, &dets).map_err(io(&dets_path))?;
+    } else {
+        let dir = opts.out.join("detections");
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        for (k, folder) in folders.iter().enumerate() {
+            let name = folder.file_name().map_or("scenario".into(), |n| n.to_string_lossy());
+            let path = dir.join(format!("{k}_{name}.jsonl"));
+            let mine: Vec<_> = (0..dets.len())
+                .filter(|&i| frames.val_origin(i).0 == k)
+                .map(|i| dets[i].clone())
+                .collect();
+            write_detections(&path, &mine).map_err(io(&path))?;
+        }
+    }
     let g = cfg.backbone.grid.range.map(f64::from);
     let metrics =
         score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });

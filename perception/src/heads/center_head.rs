@@ -129,7 +129,7 @@ mod tests {
         }];
         let t = assign(&queries, &boxes, 0.8);
         assert!(t.num_positive() > 0 && t.reg_valid.iter().sum::<f32>() > 0.0);
-        let x = Tensor::randn(0f32, 1.0, (40, 8), &Device::Cpu).unwrap();
+        let x = crate::nn::seeded::randn(118, 0.0, 1.0, (40, 8), candle_core::DType::F32);
         let out = head.forward(&x).unwrap();
         let losses = CenterHead::loss(&out, &t, &CenterLossConfig::default()).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();

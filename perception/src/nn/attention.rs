@@ -63,8 +63,8 @@ mod tests {
         let dev = Device::Cpu;
         let att =
             MultiHeadAttention::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), 16, 4).unwrap();
-        let q = Tensor::randn(0f32, 1.0, (2, 5, 16), &dev).unwrap();
-        let kv = Tensor::randn(0f32, 1.0, (2, 7, 16), &dev).unwrap();
+        let q = crate::nn::seeded::randn(105, 0.0, 1.0, (2, 5, 16), candle_core::DType::F32);
+        let kv = crate::nn::seeded::randn(106, 0.0, 1.0, (2, 7, 16), candle_core::DType::F32);
         let y = att.forward(&q, &kv, &kv, None).unwrap();
         assert_eq!(y.dims(), &[2, 5, 16]);
         let g = y.sqr().unwrap().sum_all().unwrap().backward().unwrap();

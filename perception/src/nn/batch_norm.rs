@@ -323,7 +323,7 @@ mod tests {
         let x = Var::randn(1f64, 2.0, (5000, 3), &dev).unwrap();
         let w = Var::randn(1f64, 0.5, 3, &dev).unwrap();
         let b = Var::randn(0f64, 0.5, 3, &dev).unwrap();
-        let r = Tensor::randn(0f64, 1.0, (5000, 3), &dev).unwrap();
+        let r = crate::nn::seeded::randn(102, 0.0, 1.0, (5000, 3), candle_core::DType::F64);
         let run = |f: fn(&Tensor, &Tensor, &Tensor) -> Result<Tensor>| {
             let y = f(x.as_tensor(), w.as_tensor(), b.as_tensor()).unwrap();
             let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();
@@ -362,7 +362,9 @@ mod tests {
     fn train_normalises_and_updates_running_stats() {
         let vm = VarMap::new();
         let bn = BatchNorm::new(VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu), 4).unwrap();
-        let x = Tensor::randn(0f32, 1.0, (500, 4), &Device::Cpu).unwrap().affine(3.0, 5.0).unwrap();
+        let x = crate::nn::seeded::randn(103, 0.0, 1.0, (500, 4), candle_core::DType::F32)
+            .affine(3.0, 5.0)
+            .unwrap();
         let y = bn.forward(&x, true).unwrap();
         let m: Vec<f32> = y.mean(0).unwrap().to_vec1().unwrap();
         assert!(m.iter().all(|m| m.abs() < 1e-4));

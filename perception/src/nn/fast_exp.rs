@@ -3,6 +3,8 @@
 //! AVX2/FMA, else a loop the compiler vectorises (libm's `expf` is a call per element, the
 //! attention's main cost). f64 (gradient checks) keeps the exact `exp`.
 
+use sim::isa::Isa;
+
 pub trait FastExp: Copy + num_traits::Float {
     fn fast_exp(self) -> Self;
 
@@ -39,21 +41,29 @@ impl FastExp for f32 {
     }
 
     fn softmax_row(row: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports the feature the function is compiled for.
-                return unsafe { avx512::softmax_row(row) };
-            }
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: as above.
-                return unsafe { softmax_row_avx2(row) };
-            }
-        }
-        softmax_row_generic(row)
+        softmax_row_f32(Isa::best(), row)
     }
 }
 
+/// `f32::softmax_row` with the kernel of `isa` (AVX-512 from V4, AVX2/FMA from V3): the
+/// per-variant entry the tests compare.
+pub(crate) fn softmax_row_f32(isa: Isa, row: &mut [f32]) {
+    assert!(isa.is_available(), "{isa:?} is not available in this process");
+    #[cfg(target_arch = "x86_64")]
+    match isa {
+        // SAFETY: `isa` is available, so the CPU has AVX-512F.
+        Isa::V4 => return unsafe { avx512::softmax_row(row) },
+        // SAFETY: `isa` is available, so the CPU has AVX2 and FMA.
+        Isa::V3 => return unsafe { softmax_row_avx2(row) },
+        Isa::Base => {}
+    }
+    softmax_row_generic(row)
+}
+
+/// The generic softmax compiled for AVX2/FMA.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn softmax_row_avx2(row: &mut [f32]) {
@@ -109,8 +119,8 @@ mod avx512 {
         let full = n / 16 * 16;
         let tail: __mmask16 = ((1u32 << (n - full)) - 1) as __mmask16;
         let ptr = row.as_mut_ptr();
-        // SAFETY (all loads and stores below): full-lane accesses stay below `full <= n`, the
-        // tail's are masked to the `n - full` elements left.
+        // SAFETY: every load and store below is either a full lane below `full <= n` or the
+        // tail's, masked to the `n - full` elements left.
         unsafe {
             let mut m = _mm512_set1_ps(f32::NEG_INFINITY);
             for i in (0..full).step_by(16) {
@@ -178,20 +188,31 @@ mod tests {
 
     #[test]
     fn f32_softmax_row_matches_f64_for_every_tail_length() {
-        // Lengths around the 16-lane width (masked tails), spread and masked (-inf) scores.
-        for n in [1usize, 5, 15, 16, 17, 31, 33, 100, 1792] {
-            let x: Vec<f64> = (0..n).map(|i| ((i * 37 % 101) as f64 - 50.0) * 0.4).collect();
-            let mut x64 = x.clone();
-            if n > 3 {
-                x64[2] = f64::NEG_INFINITY;
-            }
-            let mut x32: Vec<f32> = x64.iter().map(|&v| v as f32).collect();
-            f64::softmax_row(&mut x64);
-            f32::softmax_row(&mut x32);
-            let sum: f32 = x32.iter().sum();
-            assert!((sum - 1.0).abs() < 1e-5, "n {n}: sum {sum}");
-            for (a, b) in x32.iter().zip(&x64) {
-                assert!((f64::from(*a) - b).abs() < 1e-6 * b.max(1e-3), "n {n}: {a} vs {b}");
+        // Lengths around the 16-lane width (masked tails), spread and masked (-inf) scores, on
+        // every kernel this process can run.
+        for &isa in sim::isa::variants_for_test("fast_exp::f32_softmax_row_matches_f64") {
+            for n in [1usize, 5, 15, 16, 17, 31, 33, 100, 1792] {
+                let x: Vec<f64> = (0..n).map(|i| ((i * 37 % 101) as f64 - 50.0) * 0.4).collect();
+                let mut x64 = x.clone();
+                if n > 3 {
+                    x64[2] = f64::NEG_INFINITY;
+                }
+                let mut x32: Vec<f32> = x64.iter().map(|&v| v as f32).collect();
+                f64::softmax_row(&mut x64);
+                softmax_row_f32(isa, &mut x32);
+                // An f32 sum of n terms is within (n - 1) eps of the exact sum (in any order of
+                // additions); exp adds under 2 eps, the reciprocal and the product one each.
+                let eps = f64::from(f32::EPSILON);
+                let rel = (n as f64 + 4.0) * eps;
+                let sum: f64 = x32.iter().map(|&v| f64::from(v)).sum();
+                assert!((sum - 1.0).abs() <= rel + n as f64 * eps, "{isa:?} n {n}: sum {sum}");
+                for (a, b) in x32.iter().zip(&x64) {
+                    assert!(
+                        (f64::from(*a) - b).abs() <= rel * b + 1e-37,
+                        "{isa:?} n {n}: {a} vs {b} (tolerance {})",
+                        rel * b
+                    );
+                }
             }
         }
     }

@@ -50,7 +50,7 @@ mod tests {
 
     #[test]
     fn rows_are_normalised() {
-        let x = Tensor::randn(2f32, 3.0, (3, 50), &candle_core::Device::Cpu).unwrap();
+        let x = crate::nn::seeded::randn(101, 2.0, 3.0, (3, 50), candle_core::DType::F32);
         let y = layer_norm(&x, 1e-6).unwrap();
         let m: Vec<f32> = y.mean(1).unwrap().to_vec1().unwrap();
         let v: Vec<f32> = y.sqr().unwrap().mean(1).unwrap().to_vec1().unwrap();

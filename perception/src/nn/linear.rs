@@ -262,7 +262,7 @@ mod tests {
         let ours = linear(6, 5, vb.pp("l")).unwrap();
         let theirs = candle_nn::Linear::new(ours.weight().clone(), ours.bias().cloned());
         let x = Var::randn(0f64, 1.0, (2, 350, 6), &dev).unwrap();
-        let r = Tensor::randn(0f64, 1.0, (2, 350, 5), &dev).unwrap();
+        let r = crate::nn::seeded::randn(104, 0.0, 1.0, (2, 350, 5), candle_core::DType::F64);
         let run = |m: &dyn Module| {
             let y = m.forward(x.as_tensor()).unwrap();
             let g = (&y * &r).unwrap().sum_all().unwrap().backward().unwrap();

@@ -9,6 +9,7 @@
 //!   multi-head attention with projections on top of it.
 //! - `matmul`, `fast_exp`, `cpu`: the raw GEMM, the vectorised exp and the tensor-to-slice
 //!   access the fused ops share.
+//! - `seeded`: reproducible random tensors for tests and benchmarks.
 
 pub mod attention;
 pub mod batch_norm;
@@ -19,6 +20,7 @@ pub mod leaky_relu;
 pub mod linear;
 pub(crate) mod matmul;
 pub mod scaled_dot_product;
+pub mod seeded;
 pub mod softmax;
 
 pub use attention::MultiHeadAttention;

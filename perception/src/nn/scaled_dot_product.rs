@@ -293,9 +293,9 @@ mod tests {
     fn matches_composed_attention_with_bias_and_blocks() {
         let dev = Device::Cpu;
         // 150 queries: two full blocks and a partial one.
-        let q = Tensor::randn(0f64, 1.0, (2, 3, 150, 8), &dev).unwrap();
-        let k = Tensor::randn(0f64, 1.0, (2, 3, 40, 8), &dev).unwrap();
-        let v = Tensor::randn(0f64, 1.0, (2, 3, 40, 8), &dev).unwrap();
+        let q = crate::nn::seeded::randn(108, 0.0, 1.0, (2, 3, 150, 8), candle_core::DType::F64);
+        let k = crate::nn::seeded::randn(109, 0.0, 1.0, (2, 3, 40, 8), candle_core::DType::F64);
+        let v = crate::nn::seeded::randn(110, 0.0, 1.0, (2, 3, 40, 8), candle_core::DType::F64);
         let mut b = vec![0f64; 80];
         b[70..].iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
         let bias = Tensor::from_vec(b, (2, 40), &dev).unwrap();
@@ -324,7 +324,7 @@ mod tests {
         let dev = Device::Cpu;
         let vars: Vec<candle_core::Var> =
             shapes.iter().map(|s| candle_core::Var::randn(0f64, 1.0, s, &dev).unwrap()).collect();
-        let r = Tensor::randn(0f64, 1.0, (1, 2, 70, 4), &dev).unwrap();
+        let r = crate::nn::seeded::randn(111, 0.0, 1.0, (1, 2, 70, 4), candle_core::DType::F64);
         let grads = |f: &dyn Fn(&Tensor, &Tensor, &Tensor) -> Result<Tensor>| {
             let y = f(vars[0].as_tensor(), vars[1].as_tensor(), vars[2].as_tensor()).unwrap();
             let g = (y * &r).unwrap().sum_all().unwrap().backward().unwrap();

@@ -90,11 +90,10 @@ impl CustomOp2 for SoftmaxGrad {
 mod tests {
     use super::*;
     use crate::nn::gradcheck::check_gradient;
-    use candle_core::Device;
 
     #[test]
     fn matches_composed_softmax_and_has_gradient() {
-        let x = Tensor::randn(0f64, 3.0, (5, 7), &Device::Cpu).unwrap();
+        let x = crate::nn::seeded::randn(107, 0.0, 3.0, (5, 7), candle_core::DType::F64);
         let a = softmax_last_dim(&x).unwrap();
         let b = candle_nn::ops::softmax(&x, 1).unwrap();
         let err: f64 = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar().unwrap();

@@ -8,7 +8,7 @@ use super::coords::CoordKey;
 use super::maps::{KernelMap, MapKind};
 use super::voxelize::{voxelize, VoxelGrid};
 use crate::nn::MultiHeadAttention;
-use candle_core::{DType, Device, Result, Tensor, Var};
+use candle_core::{DType, Device, Result, Var};
 use candle_nn::{VarBuilder, VarMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -178,7 +178,13 @@ pub fn time_conv(case: &ConvCase, reps: usize) -> Result<Timing> {
     let dev = Device::Cpu;
     let x = Var::randn(0f32, 1.0, (case.map.n_in, case.c_in), &dev)?;
     let w = Var::randn(0f32, 0.1, (case.map.volume(), case.c_in, case.c_out), &dev)?;
-    let r = Tensor::randn(0f32, 1.0, (case.map.n_out, case.c_out), &dev)?;
+    let r = crate::nn::seeded::randn(
+        116,
+        0.0,
+        1.0,
+        (case.map.n_out, case.c_out),
+        candle_core::DType::F32,
+    );
     time_it(reps, |backward| {
         let y = sparse_conv(x.as_tensor(), w.as_tensor(), case.map.clone())?;
         let loss = (y * &r)?.sum_all()?;
@@ -203,7 +209,7 @@ pub fn time_attention(reps: usize) -> Result<Timing> {
     let att = MultiHeadAttention::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), d, heads)?;
     let q = Var::randn(0f32, 1.0, (1, lq, d), &dev)?;
     let kv = Var::randn(0f32, 1.0, (1, lk, d), &dev)?;
-    let r = Tensor::randn(0f32, 1.0, (1, lq, d), &dev)?;
+    let r = crate::nn::seeded::randn(117, 0.0, 1.0, (1, lq, d), candle_core::DType::F32);
     time_it(reps, |backward| {
         let loss =
             (att.forward(q.as_tensor(), kv.as_tensor(), kv.as_tensor(), None)? * &r)?.sum_all()?;

@@ -10,6 +10,7 @@ use crate::nn::cpu::{slice, with_slices};
 use crate::nn::matmul::transpose;
 use candle_core::{CpuStorage, CustomOp2, DType, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
+use sim::isa::Isa;
 use std::sync::Arc;
 
 /// The op's name in errors.
@@ -24,13 +25,20 @@ pub(crate) trait Elem: WithDType + Send + Sync {
 }
 impl Elem for f32 {
     fn gather(src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        if width.is_multiple_of(16) && std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports the feature the function is compiled for.
-            return unsafe { gather_avx512(src, width, rows, dst) };
-        }
-        gather_generic(src, width, rows, dst)
+        gather_f32(Isa::best(), src, width, rows, dst)
     }
+}
+
+/// `f32::gather` with the kernel of `isa` (512-bit row moves from V4, for widths of a
+/// multiple of 16).
+fn gather_f32(isa: Isa, src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::V4 && isa.is_available() && width.is_multiple_of(16) {
+        // SAFETY: V4 is available, so the CPU has AVX-512F.
+        return unsafe { gather_avx512(src, width, rows, dst) };
+    }
+    let _ = isa;
+    gather_generic(src, width, rows, dst)
 }
 impl Elem for f64 {}
 
@@ -161,21 +169,34 @@ fn gather_avx512(src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
     }
 }
 
-/// `dst[rows[i] - base] += src[i]` row by row, with AVX-512 or AVX2 when the CPU has them.
+/// `dst[rows[i] - base] += src[i]` row by row (the generic loop compiled with AVX-512 or AVX2
+/// where this process may use them: the same additions, so the same bits).
 fn scatter_add<T: Elem>(dst: &mut [T], width: usize, rows: &[u32], base: usize, src: &[T]) {
+    scatter_add_with(Isa::best(), dst, width, rows, base, src)
+}
+
+fn scatter_add_with<T: Elem>(
+    isa: Isa,
+    dst: &mut [T],
+    width: usize,
+    rows: &[u32],
+    base: usize,
+    src: &[T],
+) {
+    assert!(isa.is_available(), "{isa:?} is not available in this process");
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU supports the feature the function is compiled for.
-        return unsafe { scatter_add_avx512(dst, width, rows, base, src) };
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports the feature the function is compiled for.
-        return unsafe { scatter_add_avx2(dst, width, rows, base, src) };
+    match isa {
+        // SAFETY: V4 is available, so the CPU has AVX-512F.
+        Isa::V4 => return unsafe { scatter_add_avx512(dst, width, rows, base, src) },
+        // SAFETY: V3 is available, so the CPU has AVX2.
+        Isa::V3 => return unsafe { scatter_add_avx2(dst, width, rows, base, src) },
+        Isa::Base => {}
     }
     scatter_add_generic(dst, width, rows, base, src)
 }
 
+/// # Safety
+/// The CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn scatter_add_avx512<T: Elem>(
@@ -188,6 +209,8 @@ unsafe fn scatter_add_avx512<T: Elem>(
     scatter_add_generic(dst, width, rows, base, src)
 }
 
+/// # Safety
+/// The CPU must have AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn scatter_add_avx2<T: Elem>(
@@ -372,4 +395,46 @@ pub(crate) fn backward<T: Elem>(
         });
     }
     (dx, dw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of `width` floats from a fixed hash (no unseeded randomness).
+    fn rows_of(n: usize, width: usize, salt: u32) -> Vec<f32> {
+        (0..n * width)
+            .map(|i| {
+                let h = (i as u32 ^ salt).wrapping_mul(0x9E37_79B9).rotate_left(13);
+                (h % 20_011) as f32 / 997.0 - 10.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_variant_gathers_and_scatters_the_same_bits() {
+        let isas = sim::isa::variants_for_test("conv_op::every_variant_gathers_and_scatters");
+        for width in [5usize, 16, 48] {
+            let src = rows_of(40, width, 7);
+            let rows: Vec<u32> = (0..97).map(|i| (i * 13 % 40) as u32).collect();
+            let mut want = vec![0.0f32; rows.len() * width];
+            gather_generic(&src, width, &rows, &mut want);
+            let mut sums = rows_of(40, width, 3);
+            let add = rows_of(rows.len(), width, 11);
+            let mut want_sums = sums.clone();
+            scatter_add_generic(&mut want_sums, width, &rows, 0, &add);
+            for &isa in isas {
+                let mut got = vec![0.0f32; rows.len() * width];
+                gather_f32(isa, &src, width, &rows, &mut got);
+                assert!(got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{isa:?}");
+                let mut got_sums = sums.clone();
+                scatter_add_with(isa, &mut got_sums, width, &rows, 0, &add);
+                let same = got_sums.iter().zip(&want_sums).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "{isa:?} width {width}");
+            }
+            // The sums changed at all (so equality above is not of untouched buffers).
+            sums.iter_mut().zip(&want_sums).for_each(|(a, b)| *a -= b);
+            assert!(sums.iter().any(|d| *d != 0.0));
+        }
+    }
 }

@@ -227,15 +227,15 @@ fn large_set_spans_several_gemm_chunks() {
 
 #[test]
 fn f32_matches_f64() {
-    // Widths 5/6 take the generic row copies; 16/32 the 512-bit gathers where the CPU has them.
+    // Widths 5/6 take the generic row copies; 16/32 the 512-bit gathers where this process has
+    // V4 (every variant against the generic kernels: `conv_op::tests`).
     let cells = cells3(21, 300);
     let cache = MapCache::new(CoordKey::voxel(1), CoordSet::from_coords(cells));
     let map = cache.resolve(CoordKey::voxel(1), MapKind::Submanifold { kernel: 3 }).unwrap().map;
-    let dev = Device::Cpu;
     for (cin, cout) in [(5, 6), (16, 32)] {
-        let x = Tensor::randn(0f64, 1.0, (300, cin), &dev).unwrap();
-        let w = Tensor::randn(0f64, 1.0, (27, cin, cout), &dev).unwrap();
-        let r = Tensor::randn(0f64, 1.0, (300, cout), &dev).unwrap();
+        let x = crate::nn::seeded::randn(112, 0.0, 1.0, (300, cin), candle_core::DType::F64);
+        let w = crate::nn::seeded::randn(113, 0.0, 1.0, (27, cin, cout), candle_core::DType::F64);
+        let r = crate::nn::seeded::randn(114, 0.0, 1.0, (300, cout), candle_core::DType::F64);
         let run = |dt: DType| -> Vec<Vec<f64>> {
             let (xv, wv) = (
                 Var::from_tensor(&x.to_dtype(dt).unwrap()).unwrap(),
@@ -358,7 +358,7 @@ fn results_are_bit_identical_across_thread_counts() {
     let dev = Device::Cpu;
     let x = Var::randn(0f32, 1.0, (3000, 8), &dev).unwrap();
     let w = Var::randn(0f32, 1.0, (27, 8, 8), &dev).unwrap();
-    let r = Tensor::randn(0f32, 1.0, (3000, 8), &dev).unwrap();
+    let r = crate::nn::seeded::randn(115, 0.0, 1.0, (3000, 8), candle_core::DType::F32);
     let run = |threads: usize| -> Vec<Vec<f32>> {
         rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
             let y = conv_op::sparse_conv(x.as_tensor(), w.as_tensor(), map.clone()).unwrap();

@@ -83,6 +83,18 @@ impl FrameDataset {
         self.frames.is_empty()
     }
 
+    /// Where sample `index` comes from: its folder (an index into the folders the dataset was
+    /// opened with) and its frame number there (`frames.jsonl`'s `frame`).
+    pub fn origin(&self, index: usize) -> (usize, i64) {
+        let (dir, rec) = &self.frames[index];
+        (*dir, rec.frame)
+    }
+
+    /// The scenario folders, in the order they were opened.
+    pub fn folders(&self) -> impl Iterator<Item = &Path> {
+        self.dirs.iter().map(|(d, _)| d.as_path())
+    }
+
     pub fn load(&self, index: usize) -> Result<FrameSample, DatasetError> {
         let (di, rec) = &self.frames[index];
         let (dir, store) = &self.dirs[*di];

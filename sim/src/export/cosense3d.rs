@@ -58,8 +58,11 @@ pub fn frame_meta(f: &FrameRecord, pcd_prefix: &str) -> Value {
     })
 }
 
-/// Time-aligned world boxes of every frame of a meta file, by frame key: `(id, box)`.
-pub fn read_global_boxes(text: &str) -> Result<Vec<(String, Vec<(u32, Box3)>)>, String> {
+/// One frame's time-aligned world boxes of a meta file: its key and `(id, box)` per object.
+pub type GlobalBoxes = (String, Vec<(u32, Box3)>);
+
+/// Time-aligned world boxes of every frame of a meta file, by frame key.
+pub fn read_global_boxes(text: &str) -> Result<Vec<GlobalBoxes>, String> {
     let v: Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
     let frames = v.as_object().ok_or("expected an object of frames")?;
     frames

@@ -7,8 +7,8 @@
 //! otherwise; then each beam's nearest hit becomes a point (`measure`) with the ray's own
 //! random draw. A task whose predecessors are all in place (`output`) stages each column's
 //! points in cache and streams them straight into the scan; any other writes into its
-//! worker's buffer, moved into the scan in task order. `Isa` picks the build of the column
-//! path for the CPU.
+//! worker's buffer, moved into the scan in task order. `Isa` (`crate::isa`, chosen once per
+//! process) picks the build of the column path.
 
 use super::column::{Best, Column, Rings, GROUND, NO_HIT};
 use super::measure::{diffuse, intensity, Measurement};
@@ -18,6 +18,7 @@ use super::scan::{Point, Scan};
 use super::scene::RevolutionScene;
 use super::upright::MeshScratch;
 use super::{pose_time, rng, tilted, upright, CastError};
+pub use crate::isa::Isa;
 use crate::scenario::Timing;
 use crate::trajectory::ObjectId;
 use crate::world::Surface;
@@ -54,14 +55,13 @@ pub fn cast_with(
     seed: u64,
     mut buffer: Vec<Point>,
 ) -> Result<Scan, CastError> {
-    assert!(Isa::available().contains(&isa), "{isa:?} is not available on this CPU");
     let spec = &rig.spec;
     let rings = Rings::new(&spec.elevations);
     let n = rings.len();
     let tasks = spec.azimuth_steps.div_ceil(COLUMNS_PER_TASK) as usize;
     let out = Ordered::new(&mut buffer, tasks, COLUMNS_PER_TASK as usize * n);
     let rev = Revolution {
-        column: isa.column_fn(),
+        column: column_fn(isa),
         scene,
         rig,
         k,
@@ -219,68 +219,34 @@ struct Scratch {
 
 type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), CastError>;
 
-/// Instruction sets `cast_column` is compiled for (chosen at run time). The hot path is
-/// inlined into each, so its loops can use the wider vectors; Rust never fuses a multiply and
-/// an add on its own, so every variant computes the same bits (tested). (Compiling the column
-/// path for AVX-512 alone measured no faster than AVX2; V4 adds hand-written AVX-512 kernels.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Isa {
-    /// x86-64 baseline (SSE2), or any other architecture.
-    Base,
-    /// x86-64-v3: AVX2, FMA, BMI.
-    V3,
-    /// V3, with AVX-512 (F, DQ, VL, BW) kernels: mesh listings and their cuts eight at a time,
-    /// and the measurement pass eight beams at a time in one pass.
-    V4,
-}
-
-impl Isa {
-    /// The widest this CPU runs.
-    pub fn best() -> Isa {
-        Isa::available().last().copied().unwrap_or(Isa::Base)
-    }
-
-    /// Every variant this CPU runs, narrowest first.
-    pub fn available() -> Vec<Isa> {
-        let mut v = vec![Isa::Base];
+/// The builds of `cast_column` (chosen at run time, see `crate::isa`). The hot path is inlined
+/// into each, so its loops can use the wider vectors; Rust never fuses a multiply and an add on
+/// its own, so every variant computes the same bits (tested). (Compiling the column path for
+/// AVX-512 alone measured no faster than AVX2; V4 adds hand-written AVX-512 kernels: mesh
+/// listings and their cuts eight at a time, the measurement pass eight beams at a time.)
+fn column_fn(isa: Isa) -> ColumnFn {
+    assert!(isa.is_available(), "{isa:?} is not available in this process: {:?}", Isa::available());
+    match isa {
+        Isa::Base => cast_column::<false>,
         #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("avx2")
-                && has!("fma")
-                && has!("bmi1")
-                && has!("bmi2")
-                && has!("lzcnt")
-                && has!("popcnt")
-            {
-                v.push(Isa::V3);
-                if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
-                    v.push(Isa::V4);
-                }
-            }
-        }
-        v
-    }
-
-    fn column_fn(self) -> ColumnFn {
-        match self {
-            Isa::Base => cast_column::<false>,
-            #[cfg(target_arch = "x86_64")]
-            Isa::V3 => |r, j, s, w| {
-                // SAFETY: `available` only lists V3 where the CPU has its features.
-                unsafe { cast_column_v3(r, j, s, w) }
-            },
-            #[cfg(target_arch = "x86_64")]
-            Isa::V4 => |r, j, s, w| {
-                // SAFETY: `available` only lists V4 where the CPU has its features.
-                unsafe { cast_column_v4(r, j, s, w) }
-            },
-            #[cfg(not(target_arch = "x86_64"))]
-            Isa::V3 | Isa::V4 => cast_column::<false>,
-        }
+        Isa::V3 => |r, j, s, w| {
+            // SAFETY: `column_fn` asserts V3 is available: the CPU has its features.
+            unsafe { cast_column_v3(r, j, s, w) }
+        },
+        #[cfg(target_arch = "x86_64")]
+        Isa::V4 => |r, j, s, w| {
+            // SAFETY: `column_fn` asserts V4 is available: the CPU has its features.
+            unsafe { cast_column_v4(r, j, s, w) }
+        },
+        #[cfg(not(target_arch = "x86_64"))]
+        Isa::V3 | Isa::V4 => cast_column::<false>,
     }
 }
 
+/// The column path compiled for x86-64-v3.
+///
+/// # Safety
+/// The CPU must have AVX2, FMA, BMI1, BMI2, LZCNT and POPCNT (`Isa::V3.cpu_has()`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn cast_column_v3(
@@ -293,6 +259,9 @@ unsafe fn cast_column_v3(
 }
 
 /// V3, and the measurement pass eight beams at a time with AVX-512 (`finish_avx512`).
+///
+/// # Safety
+/// The CPU must have the V4 features (`Isa::V4.cpu_has()`).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 unsafe fn cast_column_v4(
@@ -394,6 +363,8 @@ fn cast_column<const WIDE: bool>(
 /// what was hit, with the ray's draw (dropout and noise) where the model has any; the range
 /// attenuation of the intensity (f32 arithmetic only: it vectorises); then the points, written
 /// branch-free one after the other (a lost beam's slot is overwritten).
+// The column's state, passed apart so each borrow stays its own (a struct would tie them).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn finish<const WIDE: bool>(
     rev: &Revolution,
@@ -480,6 +451,7 @@ fn finish<const WIDE: bool>(
 /// Each group's points are assembled in registers and written one after the other (a lost
 /// beam's slot is overwritten).
 #[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
 #[inline]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,avx2")]
 fn finish_avx512(
@@ -527,15 +499,17 @@ fn finish_avx512(
     let mut i0 = 0;
     while i0 < n {
         let lanes: __mmask8 = ((1u32 << (n - i0).min(8)) - 1) as u8;
-        // SAFETY (loads): the masks keep every read inside the beams' slices, which hold n.
-        let ld = |v: &[f64]| unsafe { _mm512_maskz_loadu_pd(lanes, v.as_ptr().add(i0)) };
+        let ld = |v: &[f64]| {
+            // SAFETY: the mask keeps every read inside the beams' slices, which hold n.
+            unsafe { _mm512_maskz_loadu_pd(lanes, v.as_ptr().add(i0)) }
+        };
         let (range, cos, rcos, rsin) =
             (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin));
         // SAFETY: as above.
         let target =
             unsafe { _mm256_maskz_loadu_epi32(lanes, best.target.as_ptr().add(i0) as *const i32) };
-        // SAFETY: as the loads above (the scratch slices hold whole groups).
         let (bits, z) = if draws {
+            // SAFETY: as the loads above (the scratch slices hold whole groups).
             unsafe {
                 (
                     _mm512_loadu_si512(f.bits.as_ptr().add(i0) as *const _),

@@ -26,6 +26,10 @@ impl Rings {
         self.tan.len()
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.tan.is_empty()
+    }
+
     /// The first ring whose tan is >= x.
     #[inline]
     pub fn lower(&self, x: f64) -> usize {

@@ -145,6 +145,9 @@ pub fn exp_neg(x: f32) -> f32 {
 }
 
 /// `exp_neg` of eight lanes, bit for bit (the same f32 operations in the same order).
+///
+/// # Safety
+/// The CPU must have AVX2 (`Isa::V3`).
 #[cfg(target_arch = "x86_64")]
 #[inline]
 #[target_feature(enable = "avx2")]
@@ -207,8 +210,9 @@ mod tests {
     #[test]
     fn eight_wide_exp_neg_is_exp_neg() {
         use std::arch::x86_64::*;
-        if !is_x86_feature_detected!("avx2") {
-            return;
+        let isas = crate::isa::variants_for_test("measure::eight_wide_exp_neg_is_exp_neg");
+        if !isas.contains(&crate::isa::Isa::V3) {
+            return; // reported as skipped above
         }
         let xs: Vec<f32> = (0..80_000)
             .map(|k| -(k as f32) * 0.0013)
@@ -218,7 +222,8 @@ mod tests {
             let mut a = [0.0f32; 8];
             a[..c.len()].copy_from_slice(c);
             let mut got = [0.0f32; 8];
-            // SAFETY: the CPU has AVX2 (checked); the arrays hold 8 lanes.
+            // SAFETY: V3 is available (checked above), so the CPU has AVX2; the arrays
+            // hold 8 lanes.
             unsafe {
                 _mm256_storeu_ps(got.as_mut_ptr(), exp_neg_avx2(_mm256_loadu_ps(a.as_ptr())))
             };

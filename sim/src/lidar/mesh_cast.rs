@@ -32,15 +32,9 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// Eight at a time where `wide` and the CPU has AVX-512 (F, DQ, VL).
+    /// Eight at a time where `wide` and this process may use AVX-512 (`Isa::V4`).
     pub fn new(wide: bool) -> Scratch {
-        #[cfg(target_arch = "x86_64")]
-        let wide = wide
-            && std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl");
-        #[cfg(not(target_arch = "x86_64"))]
-        let wide = false;
+        let wide = wide && crate::isa::Isa::V4.is_available();
         Scratch { play: Vec::new(), wide }
     }
 }
@@ -202,6 +196,9 @@ impl PlaneTest {
 
     /// `pass`, eight listings at a time (the same operations in the same order: the same
     /// segments, bit for bit, tested).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F, DQ and VL, and AVX2 (`Isa::V4.cpu_has()`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
     unsafe fn pass_avx512(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
@@ -396,6 +393,9 @@ impl Segments {
     }
 
     /// `cut`, eight segments at a time (the same operations: the same bits, tested).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F, DQ and VL, and AVX2 (`Isa::V4.cpu_has()`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2")]
     unsafe fn cut_avx512(&self, play: &[u32], beams: &mut [Beam]) {
@@ -564,6 +564,8 @@ mod tests {
     /// misses, ranges within float rounding of the f32 search, same incidence.
     #[test]
     fn column_cut_matches_per_beam_search() {
+        // The eight-wide half compares a path only where this process may use it.
+        crate::isa::variants_for_test("mesh_cast::column_cut_matches_per_beam_search");
         let model = crate::world::mesh::parse_obj(&sphere_obj(16, 24), "sphere.obj").unwrap();
         let b = Box3 { x: 6.0, y: 1.0, z: 0.75, l: 4.5, w: 1.8, h: 1.5, yaw: 0.3 };
         let (mut hits, mut beams_n, mut differ) = (0, 0, 0);
@@ -585,7 +587,7 @@ mod tests {
                         }
                     })
                     .collect();
-                // The eight-wide plane test (where the CPU has it) finds the same, bit for bit.
+                // The eight-wide plane test (where this process has V4) finds the same, bit for bit.
                 let mut wide = beams.clone();
                 column_mesh(
                     &model.index,

@@ -24,6 +24,8 @@ pub struct Ordered {
 // SAFETY: all writes to the buffer happen in `submit`, under the lock, onto slots of moved tasks
 // or of the submitting task (see the module comment).
 unsafe impl Sync for Ordered {}
+// SAFETY: the raw buffer pointer is only written as above; moving it to another thread changes
+// nothing about who writes where.
 unsafe impl Send for Ordered {}
 
 struct State {
@@ -138,6 +140,11 @@ impl Ordered {
         }
     }
 
+    /// Whether no points were written, once every task has finished.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// The number of points, once every task has finished.
     pub fn len(&self) -> usize {
         let s = self.state.lock().unwrap_or_else(|e| e.into_inner());
@@ -155,7 +162,7 @@ pub fn stream(dst: &mut [MaybeUninit<Point>], src: &[Point]) {
     {
         use std::arch::x86_64::{__m128i, _mm_loadu_si128, _mm_stream_si128};
         const _: () = assert!(std::mem::size_of::<Point>() == 32);
-        if (dst.as_ptr() as usize) % 16 == 0 {
+        if (dst.as_ptr() as usize).is_multiple_of(16) {
             let (d, s) = (dst.as_mut_ptr() as *mut __m128i, src.as_ptr() as *const __m128i);
             // SAFETY: both ranges hold 2 * len 16-byte blocks, dst is 16-byte aligned; SSE2 is
             // part of x86-64.
@@ -206,6 +213,7 @@ mod tests {
             out.submit(c, &pts);
         }
         let len = out.len();
+        // SAFETY: every task has finished: the first `len` points are written, in order.
         unsafe { buf.set_len(len) };
         buf.iter().map(|p| (p.xyz[0], p.xyz[1])).collect()
     }
@@ -267,6 +275,7 @@ mod tests {
         out.submit_direct(3, count(3));
         out.submit(4, &pts(4));
         let len = out.len();
+        // SAFETY: every task has finished: the first `len` points are written, in order.
         unsafe { buf.set_len(len) };
         let got: Vec<(f32, f32)> = buf.iter().map(|p| (p.xyz[0], p.xyz[1])).collect();
         let want: Vec<(f32, f32)> =
@@ -275,7 +284,7 @@ mod tests {
     }
 
     #[test]
-    #[should_panic]
+    #[should_panic(expected = "task 1 submitted twice")]
     fn a_task_submitted_twice_panics() {
         let mut buf = Vec::new();
         let out = Ordered::new(&mut buf, 3, 2);

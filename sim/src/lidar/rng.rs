@@ -54,6 +54,9 @@ impl RayDraws {
 impl RayDraws {
     /// `bits(column, ring0 + l)` in lane l of eight (the same bits: wrapping 64-bit products).
     /// `ring0 + 7` must stay below 2^16.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ (`Isa::V4`).
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
     pub fn bits_avx512(&self, column: u32, ring0: usize) -> std::arch::x86_64::__m512i {
@@ -188,6 +191,9 @@ impl FastNormal {
 impl FastNormal {
     /// `draw` of the high halves of eight 64-bit draws, bit for bit: the table for every lane
     /// (two gathers), then `normal_from` for the lanes in the outer bins.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F, DQ and VL (`Isa::V4`).
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
     pub fn draw_high_avx512(&self, bits: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512d {
@@ -239,7 +245,7 @@ impl FastNormal {
 /// Whether `normal_from(p)` takes the tail formula.
 #[inline]
 pub fn in_tail(p: f64) -> bool {
-    p < NORMAL_LOW || p > 1.0 - NORMAL_LOW
+    !(NORMAL_LOW..=1.0 - NORMAL_LOW).contains(&p)
 }
 
 /// `normal_from` for p outside the tails: pure arithmetic, no branch.
@@ -382,12 +388,9 @@ mod tests {
     #[test]
     fn eight_wide_draws_are_the_per_ray_draws() {
         use std::arch::x86_64::*;
-        if !(is_x86_feature_detected!("avx512f")
-            && is_x86_feature_detected!("avx512dq")
-            && is_x86_feature_detected!("avx512vl"))
-        {
-            eprintln!("no AVX-512 here: nothing to compare");
-            return;
+        let isas = crate::isa::variants_for_test("rng::eight_wide_draws_are_the_per_ray_draws");
+        if !isas.contains(&crate::isa::Isa::V4) {
+            return; // reported as skipped above
         }
         let f = FastNormal::default();
         let (mut edges, mut lanes) = (0, 0);
@@ -396,7 +399,8 @@ mod tests {
             for column in [0u32, 1, 1023, 2047, 65_535, u32::MAX] {
                 for ring0 in [0usize, 8, 56, 120] {
                     let (mut got, mut z) = ([0u64; 8], [0.0f64; 8]);
-                    // SAFETY: the CPU has the features (checked above); the arrays hold 8 lanes.
+                    // SAFETY: V4 is available (checked above), so the CPU has AVX-512 F, DQ and
+                    // VL; the arrays hold 8 lanes.
                     unsafe {
                         let v = d.bits_avx512(column, ring0);
                         _mm512_storeu_si512(got.as_mut_ptr() as *mut _, v);

@@ -166,10 +166,7 @@ impl SumoSource {
     /// SUMO's own geometry for a vehicle (front from getPosition, back from the lane shape at
     /// lane position - length): `(front, back)` in the network frame; None where the back is
     /// not on the vehicle's current lane.
-    pub fn vehicle_front_back(
-        &self,
-        name: &str,
-    ) -> Result<Option<([f64; 2], [f64; 2])>, TrafficError> {
+    pub fn vehicle_front_back(&self, name: &str) -> Result<Option<[[f64; 2]; 2]>, TrafficError> {
         Python::attach(|py| {
             let r: Option<(f64, f64, f64, f64, f64, f64, String)> = self
                 .bridge
@@ -178,7 +175,7 @@ impl SumoSource {
                 .and_then(|f| f.call1((name,)))
                 .and_then(|v| v.extract())
                 .map_err(|e| py_err(py, e))?;
-            Ok(r.map(|r| ([r.0, r.1], [r.2, r.3])))
+            Ok(r.map(|r| [[r.0, r.1], [r.2, r.3]]))
         })
     }
 }

@@ -4,13 +4,13 @@
 use sim::geometry::angle_diff;
 use sim::scenario::Scenario;
 use sim::traffic::{self, convert, sumo::SumoSource, TrafficSource};
-use std::path::Path;
+
 use std::sync::Mutex;
 
 static SUMO: Mutex<()> = Mutex::new(());
 
 fn scenario(name: &str, overrides: &[&str]) -> Scenario {
-    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(format!("{name}.yaml"));
+    let file = crate::support::repo("scenarios").join(format!("{name}.yaml"));
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Scenario::load(&file, &o).expect("shipped scenario loads")
 }
@@ -33,7 +33,7 @@ fn box_centre_matches_sumo_lane_geometry() {
                 continue;
             }
             let s = convert::sample_from_sumo(r.t, o);
-            let Some((front, back)) = src.vehicle_front_back(&o.name).unwrap() else { continue };
+            let Some([front, back]) = src.vehicle_front_back(&o.name).unwrap() else { continue };
             let along = ((front[0] - back[0]).powi(2) + (front[1] - back[1]).powi(2)).sqrt();
             // Only where SUMO's back point is a full length behind on a straight piece of lane.
             if (along - o.length).abs() > 1e-3 {

@@ -1,9 +1,7 @@
 //! Per-point time: inside the revolution, monotone along the rotation, each point's azimuth
 //! that of its column, revolutions at `phase + k/f`, asynchronous sensors.
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::scenario::{SensorOverrides, SensorPreset, Timing};
 
 #[test]

@@ -1,9 +1,7 @@
 //! Motion distortion against the analytic answer: a sensor driving at constant speed towards a
 //! wall sees, in its own frame, the wall at x = X - x_sensor(t_column): a slanted wall.
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::geometry::Box3;
 use sim::lidar::undistort::points_to_world;
 use sim::scenario::{SensorOverrides, SensorPreset, Timing};

@@ -64,9 +64,10 @@ fn unknown_key_names_line_column_and_expected_fields() {
 
 #[test]
 fn broken_yaml_names_line_and_column() {
-    let (code, err) = check("name: t\nduration: [10\ntraffic: {}\n");
+    // A syntax error (a flow mapping closed by `]`), not a type error: line 3, column 23.
+    let (code, err) = check("name: t\nduration: 10\ntraffic: {engine: sumo]\n");
     assert_eq!(code, 2);
-    assert!(err.contains("FILE:"), "{err}");
+    assert!(err.contains("FILE:3:23:") && err.contains("flow mapping"), "{err}");
 }
 
 #[test]

@@ -1,12 +1,14 @@
 //! Shared scenes for the LiDAR tests: trajectory stores filled programmatically.
 #![allow(dead_code)]
 
+use sim::dataset::Options;
 use sim::geometry::{Box3, Pose};
 use sim::lidar::preset::SensorSpec;
 use sim::lidar::rig::{Mounting, SensorRig};
-use sim::scenario::{AgentKind, SensorOverrides, SensorPreset};
+use sim::scenario::{AgentKind, Scenario, SensorOverrides, SensorPreset};
 use sim::trajectory::{ObjectClass, ObjectInfo, Sample, TrajectoryStore};
 use sim::world::{StaticBlock, Surface, World};
+use std::path::{Path, PathBuf};
 
 pub const STEP: f64 = 0.05;
 
@@ -183,4 +185,56 @@ pub fn world_with_mesh() -> World {
     let m = sim::world::mesh::parse_obj(CAR_OBJ, "test-car.obj").unwrap();
     w.models.insert("car-normal-citrus", std::sync::Arc::new(m));
     w
+}
+
+/// A scenario of three agents over `busy_objects` (its network is a stub: the store is
+/// filled by hand, SUMO never runs).
+pub const BUSY_YAML: &str = "name: busy\nseed: 3\nduration: 3.0\nwarmup: 2.0\n\
+traffic: {engine: sumo, net: net.net.xml}\n\
+agents:\n\
+  - {id: ego, kind: cav, vehicle: ego, sensor: hdl-64e, mount: [0, 0, 1.9, 0, 0, 0]}\n\
+  - {id: north, kind: cav, vehicle: north, sensor: vlp-16, mount: [0.5, 0, 1.8, 0, 0, 0]}\n\
+  - {id: pole, kind: rsu, position: [6, 6, 0], sensor: os-128, mount: [0, 0, 5, 0, 0, 0.7]}\n\
+lidar: {defaults: {azimuth_steps: 400}}\n\
+communication: {latency: 0.05, range: 100}\n";
+
+pub fn busy_scenario(dir: &Path, overrides: &[String]) -> Scenario {
+    std::fs::write(dir.join("net.net.xml"), "<net/>").unwrap();
+    std::fs::write(dir.join("busy.yaml"), BUSY_YAML).unwrap();
+    Scenario::load(&dir.join("busy.yaml"), overrides).unwrap()
+}
+
+/// Dataset options of the tests: split `train`, quiet.
+pub fn dataset_opts() -> Options {
+    Options { split: "train".into(), progress: false, render: false }
+}
+
+/// `rel` from the repository root (the scenarios, the perception configs). This file is
+/// compiled into `sim`'s tests and the root crate's, so the root is the manifest's folder or
+/// the one above it, whichever holds `scenarios/`.
+pub fn repo(rel: &str) -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = if here.join("scenarios").is_dir() { here.to_path_buf() } else { here.join("..") };
+    root.join(rel)
+}
+
+/// Every file under `root` (path relative to it, bytes), sorted by path.
+pub fn files(root: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((
+                    p.strip_prefix(root).unwrap().display().to_string(),
+                    std::fs::read(&p).unwrap(),
+                ));
+            }
+        }
+    }
+    out.sort();
+    out
 }

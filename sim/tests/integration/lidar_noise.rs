@@ -1,9 +1,7 @@
 //! The measurement model: range noise of the configured spread, dropout at the configured
 //! rate, intensity falling with incidence angle.
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::scenario::{SensorOverrides, SensorPreset, Timing};
 use std::collections::HashMap;
 

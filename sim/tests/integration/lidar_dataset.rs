@@ -1,27 +1,8 @@
 //! The dataset writer: layout, ground truth against the trajectory store, determinism,
 //! refusal of a complete dataset and resumption of an interrupted one.
 
-mod lidar_support;
-
-use lidar_support::*;
-use sim::dataset::{self, DatasetError, Options};
-use sim::scenario::Scenario;
-use std::path::Path;
-
-const YAML: &str = "name: busy\nseed: 3\nduration: 3.0\nwarmup: 2.0\n\
-traffic: {engine: sumo, net: net.net.xml}\n\
-agents:\n\
-  - {id: ego, kind: cav, vehicle: ego, sensor: hdl-64e, mount: [0, 0, 1.9, 0, 0, 0]}\n\
-  - {id: north, kind: cav, vehicle: north, sensor: vlp-16, mount: [0.5, 0, 1.8, 0, 0, 0]}\n\
-  - {id: pole, kind: rsu, position: [6, 6, 0], sensor: os-128, mount: [0, 0, 5, 0, 0, 0.7]}\n\
-lidar: {defaults: {azimuth_steps: 400}}\n\
-communication: {latency: 0.05, range: 100}\n";
-
-fn scenario(dir: &Path, overrides: &[String]) -> Scenario {
-    std::fs::write(dir.join("net.net.xml"), "<net/>").unwrap();
-    std::fs::write(dir.join("busy.yaml"), YAML).unwrap();
-    Scenario::load(&dir.join("busy.yaml"), overrides).unwrap()
-}
+use crate::support::*;
+use sim::dataset::{self, DatasetError};
 
 /// Equal up to JSON's decimal round trip.
 fn close(a: sim::geometry::Box3, b: sim::geometry::Box3) -> bool {
@@ -29,38 +10,14 @@ fn close(a: sim::geometry::Box3, b: sim::geometry::Box3) -> bool {
     a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + x.abs()))
 }
 
-fn opts() -> Options {
-    Options { split: "train".into(), progress: false, render: false }
-}
-
-fn files(root: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![root.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((
-                    p.strip_prefix(root).unwrap().display().to_string(),
-                    std::fs::read(&p).unwrap(),
-                ));
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
 #[test]
 fn layout_ground_truth_determinism_and_resume() {
     let tmp = tempfile::tempdir().unwrap();
-    let sc = scenario(tmp.path(), &[]);
+    let sc = busy_scenario(tmp.path(), &[]);
     let store = store_of(&busy_objects(), 10.0);
     let world = busy_world();
     let out_a = tmp.path().join("a");
-    let s = dataset::write(&sc, &store, &world, &out_a, &opts()).unwrap();
+    let s = dataset::write(&sc, &store, &world, &out_a, &dataset_opts()).unwrap();
     let dir = out_a.join("train/busy");
     assert_eq!(s.dir, dir);
     assert!(s.frames >= 9, "{}", s.frames);
@@ -129,27 +86,27 @@ fn layout_ground_truth_determinism_and_resume() {
 
     // Same scenario and seed: byte-identical files.
     let out_b = tmp.path().join("b");
-    dataset::write(&sc, &store, &world, &out_b, &opts()).unwrap();
+    dataset::write(&sc, &store, &world, &out_b, &dataset_opts()).unwrap();
     let a_files = files(&dir);
     assert_eq!(a_files, files(&out_b.join("train/busy")));
 
     // A complete dataset is refused, untouched.
-    let e = dataset::write(&sc, &store, &world, &out_a, &opts()).unwrap_err();
+    let e = dataset::write(&sc, &store, &world, &out_a, &dataset_opts()).unwrap_err();
     assert!(matches!(e, DatasetError::AlreadyComplete(_)), "{e}");
     assert_eq!(files(&dir), a_files);
 
     // Interrupted (no frames.jsonl, a PCD missing): resumed to the same bytes.
     std::fs::remove_file(dir.join("frames.jsonl")).unwrap();
     std::fs::remove_file(dir.join("ego/000025.pcd")).unwrap();
-    let r = dataset::write(&sc, &store, &world, &out_a, &opts()).unwrap();
+    let r = dataset::write(&sc, &store, &world, &out_a, &dataset_opts()).unwrap();
     assert_eq!(r.revolutions_cast, 1);
     assert_eq!(files(&dir), a_files);
 
     // A partial dataset of another scenario is refused.
     std::fs::remove_file(dir.join("frames.jsonl")).unwrap();
-    let other = scenario(tmp.path(), &["seed=4".into()]);
+    let other = busy_scenario(tmp.path(), &["seed=4".into()]);
     assert!(matches!(
-        dataset::write(&other, &store, &world, &out_a, &opts()),
+        dataset::write(&other, &store, &world, &out_a, &dataset_opts()),
         Err(DatasetError::Mismatch { .. })
     ));
 }
@@ -159,8 +116,8 @@ fn a_different_seed_changes_the_noise() {
     let tmp = tempfile::tempdir().unwrap();
     let store = store_of(&busy_objects(), 10.0);
     let world = busy_world();
-    let a = scenario(tmp.path(), &[]);
-    let b = scenario(tmp.path(), &["seed=4".into()]);
+    let a = busy_scenario(tmp.path(), &[]);
+    let b = busy_scenario(tmp.path(), &["seed=4".into()]);
     let ra = sim::lidar::rig::SensorRig::from_scenario(&a, &store).unwrap();
     let sa = sim::lidar::cast(&world, &store, &ra[0], 25, a.lidar.timing, a.seed).unwrap();
     let sb = sim::lidar::cast(&world, &store, &ra[0], 25, b.lidar.timing, b.seed).unwrap();
@@ -181,75 +138,4 @@ fn casting_does_not_depend_on_the_thread_count() {
     };
     let one = cast(1);
     assert_eq!(dataset::pcd::encode(&one.points), dataset::pcd::encode(&cast(3).points));
-}
-
-/// `tacood render` on a dataset on disk: one PNG per agent and a fused one for each frame
-/// asked for, detections drawn in red only where given (and above the score threshold), and
-/// an unknown frame refused naming the file and the frames there are.
-#[test]
-fn render_draws_saved_frames_and_detections() {
-    let tmp = tempfile::tempdir().unwrap();
-    let sc = scenario(tmp.path(), &[]);
-    let s = dataset::write(
-        &sc,
-        &store_of(&busy_objects(), 10.0),
-        &busy_world(),
-        &tmp.path().join("d"),
-        &opts(),
-    )
-    .unwrap();
-    let recs = sim::export::read_frames(&s.dir).unwrap();
-    let f = &recs[recs.len() / 2];
-    let render = |args: &[&str]| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_tacood"))
-            .arg("render")
-            .arg(&s.dir)
-            .args(args)
-            .output()
-            .unwrap()
-    };
-    let red = |png: &Path| {
-        image::open(png).unwrap().to_rgb8().pixels().filter(|p| p.0 == [255, 40, 40]).count()
-    };
-
-    let plain = tmp.path().join("plain");
-    let run = render(&[
-        "--frames",
-        &format!("{},{}", recs[0].frame, f.frame),
-        "--out",
-        plain.to_str().unwrap(),
-    ]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    for r in [&recs[0], f] {
-        for name in f.agents.iter().map(|a| a.id.as_str()).chain(["fused"]) {
-            assert!(
-                plain.join(format!("{:06}_{name}.png", r.frame)).is_file(),
-                "frame {} {name}",
-                r.frame
-            );
-        }
-    }
-    assert_eq!(red(&plain.join(format!("{:06}_fused.png", f.frame))), 0);
-
-    // A 4 m detection 6 m ahead of the ego, scored above and below the threshold.
-    let dets = tmp.path().join("dets.jsonl");
-    std::fs::write(&dets, format!("{{\"frame\":{},\"boxes\":[[6,0,0,4,2,1.5,0],[-6,0,0,4,2,1.5,0]],\"scores\":[0.9,0.3]}}\n", f.frame)).unwrap();
-    let drawn = tmp.path().join("drawn");
-    let run = render(&[
-        "--frames",
-        &f.frame.to_string(),
-        "--detections",
-        dets.to_str().unwrap(),
-        "--out",
-        drawn.to_str().unwrap(),
-    ]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let n = red(&drawn.join(format!("{:06}_fused.png", f.frame)));
-    // One box outline at 0.1 m a pixel: about 2 * (40 + 20) pixels; the low-scoring one not drawn.
-    assert!((80..=200).contains(&n), "{n} red pixels");
-
-    let run = render(&["--frames", "99999"]);
-    assert_eq!(run.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&run.stderr);
-    assert!(err.contains("frame 99999") && err.contains("frames.jsonl"), "{err}");
 }

@@ -1,9 +1,7 @@
 //! Physical truth of the points: every point on object k lies on k's surface at the point's
 //! own time; static points lie inside no object. Exact timing keeps it; frozen breaks it.
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::lidar::rig::SensorRig;
 use sim::lidar::scan::Scan;
 use sim::lidar::undistort::points_to_world;

@@ -1,8 +1,6 @@
 //! The fast column caster against the plain per-ray parry caster, on a busy scene.
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::scenario::{SensorOverrides, SensorPreset, Timing};
 
 fn compare(world: &sim::world::World, timing: Timing) {
@@ -73,7 +71,7 @@ fn fast_caster_matches_reference_on_meshes_and_sectors() {
 /// (meshes, moving traffic, noise and dropout on).
 #[test]
 fn every_instruction_set_variant_casts_the_same_bits() {
-    use sim::lidar::caster::{cast_with, Isa};
+    use sim::lidar::caster::cast_with;
     let store = store_of(&busy_objects(), 10.0);
     let world = world_with_mesh();
     let o = SensorOverrides {
@@ -86,8 +84,8 @@ fn every_instruction_set_variant_casts_the_same_bits() {
         cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02),
         rsu(1, spec(SensorPreset::Os128, o), [-9.0, 9.0, 0.0], 0.03),
     ];
-    let isas = Isa::available();
-    eprintln!("variants on this CPU: {isas:?}");
+    let isas = sim::isa::variants_for_test("every_instruction_set_variant_casts_the_same_bits");
+    // Base and V3 are the same source compiled twice; only V4 adds kernels of its own.
     for rig in &rigs {
         let scene = sim::lidar::scene::RevolutionScene::new(&world, &store, rig, 4);
         let scans: Vec<_> = isas

@@ -3,27 +3,24 @@
 //! outline's prism, the fast caster agrees with the per-ray reference on them, and casting the
 //! rectangles instead puts points where the outlines have none (so the test can fail).
 
-mod lidar_support;
-
-use lidar_support::*;
+use crate::support::*;
 use sim::lidar::rig::SensorRig;
 use sim::lidar::undistort::points_to_world;
 use sim::scenario::{Scenario, SensorPreset, Timing};
 use sim::trajectory::TrajectoryStore;
 use sim::world::buildings::{from_poly_file, Footprint};
 use sim::world::{Shape, World};
-use std::path::Path;
 
 const TOL: f64 = 0.02;
 const POLY: &str = "intersection/buildings.poly.xml";
 
 fn scenario() -> Scenario {
-    Scenario::load(Path::new("scenarios/intersection.yaml"), &[format!("world.buildings={POLY}")])
+    Scenario::load(&repo("scenarios/intersection.yaml"), &[format!("world.buildings={POLY}")])
         .unwrap()
 }
 
 fn footprints() -> Vec<Footprint> {
-    from_poly_file(&Path::new("scenarios").join(POLY)).unwrap()
+    from_poly_file(&repo("scenarios").join(POLY)).unwrap()
 }
 
 /// Distance (2-D) from p to the outline's boundary.

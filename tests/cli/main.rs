@@ -1,0 +1,12 @@
+//! End-to-end tests of the `tacood` binary, one test binary.
+
+// The library tests' scenes (the render and training tests write datasets with them).
+#[path = "../../sim/tests/integration/support.rs"]
+mod support;
+
+mod closed_loop;
+mod eval_cli;
+mod lidar_generate;
+mod render;
+mod scenario_errors;
+mod train_cli;
