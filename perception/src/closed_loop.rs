@@ -91,6 +91,7 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     let r = sc.perception.eval_range;
     let mut cfg = EvalConfig {
         range: EvalRange { min: [r[0], r[1], r[2]], max: [r[3], r[4], r[5]] },
+        classes: sc.perception.classes,
         ..EvalConfig::default()
     };
     cfg.nms.score_threshold = sc.perception.score_threshold;

@@ -14,7 +14,7 @@ use sim::scenario::ModelKind;
 
 /// Detections of a reference detector for one frame, in the ego frame at `t_aligned`.
 pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
-    let mut boxes = Vec::new();
+    let (mut boxes, mut classes) = (Vec::new(), Vec::new());
     for o in frame.objects.iter().filter(|o| !o.is_ego) {
         let b = match model {
             ModelKind::OracleAligned => Some(o.box_aligned_ego),
@@ -24,10 +24,13 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
             ModelKind::OracleExtrapolated => seen_by(frame, o)
                 .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
         };
-        boxes.extend(b);
+        if let Some(b) = b {
+            boxes.push(b);
+            classes.push(o.class);
+        }
     }
     let scores = vec![1.0; boxes.len()];
-    FrameDetections { frame: frame.frame as u64, boxes, scores }
+    FrameDetections { frame: frame.frame as u64, boxes, scores, classes }
 }
 
 /// The observation the fused label takes: the ego's if it hit the object, else the cooperator

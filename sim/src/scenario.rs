@@ -292,6 +292,8 @@ pub struct PerceptionSection {
     /// Evaluation range `[x0, y0, z0, x1, y1, z1]` in the ego frame at `t_aligned`.
     pub eval_range: [f64; 6],
     pub score_threshold: f64,
+    /// The class group scored (`vehicle` by default, as the paper; `vru`, `all`).
+    pub classes: crate::trajectory::ClassGroup,
 }
 
 impl Default for PerceptionSection {
@@ -300,6 +302,7 @@ impl Default for PerceptionSection {
             model: ModelKind::OracleAligned,
             eval_range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0],
             score_threshold: 0.5,
+            classes: crate::trajectory::ClassGroup::Vehicle,
         }
     }
 }

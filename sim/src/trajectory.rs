@@ -29,6 +29,11 @@ impl ObjectClass {
         }
     }
 
+    /// Pedestrians and cyclists: their own score group, never scored as vehicles.
+    pub fn is_vru(self) -> bool {
+        matches!(self, ObjectClass::Pedestrian | ObjectClass::Bicycle)
+    }
+
     pub fn as_str(&self) -> &'static str {
         match self {
             ObjectClass::Car => "car",
@@ -38,6 +43,47 @@ impl ObjectClass {
             ObjectClass::Bicycle => "bicycle",
             ObjectClass::Pedestrian => "pedestrian",
         }
+    }
+}
+
+/// The classes a score counts (conventions.md "Detection scoring"): `vehicle` (car, truck, bus,
+/// motorcycle: the paper's default), `vru` (vulnerable road users: pedestrian, bicycle) or `all`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ClassGroup {
+    #[default]
+    Vehicle,
+    Vru,
+    All,
+}
+
+impl ClassGroup {
+    pub const ALL: [ClassGroup; 3] = [ClassGroup::Vehicle, ClassGroup::Vru, ClassGroup::All];
+
+    pub fn contains(self, class: ObjectClass) -> bool {
+        match self {
+            ClassGroup::Vehicle => !class.is_vru(),
+            ClassGroup::Vru => class.is_vru(),
+            ClassGroup::All => true,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ClassGroup::Vehicle => "vehicle",
+            ClassGroup::Vru => "vru",
+            ClassGroup::All => "all",
+        }
+    }
+}
+
+impl std::str::FromStr for ClassGroup {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        ClassGroup::ALL
+            .into_iter()
+            .find(|g| g.name() == s)
+            .ok_or_else(|| format!("unknown class group {s:?}: expected vehicle, vru or all"))
     }
 }
 

@@ -23,6 +23,11 @@ pub struct Args {
     /// The default is the paper's OPV2Vt range.
     #[arg(long, default_value = "-140.8,-38.4,-3,140.8,38.4,1", allow_hyphen_values = true)]
     pub range: EvalRange,
+    /// The class group of the headline AP: vehicle (car, truck, bus, motorcycle), vru
+    /// (pedestrian, bicycle) or all. Ground truth of other classes is ignored (a detection
+    /// matched to it is neither TP nor FP); metrics.json also lists the other groups.
+    #[arg(long, default_value = "vehicle")]
+    pub classes: eval::ClassGroup,
     /// Detections scoring at or below this are dropped before NMS.
     #[arg(long, default_value_t = 0.5)]
     pub score_threshold: f64,
@@ -49,7 +54,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             a.data.display()
         ))
     })?;
-    let mut cfg = EvalConfig { range: a.range, ..EvalConfig::default() };
+    let mut cfg = EvalConfig { range: a.range, classes: a.classes, ..EvalConfig::default() };
     cfg.nms.score_threshold = a.score_threshold;
     let metrics = eval::evaluate(&frames, &cfg);
 
@@ -68,17 +73,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     sim::export::atomic_write(&plot_path, &png)
         .with_context(|| format!("writing {}", plot_path.display()))?;
 
-    let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.2}"));
-    println!(
-        "AP@0.3 {}  AP@0.5 {}  AP@0.7 {}  centre error {} m  ({} frames, {} objects, {} detections) -> {}",
-        fmt(metrics.ap(0.3)),
-        fmt(metrics.ap(0.5)),
-        fmt(metrics.ap(0.7)),
-        fmt(metrics.mean_center_error),
-        metrics.num_frames,
-        metrics.num_gt,
-        metrics.num_pred,
-        metrics_path.display()
-    );
+    print!("{}", perception::eval::report::summary(&metrics));
+    println!("-> {}", metrics_path.display());
     Ok(())
 }

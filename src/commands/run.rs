@@ -43,17 +43,8 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         );
     }
     if let Some(m) = &report.metrics {
-        let f = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{v:.2}"));
-        println!(
-            "{:?} at latency {} s: AP@0.3 {} AP@0.5 {} AP@0.7 {} ({} frames, {} objects)",
-            sc.perception.model,
-            sc.communication.latency,
-            f(m.ap(0.3)),
-            f(m.ap(0.5)),
-            f(m.ap(0.7)),
-            m.num_frames,
-            m.num_gt
-        );
+        println!("{:?} at latency {} s:", sc.perception.model, sc.communication.latency);
+        print!("{}", perception::eval::report::summary(m));
     }
     sim::export::atomic_write(&out.join("scenario.yaml"), sc.resolved_yaml().as_bytes())?;
     println!("{} done in {:.1} s -> {}", sc.name, started.elapsed().as_secs_f64(), out.display());

@@ -14,6 +14,7 @@ use crate::train::dataset::{DatasetError, FrameDataset};
 use crate::train::synthetic::{scene, SyntheticConfig};
 use crate::train::{Losses, Objective};
 use rand_chacha::ChaCha8Rng;
+use sim::trajectory::ObjectClass;
 
 /// Training and held-out frames.
 pub enum Frames {
@@ -93,7 +94,10 @@ impl Frames {
                 let sc = scene(s, s.train_scenes + i);
                 Ok((
                     sc.points,
-                    sc.boxes.iter().map(|b| GtObject { bbox: b.bbox, speed: 0.0 }).collect(),
+                    sc.boxes
+                        .iter()
+                        .map(|b| GtObject { bbox: b.bbox, speed: 0.0, class: ObjectClass::Car })
+                        .collect(),
                 ))
             }
             Frames::Generated { val, .. } => {
@@ -143,16 +147,17 @@ pub fn detect_held_out(
         let found = detector.detect(&points, nms)?;
         let (_, frame) = frames.val_origin(i);
         gts.push(GtFrame { frame, objects });
-        dets.push(FrameDetections {
+        dets.push(FrameDetections::new(
             frame,
-            boxes: found.iter().map(|d| d.0).collect(),
-            scores: found.iter().map(|d| d.1).collect(),
-        });
+            found.iter().map(|d| d.0).collect(),
+            found.iter().map(|d| d.1).collect(),
+        ));
     }
     Ok((gts, dets))
 }
 
-/// Score detections with the project's protocol (AP@0.3/0.5/0.7) over `range`.
+/// Score detections with the project's protocol (AP@0.3/0.5/0.7, vehicles as the headline
+/// group) over `range`.
 pub fn score(
     gts: &[GtFrame],
     dets: &[FrameDetections],
@@ -161,5 +166,5 @@ pub fn score(
 ) -> Metrics {
     let pairs: Vec<FramePair> =
         gts.iter().zip(dets).map(|(gt, d)| FramePair { gt, detections: d }).collect();
-    evaluate(&pairs, &EvalConfig { nms: *nms, range, iou_thresholds: vec![0.3, 0.5, 0.7] })
+    evaluate(&pairs, &EvalConfig { nms: *nms, range, ..EvalConfig::default() })
 }

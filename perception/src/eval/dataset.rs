@@ -5,6 +5,7 @@
 use super::error::{parse_line, read_lines, InputError};
 use serde::Deserialize;
 use sim::geometry::Box3;
+use sim::trajectory::ObjectClass;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -22,6 +23,7 @@ pub struct GtObject {
     pub bbox: Box3,
     /// Ground speed in m/s, from the world-frame `velocity`.
     pub speed: f64,
+    pub class: ObjectClass,
 }
 
 #[derive(Deserialize)]
@@ -34,6 +36,7 @@ struct FrameLine {
 struct ObjectLine {
     box_aligned_ego: Box3,
     velocity: [f64; 2],
+    class: ObjectClass,
     #[serde(default)]
     is_ego: bool,
 }
@@ -79,6 +82,7 @@ pub fn load_ground_truth(data: &Path) -> Result<Vec<GtFrame>, InputError> {
             objects.push(GtObject {
                 bbox: o.box_aligned_ego,
                 speed: o.velocity[0].hypot(o.velocity[1]),
+                class: o.class,
             });
         }
         frames.push(GtFrame { frame: parsed.frame, objects });
@@ -108,6 +112,7 @@ mod tests {
         assert_eq!(frames[0].objects.len(), 1);
         assert_eq!(frames[0].objects[0].bbox.x, 9.0);
         assert!((frames[0].objects[0].speed - 5.0).abs() < 1e-12);
+        assert_eq!(frames[0].objects[0].class, ObjectClass::Car);
     }
 
     #[test]

@@ -1,10 +1,13 @@
 //! `detections.jsonl` (conventions.md "Detection scoring" 5): one line per evaluated frame,
 //! `{"frame": k, "boxes": [[x,y,z,l,w,h,yaw], ...], "scores": [...]}`, boxes in the ego sensor
-//! frame at `t_aligned`. A frame evaluated with nothing detected is still listed, with empty lists.
+//! frame at `t_aligned`, and optionally `"classes": ["car", ...]` (one per box, the dataset's class
+//! names) from a model that predicts them. A frame evaluated with nothing detected is still
+//! listed, with empty lists.
 
 use super::error::{parse_line, read_lines, InputError};
 use serde::{Deserialize, Serialize};
 use sim::geometry::Box3;
+use sim::trajectory::ObjectClass;
 use std::collections::BTreeSet;
 use std::path::Path;
 
@@ -14,6 +17,22 @@ pub struct FrameDetections {
     pub frame: u64,
     pub boxes: Vec<Box3>,
     pub scores: Vec<f64>,
+    /// One class per box, or empty for a class-agnostic detector (its boxes count in every
+    /// class group scored).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub classes: Vec<ObjectClass>,
+}
+
+impl FrameDetections {
+    /// Class-agnostic detections.
+    pub fn new(frame: u64, boxes: Vec<Box3>, scores: Vec<f64>) -> FrameDetections {
+        FrameDetections { frame, boxes, scores, classes: Vec::new() }
+    }
+
+    /// The class of box `i`, if the detector gave classes.
+    pub fn class(&self, i: usize) -> Option<ObjectClass> {
+        self.classes.get(i).copied()
+    }
 }
 
 /// The file's text: one compact JSON object per line, in the given order.
@@ -57,6 +76,13 @@ pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> 
                 )));
             }
         }
+        if !f.classes.is_empty() && f.classes.len() != f.boxes.len() {
+            return Err(bad(format!(
+                "{} boxes but {} classes: need one class per box, or no `classes`",
+                f.boxes.len(),
+                f.classes.len()
+            )));
+        }
         if let Some(i) = f.scores.iter().position(|s| !(0.0..=1.0).contains(s)) {
             return Err(bad(format!("scores[{i}] = {}: expected a score in [0, 1]", f.scores[i])));
         }
@@ -89,14 +115,22 @@ mod tests {
                     yaw: 0.123456789,
                 }],
                 scores: vec![0.875],
+                classes: vec![],
             },
-            FrameDetections { frame: 1, boxes: vec![], scores: vec![] },
+            FrameDetections::new(1, vec![], vec![]),
+            FrameDetections {
+                frame: 2,
+                boxes: vec![Box3 { x: 3.0, y: 1.0, z: -1.0, l: 0.5, w: 0.5, h: 1.8, yaw: 0.0 }],
+                scores: vec![0.5],
+                classes: vec![ObjectClass::Pedestrian],
+            },
         ];
         write_detections(&path, &frames).unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert!(text.starts_with(
             r#"{"frame":0,"boxes":[[1.5,-2.0,-1.0,4.4,1.9,1.6,0.123456789]],"scores":[0.875]}"#
         ));
+        assert!(text.contains(r#""classes":["pedestrian"]"#), "{text}");
         assert_eq!(read_detections(&path).unwrap(), frames);
     }
 
@@ -110,6 +144,14 @@ mod tests {
             (r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5]],"scores":[0.9]}"#, "boxes[0]"),
             (r#"{"frame":1,"boxes":[[0,0,0,4,-2,1.5,0]],"scores":[0.9]}"#, "boxes[0]"),
             (r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[1.5]}"#, "scores[0]"),
+            (
+                r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[0.9],"classes":["car","bus"]}"#,
+                "2 classes",
+            ),
+            (
+                r#"{"frame":1,"boxes":[[0,0,0,4,2,1.5,0]],"scores":[0.9],"classes":["tank"]}"#,
+                "unknown variant",
+            ),
             (r#"{"frame":0,"boxes":[],"scores":[]}"#, "appears twice"),
             (r#"{"frame":1,"boxes":[],"scores":[]"#, "EOF"),
         ] {

@@ -6,8 +6,10 @@
 //! - `matching`: per-frame greedy matching by rotated BEV IoU (`crate::boxes`).
 //! - `ap`: precision/recall and VOC all-point AP.
 //! - `speed`: speed bins for split AP.
-//! - `score`: the protocol end to end, `evaluate` -> `Metrics` (-> `metrics.json`).
-//! - `plot`: the precision-recall PNG.
+//! - `tp_errors`: true positives' longitudinal, lateral, size and yaw errors.
+//! - `score`: the protocol end to end (class groups, speed bins), `evaluate` -> `Metrics`
+//!   (-> `metrics.json`).
+//! - `plot`: the precision-recall PNG; `report`: the console summary.
 
 pub mod ap;
 pub mod dataset;
@@ -16,12 +18,14 @@ mod error;
 pub mod matching;
 pub mod plot;
 pub mod range;
+pub mod report;
 pub mod score;
 pub mod speed;
+pub mod tp_errors;
 
 pub use dataset::{load_ground_truth, GtFrame, GtObject};
 pub use detections::{read_detections, write_detections, FrameDetections};
 pub use error::InputError;
 pub use range::EvalRange;
-pub use score::{evaluate, pair_frames, EvalConfig, FramePair, Metrics};
+pub use score::{evaluate, pair_frames, ClassGroup, EvalConfig, FramePair, Metrics};
 pub use speed::SpeedBin;

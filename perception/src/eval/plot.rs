@@ -73,8 +73,15 @@ mod tests {
     #[test]
     fn plot_is_a_png_of_the_declared_size_with_curves() {
         let b = Box3 { x: 5.0, y: 0.0, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.0 };
-        let gt = [GtFrame { frame: 0, objects: vec![GtObject { bbox: b, speed: 0.0 }] }];
-        let dets = [FrameDetections { frame: 0, boxes: vec![b], scores: vec![0.9] }];
+        let gt = [GtFrame {
+            frame: 0,
+            objects: vec![GtObject {
+                bbox: b,
+                speed: 0.0,
+                class: sim::trajectory::ObjectClass::Car,
+            }],
+        }];
+        let dets = [FrameDetections::new(0, vec![b], vec![0.9])];
         let m = evaluate(&pair_frames(&gt, &dets).unwrap(), &EvalConfig::default());
         let png = pr_plot_png(&m).unwrap();
         let img = image::load_from_memory(&png).unwrap().to_rgb8();

@@ -7,6 +7,11 @@
 //! the bin of the object it overlaps most (a displaced or duplicate detection of that object,
 //! e.g. a fast car detected where it was a scan earlier, counts against fast only); one that
 //! overlaps no object at all is a false alarm with no speed to go by, a FP in every bin.
+//!
+//! Class groups work the same way (conventions.md "Classes"): the headline figures score one
+//! group (`vehicle` by default), matching sees every class, and a prediction matched to an
+//! object of another group is neither TP nor FP; a prediction whose class lies outside the group
+//! is not part of its evaluation, a class-agnostic one is part of every group's.
 
 use super::ap::{average_precision, pr_curve, PrCurve};
 use super::dataset::{GtFrame, GtObject};
@@ -14,9 +19,11 @@ use super::detections::FrameDetections;
 use super::matching::{iou_matrix, match_greedy};
 use super::range::EvalRange;
 use super::speed::SpeedBin;
+use super::tp_errors::{TpError, TpErrorBreakdown};
 use crate::boxes::{postprocess, NmsConfig};
 use serde_json::{json, Map, Value};
 use sim::geometry::Box3;
+pub use sim::trajectory::ClassGroup;
 
 /// The IoU at which true positives' centre errors are measured.
 pub const CENTER_ERROR_IOU: f64 = 0.5;
@@ -27,6 +34,8 @@ pub struct EvalConfig {
     pub range: EvalRange,
     /// Each gets an AP (and AP per speed bin).
     pub iou_thresholds: Vec<f64>,
+    /// The class group of the headline figures; ground truth of other classes is ignored.
+    pub classes: ClassGroup,
 }
 
 impl Default for EvalConfig {
@@ -35,6 +44,7 @@ impl Default for EvalConfig {
             nms: NmsConfig::default(),
             range: EvalRange::default(),
             iou_thresholds: vec![0.3, 0.5, 0.7],
+            classes: ClassGroup::Vehicle,
         }
     }
 }
@@ -71,24 +81,42 @@ pub struct ThresholdResult {
     pub ap_by_speed: Vec<(SpeedBin, Option<f64>)>,
 }
 
+/// The figures of one class group: AP at each threshold, counts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupResult {
+    pub group: ClassGroup,
+    pub ap: Vec<(f64, Option<f64>)>,
+    pub num_gt: usize,
+    pub num_pred: usize,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Metrics {
+    /// Of `config.classes`.
     pub thresholds: Vec<ThresholdResult>,
     /// Mean BEV distance (m) between TP centres and their ground truth at [`CENTER_ERROR_IOU`].
     pub mean_center_error: Option<f64>,
+    /// Errors of the true positives at [`CENTER_ERROR_IOU`], overall and per speed bin.
+    pub tp_errors: TpErrorBreakdown,
     pub num_frames: usize,
-    /// Ground truth in range.
+    /// Ground truth of the class group in range.
     pub num_gt: usize,
     pub num_gt_by_speed: Vec<(SpeedBin, usize)>,
-    /// Predictions after score filter, NMS, cap and range filter.
+    /// Predictions of the group (or class-agnostic) after score filter, NMS, cap and range.
     pub num_pred: usize,
+    /// Every group scored: `vehicle` and `all` always, `vru` where a prediction is a VRU (or
+    /// when it is the headline group).
+    pub groups: Vec<GroupResult>,
     pub config: EvalConfig,
 }
 
 struct Frame {
-    /// Descending score.
+    /// Descending score: the group's predictions (or every class-agnostic one).
     preds: Vec<(Box3, f64)>,
+    /// Every object in range, of any class: matching sees them all.
     gts: Vec<GtObject>,
+    /// Whether `gts[g]` is of the scored group.
+    scored: Vec<bool>,
     ious: Vec<Vec<f64>>,
 }
 
@@ -102,17 +130,29 @@ struct Ranked {
 enum Outcome {
     /// TP of the matched object's bin.
     Matched(SpeedBin),
-    /// FP of the bin of the object it overlaps most.
+    /// Matched to ground truth of another class group: neither TP nor FP.
+    OtherClass,
+    /// FP of the bin of the scored object it overlaps most.
     Near(SpeedBin),
-    /// FP overlapping no object: counts in every bin.
+    /// FP overlapping no scored object: counts in every bin.
     FalseAlarm,
 }
 
 impl Outcome {
+    /// Overall: `Some(is_tp)`, or `None` where the detection is ignored.
+    fn overall(self) -> Option<bool> {
+        match self {
+            Outcome::Matched(_) => Some(true),
+            Outcome::OtherClass => None,
+            Outcome::Near(_) | Outcome::FalseAlarm => Some(false),
+        }
+    }
+
     /// In bin `bin`: `Some(is_tp)`, or `None` where the detection is ignored.
     fn in_bin(self, bin: SpeedBin) -> Option<bool> {
         match self {
             Outcome::Matched(b) => (b == bin).then_some(true),
+            Outcome::OtherClass => None,
             Outcome::Near(b) => (b == bin).then_some(false),
             Outcome::FalseAlarm => Some(false),
         }
@@ -120,23 +160,37 @@ impl Outcome {
 }
 
 /// Score the frames: per frame `postprocess` (score filter, NMS, cap), then the range filter on
-/// predictions and ground truth, then matching and AP at each of `cfg.iou_thresholds`.
+/// predictions and ground truth, then matching and AP at each of `cfg.iou_thresholds`, for
+/// `cfg.classes` and for the other class groups.
 pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
-    let prepared: Vec<Frame> = frames.iter().map(|f| prepare(f, cfg)).collect();
-    let num_gt = prepared.iter().map(|f| f.gts.len()).sum();
+    let mut m = evaluate_group(frames, cfg, cfg.classes);
+    let predicts_vru =
+        frames.iter().any(|f| f.detections.classes.iter().any(|c| ClassGroup::Vru.contains(*c)));
+    for g in ClassGroup::ALL {
+        if g == cfg.classes {
+            m.groups.push(m.summary());
+        } else if g != ClassGroup::Vru || predicts_vru {
+            let other = evaluate_group(frames, cfg, g);
+            m.groups.push(other.summary());
+        }
+    }
+    m
+}
+
+fn evaluate_group(frames: &[FramePair], cfg: &EvalConfig, group: ClassGroup) -> Metrics {
+    let prepared: Vec<Frame> = frames.iter().map(|f| prepare(f, cfg, group)).collect();
+    let scored_gt = || prepared.iter().flat_map(|f| f.gts.iter().zip(&f.scored));
+    let num_gt = scored_gt().filter(|(_, &s)| s).count();
     let num_gt_by_speed: Vec<(SpeedBin, usize)> = SpeedBin::ALL
         .iter()
-        .map(|&b| {
-            (b, prepared.iter().flat_map(|f| &f.gts).filter(|g| SpeedBin::of(g.speed) == b).count())
-        })
+        .map(|&b| (b, scored_gt().filter(|(g, &s)| s && SpeedBin::of(g.speed) == b).count()))
         .collect();
     let thresholds = cfg
         .iou_thresholds
         .iter()
         .map(|&iou| {
             let ranked = rank(&prepared, iou);
-            let overall: Vec<bool> =
-                ranked.iter().map(|r| matches!(r.outcome, Outcome::Matched(_))).collect();
+            let overall: Vec<bool> = ranked.iter().filter_map(|r| r.outcome.overall()).collect();
             let ap_by_speed = num_gt_by_speed
                 .iter()
                 .map(|&(bin, n)| {
@@ -153,40 +207,46 @@ pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
             }
         })
         .collect();
-    let errors: Vec<f64> = prepared
+    let tps: Vec<(SpeedBin, TpError)> = prepared
         .iter()
         .flat_map(|f| {
             let matches = match_greedy(&f.ious, f.gts.len(), CENTER_ERROR_IOU);
             matches.into_iter().zip(&f.preds).filter_map(|(m, (p, _))| {
-                m.map(|g| (p.x - f.gts[g].bbox.x).hypot(p.y - f.gts[g].bbox.y))
+                let g = m.filter(|&g| f.scored[g])?;
+                Some((SpeedBin::of(f.gts[g].speed), TpError::of(p, &f.gts[g].bbox)))
             })
         })
         .collect();
+    let centre = |e: &TpError| e.longitudinal.hypot(e.lateral);
     Metrics {
         thresholds,
-        mean_center_error: (!errors.is_empty())
-            .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
+        mean_center_error: (!tps.is_empty())
+            .then(|| tps.iter().map(|t| centre(&t.1)).sum::<f64>() / tps.len() as f64),
+        tp_errors: TpErrorBreakdown::of(&tps),
         num_frames: frames.len(),
         num_gt,
         num_gt_by_speed,
         num_pred: prepared.iter().map(|f| f.preds.len()).sum(),
-        config: cfg.clone(),
+        groups: Vec::new(),
+        config: EvalConfig { classes: group, ..cfg.clone() },
     }
 }
 
-fn prepare(f: &FramePair, cfg: &EvalConfig) -> Frame {
+fn prepare(f: &FramePair, cfg: &EvalConfig, group: ClassGroup) -> Frame {
     let d = f.detections;
     let preds: Vec<(Box3, f64)> = postprocess(&d.boxes, &d.scores, &cfg.nms)
         .into_iter()
+        .filter(|&i| d.class(i).is_none_or(|c| group.contains(c)))
         .map(|i| (d.boxes[i], d.scores[i]))
         .filter(|(b, _)| cfg.range.contains(b))
         .collect();
     let gts: Vec<GtObject> =
         f.gt.objects.iter().filter(|g| cfg.range.contains(&g.bbox)).copied().collect();
+    let scored = gts.iter().map(|g| group.contains(g.class)).collect();
     let pred_boxes: Vec<Box3> = preds.iter().map(|p| p.0).collect();
     let gt_boxes: Vec<Box3> = gts.iter().map(|g| g.bbox).collect();
     let ious = iou_matrix(&pred_boxes, &gt_boxes);
-    Frame { preds, gts, ious }
+    Frame { preds, gts, scored, ious }
 }
 
 /// All frames' detections at IoU `thr`, sorted by descending score; the sort is stable, so ties
@@ -199,10 +259,10 @@ fn rank(frames: &[Frame], thr: f64) -> Vec<Ranked> {
             let bin = |g: usize| SpeedBin::of(f.gts[g].speed);
             matches.into_iter().zip(&f.ious).zip(&f.preds).map(move |((m, row), &(_, score))| {
                 let outcome = match m {
-                    Some(g) => Outcome::Matched(bin(g)),
-                    None => {
-                        most_overlapped(row).map_or(Outcome::FalseAlarm, |g| Outcome::Near(bin(g)))
-                    }
+                    Some(g) if f.scored[g] => Outcome::Matched(bin(g)),
+                    Some(_) => Outcome::OtherClass,
+                    None => most_overlapped(row, &f.scored)
+                        .map_or(Outcome::FalseAlarm, |g| Outcome::Near(bin(g))),
                 };
                 Ranked { score, outcome }
             })
@@ -212,15 +272,25 @@ fn rank(frames: &[Frame], thr: f64) -> Vec<Ranked> {
     ranked
 }
 
-/// The ground truth a prediction overlaps most (lowest index on ties), if it overlaps any.
-fn most_overlapped(ious: &[f64]) -> Option<usize> {
-    (0..ious.len()).filter(|&g| ious[g] > 0.0).fold(None, |best, g| match best {
+/// The scored ground truth a prediction overlaps most (lowest index on ties), if any.
+fn most_overlapped(ious: &[f64], scored: &[bool]) -> Option<usize> {
+    (0..ious.len()).filter(|&g| scored[g] && ious[g] > 0.0).fold(None, |best, g| match best {
         Some(b) if ious[b] >= ious[g] => Some(b),
         _ => Some(g),
     })
 }
 
 impl Metrics {
+    /// This metrics' headline figures as a group entry.
+    fn summary(&self) -> GroupResult {
+        GroupResult {
+            group: self.config.classes,
+            ap: self.thresholds.iter().map(|t| (t.iou, t.ap)).collect(),
+            num_gt: self.num_gt,
+            num_pred: self.num_pred,
+        }
+    }
+
     /// AP in percent at IoU `iou`, if it was evaluated and there was ground truth.
     pub fn ap(&self, iou: f64) -> Option<f64> {
         self.thresholds.iter().find(|t| t.iou == iou).and_then(|t| t.ap)
@@ -235,7 +305,20 @@ impl Metrics {
                 m.insert(format!("AP@{}/{}", t.iou, bin.name()), json!(ap));
             }
         }
+        m.insert("classes".into(), json!(self.config.classes.name()));
         m.insert("mean_center_error".into(), json!(self.mean_center_error));
+        m.insert("tp_errors".into(), self.tp_errors.to_json());
+        let mut groups = Map::new();
+        for g in &self.groups {
+            let mut e = Map::new();
+            for (iou, ap) in &g.ap {
+                e.insert(format!("AP@{iou}"), json!(ap));
+            }
+            e.insert("num_gt".into(), json!(g.num_gt));
+            e.insert("num_pred".into(), json!(g.num_pred));
+            groups.insert(g.group.name().into(), Value::Object(e));
+        }
+        m.insert("groups".into(), Value::Object(groups));
         m.insert("num_frames".into(), json!(self.num_frames));
         m.insert("num_gt".into(), json!(self.num_gt));
         for (bin, n) in &self.num_gt_by_speed {
@@ -261,6 +344,7 @@ impl Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sim::trajectory::ObjectClass;
 
     fn car(x: f64, y: f64) -> Box3 {
         Box3 { x, y, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.0 }
@@ -269,16 +353,19 @@ mod tests {
     fn gt(frame: u64, objects: &[(Box3, f64)]) -> GtFrame {
         GtFrame {
             frame,
-            objects: objects.iter().map(|&(bbox, speed)| GtObject { bbox, speed }).collect(),
+            objects: objects
+                .iter()
+                .map(|&(bbox, speed)| GtObject { bbox, speed, class: ObjectClass::Car })
+                .collect(),
         }
     }
 
     fn dets(frame: u64, boxes: &[(Box3, f64)]) -> FrameDetections {
-        FrameDetections {
+        FrameDetections::new(
             frame,
-            boxes: boxes.iter().map(|b| b.0).collect(),
-            scores: boxes.iter().map(|b| b.1).collect(),
-        }
+            boxes.iter().map(|b| b.0).collect(),
+            boxes.iter().map(|b| b.1).collect(),
+        )
     }
 
     fn run(gts: &[GtFrame], ds: &[FrameDetections]) -> Metrics {
@@ -390,5 +477,112 @@ mod tests {
     #[test]
     fn frames_without_ground_truth_are_reported() {
         assert_eq!(pair_frames(&[gt(0, &[])], &[dets(0, &[]), dets(7, &[])]).unwrap_err(), 7);
+    }
+
+    fn object(bbox: Box3, class: ObjectClass) -> GtObject {
+        GtObject { bbox, speed: 0.0, class }
+    }
+
+    fn pedestrian(x: f64, y: f64) -> Box3 {
+        Box3 { x, y, z: -1.0, l: 0.5, w: 0.5, h: 1.8, yaw: 0.0 }
+    }
+
+    fn with_classes(g: ClassGroup) -> EvalConfig {
+        EvalConfig { classes: g, ..EvalConfig::default() }
+    }
+
+    /// A car and a pedestrian; a detection on the pedestrian (best score), a false alarm, then
+    /// one on the car.
+    fn car_and_pedestrian(classes: Vec<ObjectClass>) -> (GtFrame, FrameDetections) {
+        let gt = GtFrame {
+            frame: 0,
+            objects: vec![
+                object(car(10.0, 0.0), ObjectClass::Car),
+                object(pedestrian(5.0, 4.0), ObjectClass::Pedestrian),
+            ],
+        };
+        let mut d =
+            dets(0, &[(pedestrian(5.0, 4.0), 0.95), (car(30.0, 20.0), 0.8), (car(10.0, 0.0), 0.6)]);
+        d.classes = classes;
+        (gt, d)
+    }
+
+    #[test]
+    fn each_class_group_ignores_the_others_ground_truth() {
+        let (gt, d) = car_and_pedestrian(vec![]);
+        let pairs = [FramePair { gt: &gt, detections: &d }];
+        let ap = |g: ClassGroup| evaluate(&pairs, &with_classes(g)).ap(0.5).unwrap();
+        // vehicle: the pedestrian's detection is neither TP nor FP: FP (false alarm), TP.
+        assert!((ap(ClassGroup::Vehicle) - 50.0).abs() < 1e-9, "{}", ap(ClassGroup::Vehicle));
+        // vru: TP, FP, and the car's detection ignored.
+        assert!((ap(ClassGroup::Vru) - 100.0).abs() < 1e-9, "{}", ap(ClassGroup::Vru));
+        // all: TP, FP, TP over two objects: 0.5 * 1 + 0.5 * 2/3.
+        assert!((ap(ClassGroup::All) - 250.0 / 3.0).abs() < 1e-9, "{}", ap(ClassGroup::All));
+        let m = evaluate(&pairs, &EvalConfig::default());
+        assert_eq!((m.num_gt, m.num_pred), (1, 3));
+        // A class-agnostic detector gets no VRU entry of its own.
+        let names: Vec<&str> = m.groups.iter().map(|g| g.group.name()).collect();
+        assert_eq!(names, ["vehicle", "all"]);
+    }
+
+    #[test]
+    fn a_pedestrian_prediction_on_a_pedestrian_is_no_vehicle_tp_or_fp() {
+        let gt = GtFrame {
+            frame: 0,
+            objects: vec![object(pedestrian(5.0, 4.0), ObjectClass::Pedestrian)],
+        };
+        let mut d = dets(0, &[(pedestrian(5.0, 4.0), 0.9)]);
+        let pairs = [FramePair { gt: &gt, detections: &d }];
+        let m = evaluate(&pairs, &EvalConfig::default());
+        // No vehicle ground truth: no AP; the detection counts nowhere (not even as a FP).
+        assert_eq!((m.ap(0.5), m.num_gt), (None, 0));
+        let at = |t: &ThresholdResult| t.curve.clone();
+        assert!(m.thresholds.iter().all(|t| at(t).is_none()));
+        // Labelled a pedestrian, it is left out of the vehicle evaluation and is a VRU TP.
+        d.classes = vec![ObjectClass::Pedestrian];
+        let pairs = [FramePair { gt: &gt, detections: &d }];
+        let m = evaluate(&pairs, &EvalConfig::default());
+        assert_eq!(m.num_pred, 0);
+        let vru = m.groups.iter().find(|g| g.group == ClassGroup::Vru).expect("a VRU entry");
+        assert_eq!((vru.ap[1], vru.num_gt, vru.num_pred), ((0.5, Some(100.0)), 1, 1));
+    }
+
+    #[test]
+    fn labelled_predictions_outside_the_group_are_left_out() {
+        let (gt, d) =
+            car_and_pedestrian(vec![ObjectClass::Pedestrian, ObjectClass::Car, ObjectClass::Car]);
+        let pairs = [FramePair { gt: &gt, detections: &d }];
+        let m = evaluate(&pairs, &EvalConfig::default());
+        assert_eq!(m.num_pred, 2);
+        assert!((m.ap(0.5).unwrap() - 50.0).abs() < 1e-9);
+        let json = m.to_json();
+        assert_eq!(json["classes"], "vehicle");
+        assert_eq!(json["groups"]["vru"]["AP@0.5"], 100.0);
+        assert_eq!(json["groups"]["vehicle"]["AP@0.5"], json["AP@0.5"]);
+    }
+
+    #[test]
+    fn a_detector_shifted_along_the_heading_reports_longitudinal_error() {
+        let mut gts = Vec::new();
+        let mut ds = Vec::new();
+        for (k, yaw) in [0.0f64, 0.8, -2.0, 3.0].into_iter().enumerate() {
+            let g = Box3 { yaw, ..car(5.0 * k as f64, -3.0) };
+            let p = Box3 { x: g.x + 0.3 * yaw.cos(), y: g.y + 0.3 * yaw.sin(), ..g };
+            gts.push(GtFrame { frame: k as u64, objects: vec![object(g, ObjectClass::Car)] });
+            ds.push(dets(k as u64, &[(p, 0.9)]));
+        }
+        let m = run(&gts, &ds);
+        let e = m.tp_errors.all.expect("true positives");
+        assert_eq!(e.count, 4);
+        assert!((e.longitudinal - 0.3).abs() < 1e-9 && (e.longitudinal_bias - 0.3).abs() < 1e-9);
+        assert!(e.lateral < 1e-9 && e.size < 1e-12 && e.yaw < 1e-12, "{e:?}");
+        assert!((m.mean_center_error.unwrap() - 0.3).abs() < 1e-9);
+        let by: Vec<usize> =
+            m.tp_errors.by_speed.iter().map(|(_, e)| e.map_or(0, |e| e.count)).collect();
+        assert_eq!(by, [4, 0, 0]);
+        assert!(
+            (m.to_json()["tp_errors"]["static"]["longitudinal"].as_f64().unwrap() - 0.3).abs()
+                < 1e-9
+        );
     }
 }

@@ -150,15 +150,10 @@ impl FrameDataset {
             .map(|o| GtObject {
                 bbox: o.box_aligned_ego,
                 speed: o.velocity[0].hypot(o.velocity[1]),
+                class: o.class,
             })
             .collect();
         Ok(FrameSample { points, observed, aligned })
-    }
-
-    /// The scenario folder and frame number of sample `index`.
-    pub fn source(&self, index: usize) -> (&Path, i64) {
-        let (di, rec) = &self.frames[index];
-        (&self.dirs[*di].0, rec.frame)
     }
 }
 
@@ -227,7 +222,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
         let ds = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).unwrap();
-        assert_eq!((ds.len(), ds.source(0).1), (1, 7));
+        assert_eq!((ds.len(), ds.origin(0).1), (1, 7));
         let f = ds.load(0).unwrap();
         assert_eq!(f.points.len(), 3);
         // Fired 50 ms before t_aligned, 0.25 m further back along +y: 0.25 m nearer now.
