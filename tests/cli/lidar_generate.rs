@@ -76,6 +76,7 @@ fn loader_points_lie_on_their_objects_in_the_aligned_ego_frame(d: &Path) {
     let ds = perception::train::dataset::FrameDataset::open(
         &[d.to_path_buf()],
         perception::train::dataset::EgoMotion::Compensate,
+        perception::train::dataset::Agents::Ego,
     )
     .unwrap();
     let store = sim::export::read_trajectories_csv(&d.join("trajectories.csv")).unwrap();

@@ -41,10 +41,18 @@ pub enum DataConfig {
         /// sensor frame at their observation times: the ablation).
         #[serde(default)]
         ego_motion: EgoMotion,
+        /// Whose revolutions train: `all` (default: every CAV's and RSU's, each in its own
+        /// sensor frame) or `ego`. The held-out frames are always the ego's.
+        #[serde(default = "all_agents")]
+        train_agents: Agents,
     },
 }
 
-pub use crate::train::dataset::EgoMotion;
+pub use crate::train::dataset::{Agents, EgoMotion};
+
+fn all_agents() -> Agents {
+    Agents::All
+}
 
 impl DataConfig {
     pub fn augment(&self) -> bool {

@@ -67,7 +67,7 @@ impl Detector {
         cfg: &CenterLossConfig,
     ) -> Result<Losses> {
         let out = self.forward(points, true)?;
-        let targets = assign(&out.centres, boxes, cfg.min_radius);
+        let targets = assign(&out.centres, boxes, cfg.min_radius, cfg.targets);
         CenterHead::loss(&out.head, &targets, cfg)
     }
 

@@ -10,7 +10,7 @@ use crate::eval::{
 use crate::heads::center_head::CenterLossConfig;
 use crate::heads::targets::LabeledBox;
 use crate::train::augment::Augmentation;
-use crate::train::dataset::{DatasetError, FrameDataset};
+use crate::train::dataset::{Agents, DatasetError, FrameDataset};
 use crate::train::synthetic::{scene, SyntheticConfig};
 use crate::train::{Losses, Objective};
 use rand_chacha::ChaCha8Rng;
@@ -33,10 +33,12 @@ impl Frames {
     pub fn open(cfg: &DataConfig) -> Result<Self, DatasetError> {
         Ok(match cfg {
             DataConfig::Synthetic { scenes, .. } => Frames::Synthetic(scenes.clone()),
-            DataConfig::Generated { train, val, ego_motion, .. } => Frames::Generated {
-                train: FrameDataset::open(train, *ego_motion)?,
-                val: FrameDataset::open(val, *ego_motion)?,
-            },
+            DataConfig::Generated { train, val, ego_motion, train_agents, .. } => {
+                Frames::Generated {
+                    train: FrameDataset::open(train, *ego_motion, *train_agents)?,
+                    val: FrameDataset::open(val, *ego_motion, Agents::Ego)?,
+                }
+            }
         })
     }
 

@@ -2,8 +2,9 @@
 
 use super::box_coding::{group, CODE_LEN};
 use super::focal_loss::FocalLoss;
+use super::heat_loss::HeatLoss;
 use super::smooth_l1::masked_smooth_l1;
-use super::targets::Targets;
+use super::targets::{TargetKind, Targets};
 use crate::nn::{linear, Linear};
 use crate::train::Losses;
 use candle_core::{Result, Tensor};
@@ -13,8 +14,11 @@ use candle_nn::{Init, Module, VarBuilder};
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CenterHeadConfig {
-    /// Width of the shared hidden layer.
+    /// Width of the hidden layers of each trunk.
     pub hidden: usize,
+    /// Hidden layers per trunk (classification and regression each have their own).
+    #[serde(default = "default_layers")]
+    pub layers: usize,
     /// Prior probability of a positive at initialisation (sets the cls bias; focal-loss practice).
     #[serde(default = "default_prior")]
     pub prior: f64,
@@ -24,10 +28,19 @@ fn default_prior() -> f64 {
     0.01
 }
 
+fn default_layers() -> usize {
+    2
+}
+
 /// Loss weights of the head (streamlts.md: focal weight 2, smooth L1 beta 1).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CenterLossConfig {
+    /// Classification targets: centre-peaked heat (default) or the whole footprint.
+    pub targets: TargetKind,
+    /// The loss of centre-peaked targets.
+    pub heat: HeatLoss,
+    /// The loss of footprint targets.
     pub focal: FocalLoss,
     pub cls_weight: f64,
     pub reg_weight: f64,
@@ -39,6 +52,8 @@ pub struct CenterLossConfig {
 impl Default for CenterLossConfig {
     fn default() -> Self {
         CenterLossConfig {
+            targets: TargetKind::default(),
+            heat: HeatLoss::default(),
             focal: FocalLoss::default(),
             cls_weight: 2.0,
             reg_weight: 1.0,
@@ -48,11 +63,24 @@ impl Default for CenterLossConfig {
     }
 }
 
-/// `[N, C]` cell features -> hidden -> LeakyReLU -> (`cls [N]`, `reg [N, CODE_LEN]`).
+/// `[N, C]` cell features through two trunks of `layers` x (Linear -> LeakyReLU), one to the
+/// logit `cls [N]`, one to the box code `reg [N, CODE_LEN]` (a shared trunk made the score and
+/// the box compete for the same few channels).
 pub struct CenterHead {
-    shared: Linear,
+    cls_trunk: Vec<Linear>,
+    reg_trunk: Vec<Linear>,
     cls: Linear,
     reg: Linear,
+}
+
+fn trunk(in_channels: usize, cfg: &CenterHeadConfig, vb: VarBuilder) -> Result<Vec<Linear>> {
+    (0..cfg.layers)
+        .map(|i| linear(if i == 0 { in_channels } else { cfg.hidden }, cfg.hidden, vb.pp(i)))
+        .collect()
+}
+
+fn run_trunk(layers: &[Linear], x: &Tensor) -> Result<Tensor> {
+    layers.iter().try_fold(x.clone(), |h, l| crate::nn::leaky_relu(&l.forward(&h)?, 0.1))
 }
 
 /// Raw head outputs for N cells.
@@ -65,7 +93,8 @@ pub struct HeadOutput {
 
 impl CenterHead {
     pub fn new(in_channels: usize, cfg: &CenterHeadConfig, vb: VarBuilder) -> Result<Self> {
-        let shared = linear(in_channels, cfg.hidden, vb.pp("shared"))?;
+        let cls_trunk = trunk(in_channels, cfg, vb.pp("cls_trunk"))?;
+        let reg_trunk = trunk(in_channels, cfg, vb.pp("reg_trunk"))?;
         let cls_w = vb.pp("cls").get_with_hints(
             (1, cfg.hidden),
             "weight",
@@ -74,15 +103,17 @@ impl CenterHead {
         let bias = -((1.0 - cfg.prior) / cfg.prior).ln();
         let cls_b = vb.pp("cls").get_with_hints(1, "bias", Init::Const(bias))?;
         let reg = linear(cfg.hidden, CODE_LEN, vb.pp("reg"))?;
-        Ok(CenterHead { shared, cls: Linear::new(cls_w, Some(cls_b)), reg })
+        Ok(CenterHead { cls_trunk, reg_trunk, cls: Linear::new(cls_w, Some(cls_b)), reg })
     }
 
     pub fn forward(&self, features: &Tensor) -> Result<HeadOutput> {
-        let h = candle_nn::ops::leaky_relu(&self.shared.forward(features)?, 0.1)?;
-        Ok(HeadOutput { cls: self.cls.forward(&h)?.squeeze(1)?, reg: self.reg.forward(&h)? })
+        let c = run_trunk(&self.cls_trunk, features)?;
+        let r = run_trunk(&self.reg_trunk, features)?;
+        Ok(HeadOutput { cls: self.cls.forward(&c)?.squeeze(1)?, reg: self.reg.forward(&r)? })
     }
 
-    /// Weighted focal loss on `cls` plus smooth L1 per code group on the valid rows.
+    /// Weighted classification loss (heat or focal, by target kind) plus smooth L1 per code
+    /// group on the valid rows.
     pub fn loss(out: &HeadOutput, t: &Targets, cfg: &CenterLossConfig) -> Result<Losses> {
         let dev = out.cls.device();
         let n = t.cls.len();
@@ -90,7 +121,11 @@ impl CenterHead {
         let reg_t = Tensor::from_slice(&t.reg, (n, CODE_LEN), dev)?;
         let valid = Tensor::from_slice(&t.reg_valid, n, dev)?;
         let mut losses = Losses::default();
-        losses.push("cls", (cfg.focal.forward(&out.cls, &cls_t)? * cfg.cls_weight)?);
+        let cls = match cfg.targets {
+            TargetKind::Gaussian => cfg.heat.forward(&out.cls, &cls_t)?,
+            TargetKind::Footprint => cfg.focal.forward(&out.cls, &cls_t)?,
+        };
+        losses.push("cls", (cls * cfg.cls_weight)?);
         for (name, r) in group::ALL {
             let w = r.len();
             let l = masked_smooth_l1(
@@ -117,7 +152,7 @@ mod tests {
         let store = ParamStore::new(7);
         let head = CenterHead::new(
             8,
-            &CenterHeadConfig { hidden: 16, prior: 0.01 },
+            &CenterHeadConfig { hidden: 16, layers: 2, prior: 0.01 },
             store.var_builder(&Device::Cpu),
         )
         .unwrap();
@@ -127,7 +162,7 @@ mod tests {
             bbox: sim::geometry::Box3 { x: 2.0, y: 1.6, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.4 },
             velocity: [2.0, 1.0],
         }];
-        let t = assign(&queries, &boxes, 0.8);
+        let t = assign(&queries, &boxes, 0.8, TargetKind::Gaussian);
         assert!(t.num_positive() > 0 && t.reg_valid.iter().sum::<f32>() > 0.0);
         let x = crate::nn::seeded::randn(118, 0.0, 1.0, (40, 8), candle_core::DType::F32);
         let out = head.forward(&x).unwrap();
@@ -146,6 +181,54 @@ mod tests {
                 .unwrap();
             assert!(norm > 0.0, "{name} has a zero gradient");
         }
-        assert_eq!(store.vars().len(), 6);
+        // Two trunks of two layers (weight and bias each), then the two output layers.
+        assert_eq!(store.vars().len(), 12);
+    }
+
+    /// Trained on one box, the head scores highest at the cell nearest the box's centre (the
+    /// centre-peaked target makes the best-placed cell win NMS), and the footprint ablation
+    /// does not single it out.
+    #[test]
+    fn after_training_on_one_box_the_best_cell_is_the_one_nearest_its_centre() {
+        use crate::train::adamw::{AdamW, AdamWConfig};
+        // A 10 x 6 grid of 0.8 m cells, each with its own (seeded) random features.
+        let queries: Vec<[f64; 2]> =
+            (0..60).map(|i| [(i % 10) as f64 * 0.8, (i / 10) as f64 * 0.8]).collect();
+        let x = crate::nn::seeded::randn(131, 0.0, 1.0, (60, 16), DType::F32);
+        let boxes = [LabeledBox {
+            bbox: sim::geometry::Box3 { x: 3.3, y: 2.3, z: -1.0, l: 4.5, w: 2.0, h: 1.5, yaw: 0.2 },
+            velocity: [5.0, 1.0],
+        }];
+        let nearest = (0..60)
+            .min_by(|&a, &b| {
+                let d = |i: usize| (queries[i][0] - 3.3).hypot(queries[i][1] - 2.3);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        const STEPS: usize = 600;
+        let best_after_training = |kind: TargetKind| {
+            let store = ParamStore::new(11);
+            let cfg = CenterHeadConfig { hidden: 32, layers: 2, prior: 0.01 };
+            let head = CenterHead::new(16, &cfg, store.var_builder(&Device::Cpu)).unwrap();
+            let loss_cfg = CenterLossConfig { targets: kind, ..CenterLossConfig::default() };
+            let t = assign(&queries, &boxes, 0.8, kind);
+            let mut opt = AdamW::new(store.vars(), AdamWConfig::default()).unwrap();
+            for _ in 0..STEPS {
+                let out = head.forward(&x).unwrap();
+                let g = CenterHead::loss(&out, &t, &loss_cfg).unwrap().total().unwrap();
+                opt.step(&g.backward().unwrap(), 0.03, 1.0).unwrap();
+            }
+            let s: Vec<f32> = head.forward(&x).unwrap().cls.to_vec1().unwrap();
+            let best = (0..60).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap();
+            let second = s.iter().enumerate().filter(|&(i, _)| i != best).map(|p| *p.1);
+            (best, s[best] - second.fold(f32::MIN, f32::max), t)
+        };
+        let (best, margin, t) = best_after_training(TargetKind::Gaussian);
+        assert_eq!(best, nearest, "margin {margin}: {:?}", t.cls);
+        assert!(margin > 0.5, "the peak's logit leads by only {margin}");
+        assert!(t.num_positive() >= 12 && t.num_peaks() == 1);
+        // Footprint targets: every covered cell is pushed to the same score.
+        let (_, margin, _) = best_after_training(TargetKind::Footprint);
+        assert!(margin < 0.5, "footprint targets single out a cell by {margin}");
     }
 }

@@ -20,8 +20,15 @@ pub struct Targets {
 }
 
 impl Targets {
+    /// Queries with a box to regress.
     pub fn num_positive(&self) -> usize {
-        self.cls.iter().filter(|&&c| c > 0.5).count()
+        self.reg_valid.iter().filter(|&&v| v > 0.5).count()
+    }
+
+    /// Queries whose classification target is 1 (every positive for footprint targets, one
+    /// per box for centre-peaked ones).
+    pub fn num_peaks(&self) -> usize {
+        self.cls.iter().filter(|&&c| c >= 1.0).count()
     }
 }
 
@@ -38,25 +45,64 @@ pub fn regression_radius(b: &Box3, min_radius: f64) -> f64 {
     ((b.l + b.w) / 4.0).max(min_radius)
 }
 
-/// Targets at the query centres `queries`: positive where a centre is inside a box footprint;
-/// the code of the nearest box centre within its regression radius, if any.
-pub fn assign(queries: &[[f64; 2]], boxes: &[LabeledBox], min_radius: f64) -> Targets {
+/// How the classification target is drawn.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetKind {
+    /// Centre-peaked heat: `exp(-d^2 / 2 sigma^2)` inside the footprint (sigma a sixth of the
+    /// mean of l and w, at least half `min_radius`), exactly 1 at the query nearest each centre,
+    /// so the best-placed cell wins NMS (CenterPoint).
+    #[default]
+    Gaussian,
+    /// 1 everywhere inside the footprint (the first detector's targets: an ablation).
+    Footprint,
+}
+
+/// Whether query `q` regresses box `b`: inside its footprint or within `min_radius` of its
+/// centre (so a box too small for any cell centre still has one).
+fn covers(b: &Box3, q: [f64; 2], min_radius: f64) -> bool {
+    in_footprint(b, q) || (b.x - q[0]).hypot(b.y - q[1]) <= min_radius
+}
+
+/// Targets at the query centres `queries`. Every query that a box covers (`covers`) is a
+/// positive that regresses the nearest such box centre; its classification target is that
+/// box's heat (`kind`); the query nearest each box centre among those it covers is its peak.
+pub fn assign(
+    queries: &[[f64; 2]],
+    boxes: &[LabeledBox],
+    min_radius: f64,
+    kind: TargetKind,
+) -> Targets {
     let n = queries.len();
     let mut t =
         Targets { cls: vec![0.0; n], reg: vec![0.0; n * CODE_LEN], reg_valid: vec![0.0; n] };
+    let dist = |g: &LabeledBox, q: &[f64; 2]| (g.bbox.x - q[0]).hypot(g.bbox.y - q[1]);
     for (i, q) in queries.iter().enumerate() {
-        if boxes.iter().any(|g| in_footprint(&g.bbox, *q)) {
-            t.cls[i] = 1.0;
-        }
         let nearest = boxes
             .iter()
-            .map(|g| (g, (g.bbox.x - q[0]).hypot(g.bbox.y - q[1])))
-            .filter(|(g, d)| *d <= regression_radius(&g.bbox, min_radius))
+            .filter(|g| covers(&g.bbox, *q, min_radius))
+            .map(|g| (g, dist(g, q)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((g, _)) = nearest {
-            t.reg_valid[i] = 1.0;
-            t.reg[i * CODE_LEN..(i + 1) * CODE_LEN]
-                .copy_from_slice(&encode(&g.bbox, g.velocity, *q));
+        let Some((g, d)) = nearest else { continue };
+        t.reg_valid[i] = 1.0;
+        t.reg[i * CODE_LEN..(i + 1) * CODE_LEN].copy_from_slice(&encode(&g.bbox, g.velocity, *q));
+        t.cls[i] = match kind {
+            TargetKind::Footprint => 1.0,
+            TargetKind::Gaussian => {
+                let sigma = ((g.bbox.l + g.bbox.w) / 12.0).max(min_radius / 2.0);
+                // Below 1 off the peak (the peak is set below), so only peaks count as positives.
+                ((-d * d / (2.0 * sigma * sigma)).exp() as f32).min(0.999)
+            }
+        };
+    }
+    if kind == TargetKind::Gaussian {
+        for g in boxes {
+            let peak = (0..n)
+                .filter(|&i| covers(&g.bbox, queries[i], min_radius))
+                .min_by(|&a, &b| dist(g, &queries[a]).total_cmp(&dist(g, &queries[b])));
+            if let Some(i) = peak {
+                t.cls[i] = 1.0;
+            }
         }
     }
     t
@@ -80,15 +126,32 @@ mod tests {
     }
 
     #[test]
-    fn positives_inside_regression_near_centre() {
+    fn every_positive_regresses_and_the_nearest_cell_is_the_peak() {
         let boxes = [car(0.0, 0.0, 0.0), car(10.0, 0.0, 0.3)];
-        let q = [[0.4, 0.4], [1.9, 0.0], [5.0, 0.0], [10.2, 0.1]];
-        let t = assign(&q, &boxes, 0.8);
-        assert_eq!(t.cls, vec![1.0, 1.0, 0.0, 1.0]);
-        // (1.9, 0) is inside the first car but 1.9 m > radius 1.5 m from its centre.
-        assert_eq!(t.reg_valid, vec![1.0, 0.0, 0.0, 1.0]);
-        // The second query regresses the second box: dx = 10 - 10.2.
+        let q = [[0.4, 0.4], [1.9, 0.0], [5.0, 0.0], [10.2, 0.1], [9.0, 0.2], [0.0, -0.9]];
+        let t = assign(&q, &boxes, 0.8, TargetKind::Gaussian);
+        // Inside a footprint: a positive with a code, however far from the centre.
+        assert_eq!(t.reg_valid, vec![1.0, 1.0, 0.0, 1.0, 1.0, 1.0]);
+        assert_eq!(t.num_positive(), 5);
+        // The query nearest each centre is its peak; the others are below it, falling with
+        // distance; outside every box the target is 0.
+        assert_eq!((t.cls[0], t.cls[3]), (1.0, 1.0));
+        assert!(t.cls[5] < 1.0 && t.cls[1] < t.cls[5] && t.cls[2] == 0.0 && t.cls[4] < 1.0);
+        assert_eq!(t.num_peaks(), 2);
+        // The fourth query regresses the second box: dx = 10 - 10.2.
         assert!((t.reg[3 * CODE_LEN] + 0.2).abs() < 1e-6);
-        assert_eq!(t.num_positive(), 3);
+        // Footprint targets: 1 on every positive.
+        let f = assign(&q, &boxes, 0.8, TargetKind::Footprint);
+        assert_eq!(f.cls, f.reg_valid);
+    }
+
+    #[test]
+    fn a_box_smaller_than_a_cell_still_gets_a_peak() {
+        let tiny = LabeledBox {
+            bbox: Box3 { x: 0.3, y: 0.3, z: -1.0, l: 0.4, w: 0.4, h: 1.0, yaw: 0.0 },
+            velocity: [0.0, 0.0],
+        };
+        let t = assign(&[[0.0, 0.0], [0.8, 0.8]], &[tiny], 0.8, TargetKind::Gaussian);
+        assert_eq!((t.cls[0], t.reg_valid), (1.0, vec![1.0, 1.0]));
     }
 }

@@ -1,14 +1,15 @@
 //! Frames of a generated dataset (`tacood generate`, conventions.md "Dataset layout") as
-//! single-agent samples in the ego sensor frame at `t_aligned`: the ego's points moved there
+//! single-agent samples: the ego's in its sensor frame at `t_aligned` (or, with `Agents::All`,
+//! every agent's revolution in its own sensor frame at its scan end), the points moved there
 //! with the sensor pose at each point's own firing time (ego-motion compensation, streamlts.md
-//! step 1; object motion stays), its observed boxes (training targets of a local head) and the
-//! aligned boxes (what detections are scored against). Sensor poses come from the folder's
-//! trajectories.csv through THE interpolation rule.
+//! step 1; object motion stays), the agent's observed vehicles (training targets of a local
+//! head) and, for the ego, the aligned boxes (what detections are scored against). Sensor poses
+//! come from the folder's trajectories.csv through THE interpolation rule.
 
 use crate::eval::GtObject;
 use crate::heads::targets::LabeledBox;
 use sim::frames::FrameRecord;
-use sim::trajectory::{TrajectoryError, TrajectoryStore};
+use sim::trajectory::{ClassGroup, TrajectoryError, TrajectoryStore};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -55,12 +56,31 @@ pub struct FrameDataset {
     ego_motion: EgoMotion,
     /// (index into `dirs`, record).
     frames: Vec<(usize, FrameRecord)>,
+    /// (index into `frames`, index into its `agents`): one sample each.
+    samples: Vec<(usize, usize)>,
     dirs: Vec<(PathBuf, TrajectoryStore)>,
 }
 
+/// Whose point clouds are samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Agents {
+    /// The ego's frames only (what is scored).
+    #[default]
+    Ego,
+    /// Every agent's revolutions, each once (a cooperator's revolution can serve several
+    /// frames), each in its own sensor frame at its scan end, with its own observed boxes: the
+    /// local detector's training data (CAVs and RSUs alike).
+    All,
+}
+
 impl FrameDataset {
-    pub fn open(scenario_dirs: &[PathBuf], ego_motion: EgoMotion) -> Result<Self, DatasetError> {
-        let mut frames = Vec::new();
+    pub fn open(
+        scenario_dirs: &[PathBuf],
+        ego_motion: EgoMotion,
+        agents: Agents,
+    ) -> Result<Self, DatasetError> {
+        let mut frames: Vec<(usize, FrameRecord)> = Vec::new();
         let mut dirs = Vec::new();
         for dir in scenario_dirs {
             let records = sim::export::read_frames(dir).map_err(DatasetError::Frames)?;
@@ -72,22 +92,48 @@ impl FrameDataset {
             frames.extend(records.into_iter().map(|r| (dirs.len(), r)));
             dirs.push((dir.clone(), store));
         }
-        Ok(FrameDataset { ego_motion, frames, dirs })
+        let mut samples = Vec::new();
+        let mut seen = std::collections::HashSet::new();
+        for (fi, (di, rec)) in frames.iter().enumerate() {
+            for (ai, a) in rec.agents.iter().enumerate() {
+                let take = match agents {
+                    Agents::Ego => a.id == rec.ego,
+                    Agents::All => seen.insert((*di, a.id.clone(), a.revolution)),
+                };
+                if take {
+                    samples.push((fi, ai));
+                }
+            }
+            if agents == Agents::Ego && !rec.agents.iter().any(|a| a.id == rec.ego) {
+                return Err(DatasetError::NoEgo {
+                    path: dirs[*di].0.join("frames.jsonl"),
+                    frame: rec.frame,
+                    ego: rec.ego.clone(),
+                });
+            }
+        }
+        Ok(FrameDataset { ego_motion, frames, samples, dirs })
     }
 
     pub fn len(&self) -> usize {
-        self.frames.len()
+        self.samples.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.frames.is_empty()
+        self.samples.is_empty()
     }
 
     /// Where sample `index` comes from: its folder (an index into the folders the dataset was
     /// opened with) and its frame number there (`frames.jsonl`'s `frame`).
     pub fn origin(&self, index: usize) -> (usize, i64) {
-        let (dir, rec) = &self.frames[index];
+        let (dir, rec) = &self.frames[self.samples[index].0];
         (*dir, rec.frame)
+    }
+
+    /// The agent whose revolution sample `index` is.
+    pub fn agent(&self, index: usize) -> &sim::frames::AgentRecord {
+        let (fi, ai) = self.samples[index];
+        &self.frames[fi].1.agents[ai]
     }
 
     /// The scenario folders, in the order they were opened.
@@ -95,27 +141,27 @@ impl FrameDataset {
         self.dirs.iter().map(|(d, _)| d.as_path())
     }
 
+    /// Sample `index`: the agent's points and observed vehicles in its sensor frame at the end of
+    /// its revolution (the ego's: at `t_aligned`), and, for the ego, the aligned boxes.
     pub fn load(&self, index: usize) -> Result<FrameSample, DatasetError> {
-        let (di, rec) = &self.frames[index];
+        let (fi, ai) = self.samples[index];
+        let (di, rec) = &self.frames[fi];
         let (dir, store) = &self.dirs[*di];
-        let ego =
-            rec.agents.iter().find(|a| a.id == rec.ego).ok_or_else(|| DatasetError::NoEgo {
-                path: dir.join("frames.jsonl"),
-                frame: rec.frame,
-                ego: rec.ego.clone(),
-            })?;
-        let pcd = dir.join(&ego.pcd);
+        let agent = &rec.agents[ai];
+        let is_ego = agent.id == rec.ego;
+        let frame = if is_ego { rec.ego_pose_aligned } else { agent.sensor_pose_end };
+        let pcd = dir.join(&agent.pcd);
         let bytes =
             std::fs::read(&pcd).map_err(|source| DatasetError::Io { path: pcd.clone(), source })?;
         let pts = sim::dataset::pcd::decode(&bytes)
             .map_err(|e| DatasetError::Pcd { path: pcd, message: e.to_string() })?;
         let compensate = self.ego_motion == EgoMotion::Compensate;
         let points = if compensate {
-            // Each point: sensor frame at its time -> world -> ego sensor frame at t_aligned.
+            // Each point: sensor frame at its time -> world -> the sample's frame.
             let xyz = sim::lidar::undistort::points_in_frame(
                 &pts,
-                |t| ego.sensor_pose_at(store, t),
-                Some(&rec.ego_pose_aligned),
+                |t| agent.sensor_pose_at(store, t),
+                Some(&frame),
             )
             .map_err(|source| DatasetError::Pose {
                 path: dir.join("trajectories.csv"),
@@ -129,14 +175,14 @@ impl FrameDataset {
         } else {
             pts.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect()
         };
-        // Observed world boxes and velocities into the same frame.
-        let frame = rec.ego_pose_aligned;
+        // Observed world boxes and velocities into the same frame: vehicles only (the paper's
+        // targets), never the agent's own carrier.
         let (s, c) = (-frame.yaw).sin_cos();
         let observed = rec
             .objects
             .iter()
-            .filter(|o| !o.is_ego)
-            .flat_map(|o| o.observed.iter().filter(|ob| ob.agent == rec.ego && ob.num_points > 0))
+            .filter(|o| Some(o.id) != agent.carrier && ClassGroup::Vehicle.contains(o.class))
+            .flat_map(|o| o.observed.iter().filter(|ob| ob.agent == agent.id && ob.num_points > 0))
             .map(|ob| {
                 let [vx, vy] = ob.velocity;
                 let bbox = if compensate { ob.bbox.in_frame(&frame) } else { ob.box_sensor };
@@ -146,7 +192,7 @@ impl FrameDataset {
         let aligned = rec
             .objects
             .iter()
-            .filter(|o| !o.is_ego)
+            .filter(|o| is_ego && !o.is_ego)
             .map(|o| GtObject {
                 bbox: o.box_aligned_ego,
                 speed: o.velocity[0].hypot(o.velocity[1]),
@@ -221,7 +267,9 @@ mod tests {
     fn reads_ego_points_observed_and_aligned_boxes() {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
-        let ds = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).unwrap();
+        let ds =
+            FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate, Agents::Ego)
+                .unwrap();
         assert_eq!((ds.len(), ds.origin(0).1), (1, 7));
         let f = ds.load(0).unwrap();
         assert_eq!(f.points.len(), 3);
@@ -233,7 +281,7 @@ mod tests {
             f.points[0]
         );
         // Without compensation the point stays as fired.
-        let raw = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::None)
+        let raw = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::None, Agents::Ego)
             .unwrap()
             .load(0)
             .unwrap();
@@ -255,16 +303,18 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         write_scenario(dir.path());
         std::fs::remove_file(dir.path().join("trajectories.csv")).unwrap();
-        let e =
-            FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate, Agents::Ego)
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("trajectories.csv"), "{e}");
     }
 
     #[test]
     fn a_folder_without_frames_names_the_file() {
         let dir = tempfile::tempdir().unwrap();
-        let e =
-            FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate).err().unwrap();
+        let e = FrameDataset::open(&[dir.path().to_path_buf()], EgoMotion::Compensate, Agents::Ego)
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("frames.jsonl"), "{e}");
     }
 }

@@ -1,0 +1,7 @@
+//! `perception`'s integration tests, one binary: the library on datasets written by `sim`.
+
+// `sim`'s test scenes (a dataset written without SUMO).
+#[path = "../../../sim/tests/integration/support.rs"]
+mod support;
+
+mod frame_dataset;
