@@ -13,7 +13,7 @@ print("AP in percent, rotated BEV IoU, evaluation range +-51.2 m (x, y), z in [-
 print("Headline: vehicles (car, truck, bus, motorcycle) as the paper scores them; ground truth of other classes is ignored.")
 print("`vru` (pedestrians, bicycles) and `all` (every class as one, the measure of this table before class groups) are")
 print("the `groups` entries of the same metrics.json. Longitudinal bias: mean signed error along the heading of the")
-print("true positives at IoU 0.5 of moving vehicles (slow and fast bins), at 0 ms.\n")
+print("true positives at IoU 0.5 of moving vehicles (slow and fast bins), at 0 ms. n/a: no object of the group.\n")
 
 
 def load(sc, lat, m):
@@ -40,5 +40,5 @@ for sc in ["intersection", "t-junction", "roundabout"]:
         n = sum(e["count"] for e in moving)
         bias = sum(e["longitudinal_bias"] * e["count"] for e in moving) / n if n else None
         cells.append("n/a" if bias is None else f"{bias:+.2f}")
-        print(f"| {m} | " + " | ".join(cells) + f" | {d.get('num_gt', '')} | {vru.get('num_gt', '')} |")
+        print(f"| {m} | " + " | ".join(cells) + f" | {d.get('num_gt', '')} | {vru.get('num_gt', 0)} |")
     print()
