@@ -3,7 +3,7 @@
 
 use crate::eval::{self, EvalConfig, EvalRange, FrameDetections, Metrics};
 use sim::dataset::{self, Options};
-use sim::scenario::Scenario;
+use sim::scenario::{ModelKind, Scenario};
 use sim::traffic::RunSummary;
 use std::path::{Path, PathBuf};
 
@@ -27,6 +27,8 @@ pub enum LoopError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{0}")]
     Plot(String),
+    #[error(transparent)]
+    Detector(#[from] crate::detector::training::DetectorError),
 }
 
 /// What one loop produced.
@@ -78,8 +80,13 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
         generated = Some(dataset::write(&sim_sc, store, &world, out, &opts)?);
     }
     let records = sim::export::read_frames(&dir)?;
-    let detections: Vec<FrameDetections> =
-        records.iter().map(|f| crate::oracle::detect(sc.perception.model, f)).collect();
+    let detections: Vec<FrameDetections> = match sc.perception.model {
+        ModelKind::SingleFrame => {
+            let weights = sc.perception.weights_file(sc);
+            crate::detector::inference::TrainedDetector::load(&weights)?.detect_dataset(&dir)?
+        }
+        model => records.iter().map(|f| crate::oracle::detect(model, f)).collect(),
+    };
     let dets_path = out.join("detections.jsonl");
     eval::write_detections(&dets_path, &detections)
         .map_err(|source| LoopError::Io { path: dets_path, source })?;

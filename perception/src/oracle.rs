@@ -23,6 +23,9 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
             }
             ModelKind::OracleExtrapolated => seen_by(frame, o)
                 .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
+            ModelKind::SingleFrame => {
+                panic!("the single-frame detector is not a reference detector")
+            }
         };
         if let Some(b) = b {
             boxes.push(b);

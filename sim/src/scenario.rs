@@ -283,7 +283,13 @@ pub enum ModelKind {
     OracleAligned,
     OracleObserved,
     OracleExtrapolated,
+    /// The trained single-frame detector on the ego's frames (`perception.weights`).
+    SingleFrame,
 }
+
+/// The shipped weights of the single-frame detector (its config is the `.yaml` beside them).
+pub const SHIPPED_SINGLE_FRAME_WEIGHTS: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../perception/weights/single_frame_cpu.safetensors");
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -294,6 +300,18 @@ pub struct PerceptionSection {
     pub score_threshold: f64,
     /// The class group scored (`vehicle` by default, as the paper; `vru`, `all`).
     pub classes: crate::trajectory::ClassGroup,
+    /// The learned model's weights (safetensors) with its config as `<same stem>.yaml` beside
+    /// them; the shipped ones when absent.
+    pub weights: Option<PathBuf>,
+}
+
+impl PerceptionSection {
+    /// The weights file `model` reads, resolved against the scenario's folder.
+    pub fn weights_file(&self, sc: &Scenario) -> PathBuf {
+        self.weights
+            .as_deref()
+            .map_or_else(|| PathBuf::from(SHIPPED_SINGLE_FRAME_WEIGHTS), |w| sc.resolve(w))
+    }
 }
 
 impl Default for PerceptionSection {
@@ -303,6 +321,7 @@ impl Default for PerceptionSection {
             eval_range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0],
             score_threshold: 0.5,
             classes: crate::trajectory::ClassGroup::Vehicle,
+            weights: None,
         }
     }
 }
@@ -421,6 +440,22 @@ impl Scenario {
         if let Some(b) = &self.world.buildings {
             check_file("world.buildings".into(), b)?;
         }
+        if self.perception.model == ModelKind::SingleFrame {
+            let w = self.perception.weights_file(self);
+            let field = "perception.weights";
+            for f in [w.clone(), w.with_extension("yaml")] {
+                if !f.is_file() {
+                    return Err(self.invalid(
+                        field,
+                        format!(
+                            "file not found: {} (the single-frame detector needs its weights, \
+                             .safetensors, and its config, .yaml, side by side)",
+                            f.display()
+                        ),
+                    ));
+                }
+            }
+        }
         if let Some(d) = &self.traffic.demand {
             if !pos(d.period) {
                 return Err(self.invalid(
@@ -494,6 +529,7 @@ impl Scenario {
         sc.traffic.routes = self.traffic.routes.iter().map(|p| abs(p)).collect();
         sc.traffic.additional = self.traffic.additional.iter().map(|p| abs(p)).collect();
         sc.world.buildings = self.world.buildings.as_ref().map(|p| abs(p));
+        sc.perception.weights = self.perception.weights.as_ref().map(|p| abs(p));
         serde_norway::to_string(&sc).expect("scenario serialises")
     }
 }

@@ -26,6 +26,10 @@ pub struct Args {
     /// Model config whose backbone is timed as a whole (ours only).
     #[arg(long, default_value = "perception/config/cpu.yaml")]
     pub config: PathBuf,
+    /// The single-frame detector timed (safetensors; its config is the .yaml beside them)
+    /// [default: the shipped weights].
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
     /// Markdown table written here (atomically).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -53,6 +57,9 @@ pub enum Target {
     /// LiDAR ray casting (7 HDL-64E, default intersection, meshes, moving traffic) against
     /// Open3D's RaycastingScene on the same rays and triangles.
     Lidar,
+    /// The single-frame detector's inference on one 64-beam, 2048-column scan at +-51.2 m:
+    /// voxelisation, network, decoding, NMS (also part of `perception`).
+    SingleFrame,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
@@ -64,7 +71,66 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     match a.target {
         Target::Perception => perception(&a),
         Target::Lidar => lidar(&a),
+        Target::SingleFrame => {
+            set_threads(a.threads)?;
+            let (line, report) = single_frame(&a)?;
+            let path =
+                a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_single_frame.md"));
+            write_report(&path, &report)?;
+            println!("results: {}", path.display());
+            println!("{line}");
+            Ok(())
+        }
     }
+}
+
+fn set_threads(threads: usize) -> anyhow::Result<()> {
+    std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .context("setting up the rayon thread pool")
+}
+
+fn write_report(path: &Path, report: &str) -> anyhow::Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    sim::export::atomic_write(path, report.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Times the single-frame detector on the bench's first street scan: the last line
+/// (`single_frame_forward_ms=`) and a Markdown report with the stage breakdown.
+fn single_frame(a: &Args) -> anyhow::Result<(String, String)> {
+    let weights = a
+        .weights
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(sim::scenario::SHIPPED_SINGLE_FRAME_WEIGHTS));
+    let det = perception::detector::inference::TrainedDetector::load(&weights)
+        .map_err(|e| super::BadInput(format!("--weights {}: {e}", weights.display())))?;
+    let scan = pb::street_scans(1).swap_remove(0);
+    eprintln!("timing the single-frame detector on a scan of {} points ...", scan.len());
+    let t = det.time_detect(&scan, a.reps)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let report = format!(
+        "# Single-frame detector inference\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {}\n- weights: {}\n- input: one 64-beam, 2048-column scan of the bench's street scene ({} points), grid {:?}\n- timing: the median of {} runs (by total) after a warm-up\n\n| stage | ms |\n|---|---|\n| voxelise | {:.2} |\n| network (kernel maps, point MLP, MinkUnet, DilationConv, head) | {:.2} |\n| decode (scores, filter, boxes) | {:.2} |\n| NMS | {:.2} |\n| total | {:.2} |\n\nsingle_frame_forward_ms={:.2}\n",
+        machine(),
+        date(),
+        a.threads,
+        weights.display(),
+        scan.len(),
+        det.config.backbone.grid.range,
+        a.reps,
+        t.voxelise_ms,
+        t.network_ms,
+        t.decode_ms,
+        t.nms_ms,
+        t.total_ms(),
+        t.total_ms(),
+    );
+    Ok((format!("single_frame_forward_ms={:.2}", t.total_ms()), report))
 }
 
 /// The PyTorch side, compiled in so the bench runs from any directory.
@@ -73,11 +139,8 @@ const TORCH_VERSION: &str = "2.13.0";
 
 fn perception(a: &Args) -> anyhow::Result<()> {
     // Same thread count for our kernels (rayon), candle's matmul (reads RAYON_NUM_THREADS) and torch.
-    std::env::set_var("RAYON_NUM_THREADS", a.threads.to_string());
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads)
-        .build_global()
-        .context("setting up the rayon thread pool")?;
+    set_threads(a.threads)?;
+    let (single_frame_line, single_frame_report) = single_frame(a)?;
     let cfg = perception::backbone::Config::from_yaml_file(&a.config)
         .map_err(|e| super::BadInput(e.to_string()))?;
     let python = ensure_torch(&a.venv)?;
@@ -201,13 +264,10 @@ fn perception(a: &Args) -> anyhow::Result<()> {
         a.rounds,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))?;
-    }
-    sim::export::atomic_write(&path, report.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))?;
+    let report = format!("{report}\n{}", single_frame_report.replacen("# ", "## ", 1));
+    write_report(&path, &report)?;
     print!("{table}");
+    println!("{single_frame_line}");
     println!("attention_vs_sdpa={att_ratio:.3}");
     println!("results: {}", path.display());
     println!("sparse_conv_vs_pytorch={ratio:.3}");

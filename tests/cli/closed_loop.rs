@@ -73,3 +73,38 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     }
     assert!(out.join("pr_curve.png").is_file() && out.join("trajectories.csv").is_file());
 }
+
+/// The trained single-frame detector in the loop, from the shipped weights: it writes
+/// detections for every frame and scores them. The bound is what the shipped model reaches on
+/// this short window with a margin (results/single_frame/README.md), far above an untrained
+/// head (which scores nothing above 0.5).
+#[test]
+fn the_shipped_single_frame_detector_runs_in_the_loop() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
+    let stdout = tacood(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "warmup=15",
+        "--set",
+        "duration=20",
+        "--set",
+        "perception.model=single-frame",
+    ]);
+    assert!(stdout.contains("SingleFrame"), "{stdout}");
+    let m = metrics(&out);
+    assert_eq!(m["model"], "single-frame");
+    assert_eq!(m["classes"], "vehicle");
+    let dets = std::fs::read_to_string(out.join("detections.jsonl")).unwrap();
+    assert_eq!(dets.lines().count() as u64, m["num_frames"].as_u64().unwrap());
+    let ap5 = m["AP@0.5"].as_f64().unwrap();
+    assert!(ap5 >= SHIPPED_AP50_BOUND, "AP@0.5 {ap5} below {SHIPPED_AP50_BOUND}: {m}");
+}
+
+/// AP@0.5 of the shipped weights on the window above, less a margin.
+const SHIPPED_AP50_BOUND: f64 = 5.0;

@@ -115,3 +115,15 @@ fn bad_override_names_the_key() {
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     assert!(String::from_utf8_lossy(&ok.stdout).contains("vlp-16"));
 }
+
+#[test]
+fn single_frame_without_its_weights_names_the_field_and_files() {
+    let (code, err) = check(&format!(
+        "{GOOD}perception: {{model: single-frame, weights: nowhere/model.safetensors}}\n"
+    ));
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("perception.weights") && err.contains("nowhere/model.safetensors"),
+        "{err}"
+    );
+}

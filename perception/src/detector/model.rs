@@ -14,6 +14,23 @@ use candle_core::{Device, Result};
 use candle_nn::VarBuilder;
 use sim::geometry::Box3;
 
+/// Where one `detect` spent its time, ms.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub voxelise_ms: f64,
+    /// Kernel maps, point MLP, MinkUnet, DilationConv, head.
+    pub network_ms: f64,
+    /// Scores, score filter and box decoding.
+    pub decode_ms: f64,
+    pub nms_ms: f64,
+}
+
+impl StageTimes {
+    pub fn total_ms(&self) -> f64 {
+        self.voxelise_ms + self.network_ms + self.decode_ms + self.nms_ms
+    }
+}
+
 pub struct Detector {
     backbone: Backbone,
     head: CenterHead,
@@ -45,14 +62,21 @@ impl Detector {
 
     /// One point cloud (`[x, y, z, intensity]`, sensor frame) through backbone and head.
     pub fn forward(&self, points: &[[f32; 4]], train: bool) -> Result<DetectorOutput> {
-        let voxels = voxelize(&self.grid, &[points]);
+        self.forward_voxels(&voxelize(&self.grid, &[points]), train)
+    }
+
+    fn forward_voxels(
+        &self,
+        voxels: &crate::sparse::voxelize::Voxelized,
+        train: bool,
+    ) -> Result<DetectorOutput> {
         if voxels.num_voxels() == 0 {
             candle_core::bail!(
                 "no point of the cloud lies inside the voxel grid {:?}",
                 self.grid.range
             );
         }
-        let local = self.backbone.forward(&voxels, &self.device, train)?.local;
+        let local = self.backbone.forward(voxels, &self.device, train)?.local;
         let stride = local.key().stride;
         let centres =
             local.coords().coords().iter().map(|c| self.cell_centre(c[1], c[2], stride)).collect();
@@ -74,7 +98,20 @@ impl Detector {
     /// Detections `(box, score)` of one cloud after score filter and rotated BEV NMS, by
     /// descending score.
     pub fn detect(&self, points: &[[f32; 4]], nms: &NmsConfig) -> Result<Vec<(Box3, f64)>> {
-        let out = self.forward(points, false)?;
+        Ok(self.detect_timed(points, nms)?.0)
+    }
+
+    /// `detect`, with the time each stage took.
+    pub fn detect_timed(
+        &self,
+        points: &[[f32; 4]],
+        nms: &NmsConfig,
+    ) -> Result<(Vec<(Box3, f64)>, StageTimes)> {
+        let t0 = std::time::Instant::now();
+        let voxels = voxelize(&self.grid, &[points]);
+        let t1 = std::time::Instant::now();
+        let out = self.forward_voxels(&voxels, false)?;
+        let t2 = std::time::Instant::now();
         let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
         let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
         let keep: Vec<usize> =
@@ -84,10 +121,20 @@ impl Detector {
             .map(|&i| decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]).0)
             .collect();
         let kept_scores: Vec<f32> = keep.iter().map(|&i| scores[i]).collect();
-        Ok(postprocess(&boxes, &kept_scores, nms)
+        let t3 = std::time::Instant::now();
+        let found = postprocess(&boxes, &kept_scores, nms)
             .into_iter()
             .map(|k| (boxes[k], kept_scores[k] as f64))
-            .collect())
+            .collect();
+        let t4 = std::time::Instant::now();
+        let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
+        let times = StageTimes {
+            voxelise_ms: ms(t0, t1),
+            network_ms: ms(t1, t2),
+            decode_ms: ms(t2, t3),
+            nms_ms: ms(t3, t4),
+        };
+        Ok((found, times))
     }
 }
 

@@ -68,11 +68,12 @@ impl BatchNorm {
                 .set(&((self.running_var.as_tensor() * (1.0 - m))? + (unbiased * m)?)?)?;
             Ok(y)
         } else {
-            let sd = (self.running_var.as_tensor() + self.eps)?.sqrt()?;
-            x.broadcast_sub(self.running_mean.as_tensor())?
-                .broadcast_div(&sd)?
-                .broadcast_mul(&self.weight)?
-                .broadcast_add(&self.bias)
+            // One per-channel affine map, `x * scale + shift`; the running statistics are
+            // constants (detached), so with constant weights no autograd graph is kept.
+            let sd = (self.running_var.as_tensor().detach() + self.eps)?.sqrt()?;
+            let scale = self.weight.broadcast_div(&sd)?;
+            let shift = (&self.bias - (self.running_mean.as_tensor().detach() * &scale)?)?;
+            x.broadcast_mul(&scale)?.broadcast_add(&shift)
         }
     }
 }
