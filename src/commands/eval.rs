@@ -28,6 +28,11 @@ pub struct Args {
     /// matched to it is neither TP nor FP); metrics.json also lists the other groups.
     #[arg(long, default_value = "vehicle")]
     pub classes: eval::ClassGroup,
+    /// The truth scored against: aligned (every object at t_aligned, the TA-COOD target) or
+    /// observed (the objects the ego's points hit, each at its observation time: a local
+    /// detector's own target).
+    #[arg(long, default_value = "aligned")]
+    pub truth: eval::Truth,
     /// Detections scoring at or below this are dropped before NMS.
     #[arg(long, default_value_t = 0.5)]
     pub score_threshold: f64,
@@ -45,7 +50,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         .into());
     }
     let bad = |e: eval::InputError| BadInput(e.to_string());
-    let gt = eval::load_ground_truth(&a.data).map_err(bad)?;
+    let gt = eval::load_truth(&a.data, a.truth).map_err(bad)?;
     let dets = eval::read_detections(&a.detections).map_err(bad)?;
     let frames = eval::pair_frames(&gt, &dets).map_err(|k| {
         BadInput(format!(

@@ -26,9 +26,36 @@ pub struct GtObject {
     pub class: ObjectClass,
 }
 
+/// Which box of each object is the truth.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Truth {
+    /// Every object's box at `t_aligned` (the TA-COOD target; seen or not).
+    #[default]
+    Aligned,
+    /// The ego's own observations: each object the ego's points hit, at its observation time,
+    /// expressed in the ego frame at `t_aligned` (a local detector's target, without the time
+    /// alignment and cooperation the task asks for).
+    Observed,
+}
+
+impl std::str::FromStr for Truth {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "aligned" => Ok(Truth::Aligned),
+            "observed" => Ok(Truth::Observed),
+            _ => Err(format!("unknown truth {s:?}: expected aligned or observed")),
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct FrameLine {
     frame: u64,
+    #[serde(default)]
+    ego: String,
+    ego_pose_aligned: Option<sim::geometry::Pose>,
     objects: Vec<ObjectLine>,
 }
 
@@ -39,6 +66,17 @@ struct ObjectLine {
     class: ObjectClass,
     #[serde(default)]
     is_ego: bool,
+    #[serde(default)]
+    observed: Vec<ObservedLine>,
+}
+
+#[derive(Deserialize)]
+struct ObservedLine {
+    agent: String,
+    #[serde(rename = "box")]
+    bbox: Box3,
+    velocity: [f64; 2],
+    num_points: usize,
 }
 
 /// `frames.jsonl` itself, or the one inside a scenario folder.
@@ -58,8 +96,14 @@ pub fn frames_file(data: &Path) -> Result<PathBuf, InputError> {
     Err(InputError::File { path: data.to_path_buf(), message: message.into() })
 }
 
-/// All frames of `frames.jsonl` (or of the scenario folder holding it), in file order.
+/// All frames of `frames.jsonl` (or of the scenario folder holding it), in file order: the
+/// aligned boxes.
 pub fn load_ground_truth(data: &Path) -> Result<Vec<GtFrame>, InputError> {
+    load_truth(data, Truth::Aligned)
+}
+
+/// All frames of `frames.jsonl`, with `truth`'s boxes.
+pub fn load_truth(data: &Path, truth: Truth) -> Result<Vec<GtFrame>, InputError> {
     let path = frames_file(data)?;
     let mut seen = BTreeSet::new();
     let mut frames = Vec::new();
@@ -79,11 +123,26 @@ pub fn load_ground_truth(data: &Path) -> Result<Vec<GtFrame>, InputError> {
                     "object {i} (non-ego): box_aligned_ego and velocity must be finite, sizes >= 0"
                 )));
             }
-            objects.push(GtObject {
-                bbox: o.box_aligned_ego,
-                speed: o.velocity[0].hypot(o.velocity[1]),
-                class: o.class,
-            });
+            match truth {
+                Truth::Aligned => objects.push(GtObject {
+                    bbox: o.box_aligned_ego,
+                    speed: o.velocity[0].hypot(o.velocity[1]),
+                    class: o.class,
+                }),
+                Truth::Observed => {
+                    let Some(pose) = &parsed.ego_pose_aligned else {
+                        return Err(bad("observed truth needs `ego_pose_aligned`".into()));
+                    };
+                    let seen = o.observed.iter().find(|ob| ob.agent == parsed.ego);
+                    if let Some(ob) = seen.filter(|ob| ob.num_points > 0) {
+                        objects.push(GtObject {
+                            bbox: ob.bbox.in_frame(pose),
+                            speed: ob.velocity[0].hypot(ob.velocity[1]),
+                            class: o.class,
+                        });
+                    }
+                }
+            }
         }
         frames.push(GtFrame { frame: parsed.frame, objects });
     }
@@ -113,6 +172,31 @@ mod tests {
         assert_eq!(frames[0].objects[0].bbox.x, 9.0);
         assert!((frames[0].objects[0].speed - 5.0).abs() < 1e-12);
         assert_eq!(frames[0].objects[0].class, ObjectClass::Car);
+    }
+
+    #[test]
+    fn observed_truth_is_the_egos_observations_in_the_aligned_ego_frame() {
+        // The ego at (10, 0) facing +y saw car 2 (at world (10, 9), yaw pi/2) with 40 points,
+        // car 3 only through another agent, car 4 with no point.
+        let line = r#"{"frame": 5, "ego": "cav0", "ego_pose_aligned": [10, 0, 2, 0, 0, 1.5707963267948966],
+            "objects": [
+              {"id": 2, "class": "car", "box_aligned_ego": [9.5,0,-1,4,2,1.5,0], "velocity": [0, 5],
+               "observed": [{"agent": "cav0", "box": [10,9,0.75,4,2,1.5,1.5707963267948966],
+                             "velocity": [0, 5], "num_points": 40}]},
+              {"id": 3, "class": "car", "box_aligned_ego": [3,3,-1,4,2,1.5,0], "velocity": [0, 0],
+               "observed": [{"agent": "rsu", "box": [7,3,0.75,4,2,1.5,0], "velocity": [0, 0], "num_points": 9}]},
+              {"id": 4, "class": "bus", "box_aligned_ego": [20,0,-1,9,2.5,3,0], "velocity": [0, 0],
+               "observed": [{"agent": "cav0", "box": [10,20,1.5,9,2.5,3,0], "velocity": [0, 0], "num_points": 0}]}]}"#;
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("frames.jsonl"), line.replace('\n', "") + "\n").unwrap();
+        let aligned = load_truth(dir.path(), Truth::Aligned).unwrap();
+        assert_eq!(aligned[0].objects.len(), 3);
+        let observed = load_truth(dir.path(), Truth::Observed).unwrap();
+        assert_eq!(observed[0].objects.len(), 1);
+        let b = observed[0].objects[0].bbox;
+        // 9 m ahead of the ego, along its heading, at its observation time.
+        assert!((b.x - 9.0).abs() < 1e-9 && b.y.abs() < 1e-9 && b.yaw.abs() < 1e-9, "{b:?}");
+        assert!((b.z + 1.25).abs() < 1e-9 && (observed[0].objects[0].speed - 5.0).abs() < 1e-12);
     }
 
     #[test]
