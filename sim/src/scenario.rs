@@ -287,6 +287,9 @@ pub enum ModelKind {
     SingleFrame,
 }
 
+/// The longest scenario accepted, seconds.
+pub const MAX_DURATION: f64 = 3600.0;
+
 /// The shipped weights of the single-frame detector (its config is the `.yaml` beside them).
 pub const SHIPPED_SINGLE_FRAME_WEIGHTS: &str =
     concat!(env!("CARGO_MANIFEST_DIR"), "/../perception/weights/single_frame_cpu.safetensors");
@@ -399,10 +402,15 @@ impl Scenario {
 
     fn validate(&self) -> Result<(), ScenarioError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !pos(self.duration) {
-            return Err(
-                self.invalid("duration", format!("expected seconds > 0, got {}", self.duration))
-            );
+        if !(pos(self.duration) && self.duration <= MAX_DURATION) {
+            return Err(self.invalid(
+                "duration",
+                format!(
+                    "expected seconds in (0, {MAX_DURATION}] (an hour of 10 Hz frames of four \
+                     sensors is about 200 GB of point clouds), got {}",
+                    self.duration
+                ),
+            ));
         }
         if !(self.warmup >= 0.0 && self.warmup < self.duration) {
             return Err(self.invalid(
@@ -492,12 +500,33 @@ impl Scenario {
                 }
                 _ => {}
             }
+            let spec = crate::lidar::preset::agent_spec(self, a).map_err(|e| {
+                let field = format!("agents[{i}].sensor_overrides.{}", e.field);
+                self.invalid(&field, format!("{} (after lidar.defaults)", e.message))
+            })?;
             if let Some(p) = a.phase {
-                if !(p.is_finite() && p >= 0.0) {
-                    return Err(
-                        self.invalid(&format!("agents[{i}].phase"), "expected seconds >= 0")
-                    );
+                if !(p.is_finite() && p >= 0.0 && p < spec.period()) {
+                    return Err(self.invalid(
+                        &format!("agents[{i}].phase"),
+                        format!(
+                            "expected seconds in [0, {}) (one revolution), got {p}",
+                            spec.period()
+                        ),
+                    ));
                 }
+            }
+            let m: [f64; 6] = a.mount.into();
+            if m.iter().any(|v| !v.is_finite()) {
+                return Err(self.invalid(
+                    &format!("agents[{i}].mount"),
+                    format!("expected finite [x, y, z, roll, pitch, yaw], got {m:?}"),
+                ));
+            }
+            if a.position.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
+                return Err(self.invalid(
+                    &format!("agents[{i}].position"),
+                    "expected finite [x, y, z] metres",
+                ));
             }
         }
         if let Some(e) = &self.ego {
@@ -508,6 +537,23 @@ impl Scenario {
         let c = &self.communication;
         if !(c.latency.is_finite() && c.latency >= 0.0) {
             return Err(self.invalid("communication.latency", "expected seconds >= 0"));
+        }
+        if !(c.range.is_finite() && c.range >= 0.0) {
+            return Err(self.invalid("communication.range", "expected metres >= 0"));
+        }
+        let p = &self.perception;
+        if !(0.0..=1.0).contains(&p.score_threshold) {
+            return Err(self.invalid(
+                "perception.score_threshold",
+                format!("expected a score in [0, 1], got {}", p.score_threshold),
+            ));
+        }
+        let r = p.eval_range;
+        if r.iter().any(|v| !v.is_finite()) || (0..3).any(|k| r[k] >= r[k + 3]) {
+            return Err(self.invalid(
+                "perception.eval_range",
+                format!("expected finite [x0, y0, z0, x1, y1, z1] with each min below its max, got {r:?}"),
+            ));
         }
         Ok(())
     }

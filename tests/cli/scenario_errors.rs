@@ -127,3 +127,71 @@ fn single_frame_without_its_weights_names_the_field_and_files() {
         "{err}"
     );
 }
+
+/// Every value a run would trip over later is refused by `check` up front, exit 2, naming the
+/// field and what is allowed (these passed `check` before and failed, or hung, or wrote nulls,
+/// in `run`).
+#[test]
+fn bad_values_are_refused_before_anything_runs() {
+    let rsu = |extra: &str| {
+        format!(
+            "{GOOD}agents:\n  - {{id: a, kind: rsu, position: [0, 0, 0], sensor: vlp-16, \
+             mount: [0, 0, 5, 0, 0, 0]{extra}}}\n"
+        )
+    };
+    let cases = [
+        (
+            rsu(", sensor_overrides: {azimuth_steps: 0}"),
+            "agents[0].sensor_overrides.azimuth_steps",
+            "1 to 65536",
+        ),
+        (rsu(", sensor_overrides: {azimuth_steps: 4000000000}"), "azimuth_steps", "got 4000000000"),
+        (rsu(", sensor_overrides: {frequency: .nan}"), "sensor_overrides.frequency", "(0, 100]"),
+        (
+            rsu(", sensor_overrides: {frequency: 1000000}"),
+            "sensor_overrides.frequency",
+            "5 to 20 Hz",
+        ),
+        (rsu(", sensor_overrides: {dropout: 1.5}"), "sensor_overrides.dropout", "[0, 1]"),
+        (
+            rsu(", sensor_overrides: {elevations_deg: []}"),
+            "sensor_overrides.elevations_deg",
+            "angles",
+        ),
+        (
+            rsu(", sensor_overrides: {min_range: 50, max_range: 10}"),
+            "sensor_overrides.max_range",
+            "min_range",
+        ),
+        (rsu(", phase: 0.5"), "agents[0].phase", "one revolution"),
+        (rsu("").replace("mount: [0, 0, 5", "mount: [.inf, 0, 5"), "agents[0].mount", "finite"),
+        (
+            rsu("").replace("position: [0, 0, 0]", "position: [.nan, 0, 0]"),
+            "agents[0].position",
+            "finite",
+        ),
+        (GOOD.replace("duration: 10", "duration: 1e9"), "duration", "(0, 3600]"),
+        (
+            format!("{GOOD}perception: {{score_threshold: .nan}}\n"),
+            "perception.score_threshold",
+            "[0, 1]",
+        ),
+        (
+            format!("{GOOD}perception: {{eval_range: [1, 0, 0, 0, 1, 1]}}\n"),
+            "perception.eval_range",
+            "min below",
+        ),
+        (format!("{GOOD}communication: {{range: -1}}\n"), "communication.range", ">= 0"),
+        (
+            format!("{GOOD}lidar: {{defaults: {{range_noise: -0.1}}}}\n") + &rsu("")[GOOD.len()..],
+            "range_noise",
+            "after lidar.defaults",
+        ),
+    ];
+    for (yaml, field, expected) in cases {
+        let (code, err) = check(&yaml);
+        assert_eq!(code, 2, "{yaml}: {err}");
+        assert!(err.contains(field) && err.contains(expected), "{field}: {err}");
+        assert_eq!(err.matches("error").count(), 1, "printed once: {err}");
+    }
+}

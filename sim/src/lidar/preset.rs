@@ -33,6 +33,35 @@ pub struct SpecError {
     pub message: String,
 }
 
+/// Columns per revolution at most (real sensors have up to 4096; more only costs memory).
+pub const MAX_AZIMUTH_STEPS: u32 = 65_536;
+/// Revolutions per second at most (rotating LiDARs spin at 5 to 20 Hz).
+pub const MAX_FREQUENCY: f64 = 100.0;
+
+/// An agent's sensor: its preset, then `lidar.defaults`, then its own overrides, validated.
+pub fn agent_spec(
+    sc: &crate::scenario::Scenario,
+    a: &crate::scenario::Agent,
+) -> Result<SensorSpec, SpecError> {
+    let mut ov = sc.lidar.defaults.clone();
+    let over = &a.sensor_overrides;
+    macro_rules! take {
+        ($($f:ident),*) => { $( if over.$f.is_some() { ov.$f = over.$f.clone(); } )* };
+    }
+    take!(
+        elevations_deg,
+        azimuth_steps,
+        frequency,
+        ccw,
+        min_range,
+        max_range,
+        range_noise,
+        dropout,
+        start_azimuth_deg
+    );
+    SensorSpec::preset(a.sensor).with_overrides(&ov)
+}
+
 fn linspace_deg(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n).map(|i| (lo + (hi - lo) * i as f64 / (n - 1) as f64).to_radians()).collect()
 }
@@ -115,11 +144,24 @@ impl SensorSpec {
             }
             self.start_azimuth = a.to_radians();
         }
-        if self.azimuth_steps == 0 {
-            return err("azimuth_steps", "expected at least 1 column".into());
+        if !(1..=MAX_AZIMUTH_STEPS).contains(&self.azimuth_steps) {
+            return err(
+                "azimuth_steps",
+                format!(
+                    "expected 1 to {MAX_AZIMUTH_STEPS} columns per revolution, got {}",
+                    self.azimuth_steps
+                ),
+            );
         }
-        if !(self.frequency.is_finite() && self.frequency > 0.0) {
-            return err("frequency", format!("expected Hz > 0, got {}", self.frequency));
+        if !(self.frequency.is_finite() && self.frequency > 0.0 && self.frequency <= MAX_FREQUENCY)
+        {
+            return err(
+                "frequency",
+                format!(
+                    "expected Hz in (0, {MAX_FREQUENCY}] (rotating LiDARs spin at 5 to 20 Hz), got {}",
+                    self.frequency
+                ),
+            );
         }
         if !(self.min_range >= 0.0 && self.max_range.is_finite() && self.max_range > self.min_range)
         {

@@ -60,10 +60,7 @@ impl SensorRig {
                 !absent || Some(a.id.as_str()) == ego
             })
             .map(|(index, a)| {
-                let mut ov = sc.lidar.defaults.clone();
-                merge(&mut ov, &a.sensor_overrides);
-                let spec = SensorSpec::preset(a.sensor)
-                    .with_overrides(&ov)
+                let spec = super::preset::agent_spec(sc, a)
                     .map_err(|source| RigError::Spec { agent: a.id.clone(), source })?;
                 let mounting = match a.kind {
                     AgentKind::Cav => {
@@ -136,22 +133,4 @@ impl SensorRig {
         let (a, b) = (self.revolution_start(k), self.revolution_end(k));
         track.spans(store.step_length).iter().any(|(s, e)| *s <= a + 1e-9 && b <= *e + 1e-9)
     }
-}
-
-/// `over` wins field by field.
-fn merge(base: &mut crate::scenario::SensorOverrides, over: &crate::scenario::SensorOverrides) {
-    macro_rules! take {
-        ($($f:ident),*) => { $( if over.$f.is_some() { base.$f = over.$f.clone(); } )* };
-    }
-    take!(
-        elevations_deg,
-        azimuth_steps,
-        frequency,
-        ccw,
-        min_range,
-        max_range,
-        range_noise,
-        dropout,
-        start_azimuth_deg
-    );
 }

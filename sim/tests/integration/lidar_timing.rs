@@ -74,9 +74,9 @@ fn seeded_phases_are_asynchronous_and_reproducible() {
     let other = sim::scenario::Scenario::load(&file, &["seed=10".into()]).unwrap();
     let r3 = sim::lidar::rig::SensorRig::from_scenario(&other, &store).unwrap();
     assert_ne!(r1[0].phase, r3[0].phase);
-    // A phase outside [0, 1/f) is refused.
-    let bad = sim::scenario::Scenario::load(&file, &["agents.2.phase=0.2".into()]).unwrap();
-    assert!(sim::lidar::rig::SensorRig::from_scenario(&bad, &store).is_err());
+    // A phase outside [0, 1/f) is refused when the scenario loads, naming the field.
+    let bad = sim::scenario::Scenario::load(&file, &["agents.2.phase=0.2".into()]).unwrap_err();
+    assert!(bad.to_string().contains("agents[2].phase"), "{bad}");
 }
 
 #[test]
