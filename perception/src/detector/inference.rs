@@ -21,7 +21,16 @@ impl TrainedDetector {
     /// `weights` (`X.safetensors`) and the config `X.yaml` beside them. The parameters are
     /// plain tensors, not variables, so inference keeps no autograd graph.
     pub fn load(weights: &Path) -> Result<TrainedDetector, DetectorError> {
-        let config = DetectorConfig::from_yaml_file(&weights.with_extension("yaml"))?;
+        Self::load_with_config(weights, &weights.with_extension("yaml"))
+    }
+
+    /// `weights` with the model config `config` (e.g. a training checkpoint's parameters and
+    /// the run's config.yaml).
+    pub fn load_with_config(
+        weights: &Path,
+        config_file: &Path,
+    ) -> Result<TrainedDetector, DetectorError> {
+        let config = DetectorConfig::from_yaml_file(config_file)?;
         let device = Device::Cpu;
         let params = candle_core::safetensors::load(weights, &device).map_err(|e| {
             DetectorError::Train(crate::train::TrainError::BadCheckpoint {
@@ -33,7 +42,7 @@ impl TrainedDetector {
         let detector = Detector::new(&config, vb).map_err(|e| {
             DetectorError::Train(crate::train::TrainError::BadCheckpoint {
                 path: weights.to_path_buf(),
-                what: format!("does not fit {}: {e}", weights.with_extension("yaml").display()),
+                what: format!("does not fit {}: {e}", config_file.display()),
             })
         })?;
         Ok(TrainedDetector { detector, config, weights: weights.to_path_buf() })
