@@ -127,3 +127,53 @@ fn held_out_detections_rescore_with_eval() {
     }
     assert_eq!(a, b);
 }
+
+/// `tacood detect` runs trained weights (here a training checkpoint) over a dataset's ego
+/// frames: one line per frame, in the dataset's numbers, the same as the run's own held-out
+/// detections; weights that do not exist are bad input.
+#[test]
+fn detect_writes_one_line_per_frame_from_a_checkpoint() {
+    use crate::support::*;
+    let dir = tempfile::tempdir().unwrap();
+    let sc = busy_scenario(dir.path(), &[]);
+    let store = store_of(&busy_objects(), 10.0);
+    let opts = dataset_opts();
+    let data =
+        sim::dataset::write(&sc, &store, &busy_world(), &dir.path().join("d"), &opts).unwrap().dir;
+    let text = std::fs::read_to_string(tiny()).unwrap();
+    let cut = text.find("data:").unwrap();
+    let folder = data.display();
+    let cfg = format!(
+        "{}data:\n  source: generated\n  train: [{folder}]\n  val: [{folder}]\n  augment: false\n\
+         inference:\n  score_threshold: 0.0\n  iou_threshold: 0.1\n  max_boxes: 50\n",
+        &text[..cut]
+    );
+    let cfg_path = dir.path().join("gen.yaml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let out = dir.path().join("run");
+    assert!(train(&cfg_path, &out, &["--steps", "2"]).status.success());
+
+    let dets = dir.path().join("dets.jsonl");
+    let run = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["detect", "--data"])
+        .arg(&data)
+        .arg("--weights")
+        .arg(out.join("checkpoints/step-000002"))
+        .arg("--out")
+        .arg(&dets)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let ours = std::fs::read_to_string(&dets).unwrap();
+    assert_eq!(ours, std::fs::read_to_string(out.join("detections.jsonl")).unwrap());
+    assert_eq!(ours.lines().count(), sim::export::read_frames(&data).unwrap().len());
+
+    let bad = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["detect", "--data"])
+        .arg(&data)
+        .args(["--weights", "nowhere.safetensors"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("nowhere"));
+}
