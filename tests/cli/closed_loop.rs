@@ -4,10 +4,18 @@
 use std::path::Path;
 use std::process::Command;
 
-fn tacood(args: &[&str]) -> String {
+fn tacood<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_tacood")).args(args).output().unwrap();
     assert!(out.status.success(), "tacood {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// `tacood run` of the intersection's seconds 15 to 20 into `out`, quietly, with `extra`.
+fn short_run(out: &Path, extra: &[&str]) -> Vec<String> {
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
+    let (sc, out) = (sc.display().to_string(), out.display().to_string());
+    let args = ["run", &sc, "--out", &out, "--quiet", "--set", "warmup=15", "--set", "duration=20"];
+    args.iter().chain(extra).map(|s| s.to_string()).collect()
 }
 
 fn metrics(dir: &Path) -> serde_json::Value {
@@ -18,22 +26,8 @@ fn metrics(dir: &Path) -> serde_json::Value {
 fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
-    let sc = sc.to_str().unwrap();
-    let o = out.to_str().unwrap();
-    let common = [
-        "run",
-        sc,
-        "--out",
-        o,
-        "--quiet",
-        "--set",
-        "warmup=15",
-        "--set",
-        "duration=20",
-        "--set",
-        "communication.latency=0.1",
-    ];
+    let common = short_run(&out, &["--set", "communication.latency=0.1"]);
+    let common: Vec<&str> = common.iter().map(String::as_str).collect();
     let mut ap7 = std::collections::BTreeMap::new();
     for model in ["oracle-aligned", "oracle-observed", "oracle-extrapolated"] {
         let setting = format!("perception.model={model}");
@@ -82,20 +76,7 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
 fn the_shipped_single_frame_detector_runs_in_the_loop() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/intersection.yaml");
-    let stdout = tacood(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--set",
-        "warmup=15",
-        "--set",
-        "duration=20",
-        "--set",
-        "perception.model=single-frame",
-    ]);
+    let stdout = tacood(&short_run(&out, &["--set", "perception.model=single-frame"]));
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);
     assert_eq!(m["model"], "single-frame");

@@ -65,35 +65,10 @@ fn a_misspelt_field_is_bad_input_naming_it() {
 /// reproduces the held-out score of `tacood train` (the same metrics.json, key for key).
 #[test]
 fn held_out_detections_rescore_with_eval() {
-    use crate::support::*;
     let dir = tempfile::tempdir().unwrap();
-    let sc = busy_scenario(dir.path(), &[]);
-    let data = sim::dataset::write(
-        &sc,
-        &store_of(&busy_objects(), 10.0),
-        &busy_world(),
-        &dir.path().join("d"),
-        &dataset_opts(),
-    )
-    .unwrap()
-    .dir;
+    let (data, out) = trained_on_the_busy_dataset(dir.path());
     let first = sim::export::read_frames(&data).unwrap()[0].frame;
     assert!(first > 0, "the busy dataset starts after its warm-up");
-
-    // The tiny model on that folder, every box kept (an untrained model scores low).
-    let text = std::fs::read_to_string(tiny()).unwrap();
-    let cut = text.find("data:").unwrap();
-    let folder = data.display();
-    let cfg = format!(
-        "{}data:\n  source: generated\n  train: [{folder}]\n  val: [{folder}]\n  augment: false\n\
-         inference:\n  score_threshold: 0.0\n  iou_threshold: 0.1\n  max_boxes: 500\n",
-        &text[..cut]
-    );
-    let cfg_path = dir.path().join("gen.yaml");
-    std::fs::write(&cfg_path, cfg).unwrap();
-    let out = dir.path().join("run");
-    let run = train(&cfg_path, &out, &["--steps", "2"]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
 
     let dets = std::fs::read_to_string(out.join("detections.jsonl")).unwrap();
     let numbers: Vec<i64> = dets
@@ -133,25 +108,8 @@ fn held_out_detections_rescore_with_eval() {
 /// detections; weights that do not exist are bad input.
 #[test]
 fn detect_writes_one_line_per_frame_from_a_checkpoint() {
-    use crate::support::*;
     let dir = tempfile::tempdir().unwrap();
-    let sc = busy_scenario(dir.path(), &[]);
-    let store = store_of(&busy_objects(), 10.0);
-    let opts = dataset_opts();
-    let data =
-        sim::dataset::write(&sc, &store, &busy_world(), &dir.path().join("d"), &opts).unwrap().dir;
-    let text = std::fs::read_to_string(tiny()).unwrap();
-    let cut = text.find("data:").unwrap();
-    let folder = data.display();
-    let cfg = format!(
-        "{}data:\n  source: generated\n  train: [{folder}]\n  val: [{folder}]\n  augment: false\n\
-         inference:\n  score_threshold: 0.0\n  iou_threshold: 0.1\n  max_boxes: 50\n",
-        &text[..cut]
-    );
-    let cfg_path = dir.path().join("gen.yaml");
-    std::fs::write(&cfg_path, cfg).unwrap();
-    let out = dir.path().join("run");
-    assert!(train(&cfg_path, &out, &["--steps", "2"]).status.success());
+    let (data, out) = trained_on_the_busy_dataset(dir.path());
 
     let dets = dir.path().join("dets.jsonl");
     let run = Command::new(env!("CARGO_BIN_EXE_tacood"))
@@ -176,4 +134,28 @@ fn detect_writes_one_line_per_frame_from_a_checkpoint() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("nowhere"));
+}
+
+/// The busy dataset written under `dir` (no SUMO), and the tiny model trained on it for two
+/// steps into `dir/run`, keeping every box (an untrained model scores low): (data, run).
+fn trained_on_the_busy_dataset(dir: &Path) -> (PathBuf, PathBuf) {
+    use crate::support::*;
+    let sc = busy_scenario(dir, &[]);
+    let store = store_of(&busy_objects(), 10.0);
+    let opts = dataset_opts();
+    let data = sim::dataset::write(&sc, &store, &busy_world(), &dir.join("d"), &opts).unwrap().dir;
+    let text = std::fs::read_to_string(tiny()).unwrap();
+    let cut = text.find("data:").unwrap();
+    let folder = data.display();
+    let cfg = format!(
+        "{}data:\n  source: generated\n  train: [{folder}]\n  val: [{folder}]\n  augment: false\n\
+         inference:\n  score_threshold: 0.0\n  iou_threshold: 0.1\n  max_boxes: 500\n",
+        &text[..cut]
+    );
+    let cfg_path = dir.join("gen.yaml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let out = dir.join("run");
+    let run = train(&cfg_path, &out, &["--steps", "2"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    (data, out)
 }
