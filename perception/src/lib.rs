@@ -21,5 +21,7 @@ pub mod nn;
 pub mod oracle;
 /// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
 pub mod sparse;
+/// StreamLTS's temporal parts: per-query timestamps (the memory queue and fusion to come).
+pub mod streamlts;
 /// Training machinery: parameters, AdamW, schedules, checkpoints, logs, synthetic scenes.
 pub mod train;
