@@ -87,5 +87,5 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
     assert!(ap5 >= SHIPPED_AP50_BOUND, "AP@0.5 {ap5} below {SHIPPED_AP50_BOUND}: {m}");
 }
 
-/// AP@0.5 of the shipped weights on the window above, less a margin.
-const SHIPPED_AP50_BOUND: f64 = 5.0;
+/// AP@0.5 of the shipped weights on the window above (77.8 at step 16000), less a margin.
+const SHIPPED_AP50_BOUND: f64 = 70.0;
