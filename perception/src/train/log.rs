@@ -94,8 +94,22 @@ pub fn plot_losses(csv: &Path, png: &Path) -> Result<()> {
         .filter(|&i| !matches!(header[i].as_str(), "lr" | "grad_norm" | "seconds"))
         .collect();
     let positive = |v: f64| v.is_finite() && v > 0.0;
-    let values =
-        || rows.iter().flat_map(|r| loss_cols.iter().map(move |&c| r[c])).filter(|&v| positive(v));
+    // Per-step losses of batch-1 training scatter over two decades: each curve is the mean of
+    // consecutive windows of steps (at most about 250 points), so the trend is readable.
+    let window = rows.len().div_ceil(250).max(1);
+    let series: Vec<Vec<(f64, f64)>> = loss_cols
+        .iter()
+        .map(|&c| {
+            rows.chunks(window)
+                .filter_map(|w| {
+                    let v: Vec<f64> = w.iter().map(|r| r[c]).filter(|&v| positive(v)).collect();
+                    let step = w.iter().map(|r| r[0]).sum::<f64>() / w.len() as f64;
+                    (!v.is_empty()).then(|| (step, v.iter().sum::<f64>() / v.len() as f64))
+                })
+                .collect()
+        })
+        .collect();
+    let values = || series.iter().flatten().map(|p| p.1);
     let (lo, hi) = values().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
     if rows.is_empty() || lo > hi {
         return Err(err(&"the log has no positive loss values"));
@@ -103,19 +117,22 @@ pub fn plot_losses(csv: &Path, png: &Path) -> Result<()> {
     let max_step = rows.iter().map(|r| r[0]).fold(1.0, f64::max);
     let root = BitMapBackend::new(png, (1000, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
+    let caption = if window > 1 {
+        format!("training loss (mean of every {window} steps)")
+    } else {
+        "training loss".to_string()
+    };
     let mut chart = ChartBuilder::on(&root)
-        .caption("training loss", ("sans-serif", 24))
+        .caption(caption, ("sans-serif", 24))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
         .build_cartesian_2d(0f64..max_step, (lo * 0.8..hi * 1.25).log_scale())
         .map_err(|e| err(&e))?;
     chart.configure_mesh().x_desc("step").y_desc("loss").draw().map_err(|e| err(&e))?;
-    for (k, &c) in loss_cols.iter().enumerate() {
+    for (k, (&c, pts)) in loss_cols.iter().zip(series).enumerate() {
         let color = Palette99::pick(k).to_rgba();
         let width = if c == 1 { 3 } else { 1 };
-        let pts: Vec<(f64, f64)> =
-            rows.iter().map(|r| (r[0], r[c])).filter(|p| positive(p.1)).collect();
         chart
             .draw_series(LineSeries::new(pts, color.stroke_width(width)))
             .map_err(|e| err(&e))?
