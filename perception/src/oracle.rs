@@ -12,7 +12,12 @@ use sim::frames::{FrameRecord, ObjectRecord, ObservedRecord};
 use sim::geometry::Box3;
 use sim::scenario::ModelKind;
 
-/// Detections of a reference detector for one frame, in the ego frame at `t_aligned`.
+/// Detections of a reference detector for one frame, in the ego frame at `t_aligned`, each box
+/// labelled with its object's class.
+///
+/// # Panics
+/// For `ModelKind::SingleFrame`, which is a learned model (`detector::inference`), not a
+/// reference detector.
 pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
     let (mut boxes, mut classes) = (Vec::new(), Vec::new());
     for o in frame.objects.iter().filter(|o| !o.is_ego) {
