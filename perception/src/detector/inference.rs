@@ -32,19 +32,17 @@ impl TrainedDetector {
     ) -> Result<TrainedDetector, DetectorError> {
         let config = DetectorConfig::from_yaml_file(config_file)?;
         let device = Device::Cpu;
-        let params = candle_core::safetensors::load(weights, &device).map_err(|e| {
+        let bad = |what: String| {
             DetectorError::Train(crate::train::TrainError::BadCheckpoint {
                 path: weights.to_path_buf(),
-                what: e.to_string(),
+                what,
             })
-        })?;
+        };
+        let params =
+            candle_core::safetensors::load(weights, &device).map_err(|e| bad(e.to_string()))?;
         let vb = VarBuilder::from_tensors(params, DType::F32, &device);
-        let detector = Detector::new(&config, vb).map_err(|e| {
-            DetectorError::Train(crate::train::TrainError::BadCheckpoint {
-                path: weights.to_path_buf(),
-                what: format!("does not fit {}: {e}", config_file.display()),
-            })
-        })?;
+        let detector = Detector::new(&config, vb)
+            .map_err(|e| bad(format!("does not fit {}: {e}", config_file.display())))?;
         Ok(TrainedDetector { detector, config, weights: weights.to_path_buf() })
     }
 

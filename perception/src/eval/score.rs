@@ -24,6 +24,7 @@ use crate::boxes::{postprocess, NmsConfig};
 use serde_json::{json, Map, Value};
 use sim::geometry::Box3;
 pub use sim::trajectory::ClassGroup;
+use sim::trajectory::ObjectClass;
 
 /// The IoU at which true positives' centre errors are measured.
 pub const CENTER_ERROR_IOU: f64 = 0.5;
@@ -163,22 +164,24 @@ impl Outcome {
 /// predictions and ground truth, then matching and AP at each of `cfg.iou_thresholds`, for
 /// `cfg.classes` and for the other class groups.
 pub fn evaluate(frames: &[FramePair], cfg: &EvalConfig) -> Metrics {
-    let mut m = evaluate_group(frames, cfg, cfg.classes);
+    // NMS and the IoU matrices once per frame; each class group selects its rows of them.
+    let prepared: Vec<Prepared> = frames.iter().map(|f| prepare(f, cfg)).collect();
+    let mut m = evaluate_group(&prepared, cfg, cfg.classes);
     let predicts_vru =
         frames.iter().any(|f| f.detections.classes.iter().any(|c| ClassGroup::Vru.contains(*c)));
     for g in ClassGroup::ALL {
         if g == cfg.classes {
             m.groups.push(m.summary());
         } else if g != ClassGroup::Vru || predicts_vru {
-            let other = evaluate_group(frames, cfg, g);
+            let other = evaluate_group(&prepared, cfg, g);
             m.groups.push(other.summary());
         }
     }
     m
 }
 
-fn evaluate_group(frames: &[FramePair], cfg: &EvalConfig, group: ClassGroup) -> Metrics {
-    let prepared: Vec<Frame> = frames.iter().map(|f| prepare(f, cfg, group)).collect();
+fn evaluate_group(frames: &[Prepared], cfg: &EvalConfig, group: ClassGroup) -> Metrics {
+    let prepared: Vec<Frame> = frames.iter().map(|f| f.select(group)).collect();
     let scored_gt = || prepared.iter().flat_map(|f| f.gts.iter().zip(&f.scored));
     let num_gt = scored_gt().filter(|(_, &s)| s).count();
     let num_gt_by_speed: Vec<(SpeedBin, usize)> = SpeedBin::ALL
@@ -232,21 +235,43 @@ fn evaluate_group(frames: &[FramePair], cfg: &EvalConfig, group: ClassGroup) -> 
     }
 }
 
-fn prepare(f: &FramePair, cfg: &EvalConfig, group: ClassGroup) -> Frame {
+/// One frame after score filter, NMS, cap and range filter, with every class still in.
+struct Prepared {
+    /// Descending score, with the detector's class where it gave one.
+    preds: Vec<(Box3, f64, Option<ObjectClass>)>,
+    /// Every object in range.
+    gts: Vec<GtObject>,
+    ious: Vec<Vec<f64>>,
+}
+
+fn prepare(f: &FramePair, cfg: &EvalConfig) -> Prepared {
     let d = f.detections;
-    let preds: Vec<(Box3, f64)> = postprocess(&d.boxes, &d.scores, &cfg.nms)
+    let preds: Vec<(Box3, f64, Option<ObjectClass>)> = postprocess(&d.boxes, &d.scores, &cfg.nms)
         .into_iter()
-        .filter(|&i| d.class(i).is_none_or(|c| group.contains(c)))
-        .map(|i| (d.boxes[i], d.scores[i]))
-        .filter(|(b, _)| cfg.range.contains(b))
+        .map(|i| (d.boxes[i], d.scores[i], d.class(i)))
+        .filter(|(b, _, _)| cfg.range.contains(b))
         .collect();
     let gts: Vec<GtObject> =
         f.gt.objects.iter().filter(|g| cfg.range.contains(&g.bbox)).copied().collect();
-    let scored = gts.iter().map(|g| group.contains(g.class)).collect();
     let pred_boxes: Vec<Box3> = preds.iter().map(|p| p.0).collect();
     let gt_boxes: Vec<Box3> = gts.iter().map(|g| g.bbox).collect();
     let ious = iou_matrix(&pred_boxes, &gt_boxes);
-    Frame { preds, gts, scored, ious }
+    Prepared { preds, gts, ious }
+}
+
+impl Prepared {
+    /// The frame as `group` scores it: its predictions (or class-agnostic ones), every object.
+    fn select(&self, group: ClassGroup) -> Frame {
+        let keep: Vec<usize> = (0..self.preds.len())
+            .filter(|&i| self.preds[i].2.is_none_or(|c| group.contains(c)))
+            .collect();
+        Frame {
+            preds: keep.iter().map(|&i| (self.preds[i].0, self.preds[i].1)).collect(),
+            gts: self.gts.clone(),
+            scored: self.gts.iter().map(|g| group.contains(g.class)).collect(),
+            ious: keep.iter().map(|&i| self.ious[i].clone()).collect(),
+        }
+    }
 }
 
 /// All frames' detections at IoU `thr`, sorted by descending score; the sort is stable, so ties
@@ -344,7 +369,6 @@ impl Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sim::trajectory::ObjectClass;
 
     fn car(x: f64, y: f64) -> Box3 {
         Box3 { x, y, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.0 }
