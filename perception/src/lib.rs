@@ -1,17 +1,17 @@
 //! `perception`: from frames to scored detections. Modules in data-flow order below: the
 //! engine (`sparse`, `nn`, `backbone`), the model parts (`heads`, `detector`), `train`, then
-//! `oracle`, `eval` and the `closed_loop` that ties simulation, model and scoring together.
+//! `oracle`, `frame_detector` (the per-frame interface the `tacood` loop drives) and `eval`.
 
 /// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
 pub mod backbone;
 /// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
 pub mod boxes;
-/// The closed loop of `tacood run`: traffic -> frames -> model -> detections -> scores.
-pub mod closed_loop;
 /// The first trainable detector (single frame): backbone + center head, training, held-out AP.
 pub mod detector;
 /// Scoring: ground truth and detections files, matching, AP, metrics.json, PR plot.
 pub mod eval;
+/// `FrameDetector`: one frame in, boxes at `t_aligned` out, the model's memory carried along.
+pub mod frame_detector;
 /// Detection heads: box coding, targets, focal / smooth-L1 losses, the center head.
 pub mod heads;
 /// Layers with backward that candle-nn lacks or runs slowly: batch/layer norm, LeakyReLU, softmax,

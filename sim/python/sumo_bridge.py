@@ -74,3 +74,47 @@ def vehicle_back_centre(v):
     fx, fy = ls.vehicle.getPosition(v)
     bx, by = ls.simulation.convert2D(edge, pos - length, lane)
     return (fx, fy, bx, by, pos, length, edge)
+
+
+def take_control(v):
+    """The loop's controller drives `v` from now on: speed mode 32 (none of SUMO's own checks,
+    so a commanded speed is applied as it is, not capped at SUMO's safe speed) and lane-change
+    mode 0 (no lane changes of its own)."""
+    ls.vehicle.setSpeedMode(v, 32)
+    ls.vehicle.setLaneChangeMode(v, 0)
+
+
+def set_speed(v, speed):
+    ls.vehicle.setSpeed(v, speed)
+
+
+def slow_down(v, speed, duration):
+    ls.vehicle.slowDown(v, speed, duration)
+
+
+_route_len = {}
+
+
+def view(v):
+    """What a controller of `v` may know besides its detections: (speed, allowed speed, distance
+    driven, route length, distance to the next traffic light or -1, its state or '').
+    None when `v` is not in the network."""
+    try:
+        speed = ls.vehicle.getSpeed(v)
+    except ls.TraCIException:
+        return None
+    if speed < -1e9:
+        return None
+    veh = ls.vehicle
+    driven = veh.getDistance(v)
+    route = veh.getRoute(v)
+    key = (v, tuple(route))
+    total = _route_len.get(key)
+    if total is None:
+        last = route[-1]
+        remaining = veh.getDrivingDistance(v, last, ls.lane.getLength(last + "_0"))
+        total = driven + remaining if remaining >= 0 else -1.0
+        _route_len[key] = total
+    tls = veh.getNextTLS(v)
+    d, state = (tls[0][2], tls[0][3]) if tls else (-1.0, "")
+    return (speed, veh.getAllowedSpeed(v), driven, total, d, state)

@@ -3,6 +3,8 @@
 use super::{BadInput, ScenarioArgs};
 use anyhow::Context;
 use sim::dataset::{self, DatasetError};
+use tacood::pipeline::sinks::Disk;
+use tacood::pipeline::{LoopError, Pipeline};
 
 /// Simulate a scenario (SUMO traffic, then every agent's rotating LiDAR cast column by column
 /// at each column's own firing time) and write the dataset of conventions.md:
@@ -45,6 +47,14 @@ fn user_error(e: DatasetError) -> anyhow::Error {
     }
 }
 
+fn loop_error(e: LoopError) -> anyhow::Error {
+    match e {
+        LoopError::Dataset(d) => user_error(d),
+        LoopError::Rig(r) => BadInput(r.to_string()).into(),
+        other => other.into(),
+    }
+}
+
 pub fn main(a: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let sc = a.scenario.load()?;
@@ -54,13 +64,35 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     if dir.join("frames.jsonl").exists() {
         return Err(user_error(DatasetError::AlreadyComplete(dir)));
     }
-    let (store, _) = sim::traffic::simulate(&sc, None, !a.quiet)
-        .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
-    let env = sim::python_env::PythonEnv::ensure().context("locating the SUMO meshes")?;
-    let world = sim::world::World::build(&sc, Some(&env.mesh_dir()))
-        .with_context(|| format!("building the world of {}", sc.name))?;
-    let opts = dataset::Options { split: a.split.clone(), progress: !a.quiet, render: a.render };
-    let s = dataset::write(&sc, &store, &world, &out, &opts).map_err(user_error)?;
+    let opts = dataset::Options {
+        split: a.split.clone(),
+        progress: !a.quiet,
+        render: a.render,
+        points: true,
+    };
+    // The online pipeline with the disk sink: each frame is cast and written once its
+    // revolutions are complete, while the traffic runs.
+    let mut disk = Disk::open(&sc, &out, &opts).map_err(loop_error)?;
+    let mut pipe = Pipeline::start(&sc, None)
+        .map_err(loop_error)
+        .with_context(|| format!("starting {}", a.scenario.scenario.display()))?;
+    let folder = disk.writer.dir().to_path_buf();
+    let resume = |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
+        dataset::pcds_on_disk(&folder, rigs, plan)
+    };
+    let bar = sim::traffic::step_bar(pipe.total_steps(), !a.quiet, "steps");
+    bar.set_message("generate");
+    while !pipe.done() {
+        pipe.step(Some(&resume), &mut |f| disk.frame(&f))
+            .map_err(loop_error)
+            .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
+        bar.inc(1);
+    }
+    pipe.finish(Some(&resume), &mut |f| disk.frame(&f)).map_err(loop_error)?;
+    bar.finish_and_clear();
+    let s = disk.finish(pipe.store()).map_err(loop_error)?;
+    let buildings = pipe.world().statics.len();
+    drop(pipe);
     for f in &a.formats {
         let written = match f {
             Format::Opv2v => sim::export::opv2v::export(&s.dir, &out.join("opv2v").join(&a.split)),
@@ -80,7 +112,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         s.revolutions_cast,
         s.revolutions_resumed,
         if s.cast_seconds > 0.0 { s.rays as f64 / s.cast_seconds / 1e6 } else { 0.0 },
-        world.statics.len(),
+        buildings,
         sc.duration,
         wall,
         sc.duration / wall,

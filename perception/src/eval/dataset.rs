@@ -79,6 +79,24 @@ struct ObservedLine {
     num_points: usize,
 }
 
+/// The aligned truth of one frame record held in memory (the online loop's scorer): the same
+/// objects `load_ground_truth` reads from its line.
+pub fn gt_frame(record: &sim::frames::FrameRecord) -> GtFrame {
+    GtFrame {
+        frame: u64::try_from(record.frame).unwrap_or(0),
+        objects: record
+            .objects
+            .iter()
+            .filter(|o| !o.is_ego)
+            .map(|o| GtObject {
+                bbox: o.box_aligned_ego,
+                speed: o.velocity[0].hypot(o.velocity[1]),
+                class: o.class,
+            })
+            .collect(),
+    }
+}
+
 /// `frames.jsonl` itself, or the one inside a scenario folder.
 pub fn frames_file(data: &Path) -> Result<PathBuf, InputError> {
     if data.is_file() {

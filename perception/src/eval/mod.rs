@@ -23,7 +23,7 @@ pub mod score;
 pub mod speed;
 pub mod tp_errors;
 
-pub use dataset::{load_ground_truth, load_truth, GtFrame, GtObject, Truth};
+pub use dataset::{gt_frame, load_ground_truth, load_truth, GtFrame, GtObject, Truth};
 pub use detections::{read_detections, write_detections, FrameDetections};
 pub use error::InputError;
 pub use range::EvalRange;

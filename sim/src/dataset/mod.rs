@@ -43,6 +43,16 @@ pub struct Options {
     pub progress: bool,
     /// Also write BEV renders under `render/`.
     pub render: bool,
+    /// Write the point clouds (PCDs); without them the folder holds the ground truth only
+    /// (`tacood run` unless `output.points`).
+    pub points: bool,
+}
+
+impl Options {
+    /// A dataset split with its point clouds, no renders.
+    pub fn split(split: &str, progress: bool) -> Options {
+        Options { split: split.into(), progress, render: false, points: true }
+    }
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -55,6 +65,213 @@ pub struct Summary {
     pub rays: u64,
     /// Wall seconds spent casting (each frame's agents side by side), without the writes.
     pub cast_seconds: f64,
+}
+
+/// One frame's revolutions, in the order of its plan's contributions.
+#[derive(Debug)]
+pub struct FrameScans {
+    pub clouds: Vec<Vec<lidar::scan::Point>>,
+    /// Whether each was cast now (false: read back from a PCD already written).
+    pub cast: Vec<bool>,
+    pub stats: Vec<ScanStats>,
+    /// Rays cast and the wall seconds it took (0 when nothing was cast).
+    pub rays: u64,
+    pub cast_seconds: f64,
+}
+
+/// Cast the revolutions of frame `plan` (each agent's side by side; each also splits its
+/// columns over idle threads), reading back instead those whose PCD `on_disk[i]` names.
+/// `spare` holds finished point buffers to reuse (no fresh pages for every revolution).
+pub fn scan_frame(
+    sc: &Scenario,
+    world: &World,
+    store: &TrajectoryStore,
+    rigs: &[SensorRig],
+    plan: &frames::FramePlan,
+    on_disk: &[Option<PathBuf>],
+    spare: &mut Vec<Vec<lidar::scan::Point>>,
+) -> Result<FrameScans, DatasetError> {
+    let jobs: Vec<(&frames::Contribution, Result<&PathBuf, Vec<lidar::scan::Point>>)> = plan
+        .contributions
+        .iter()
+        .zip(on_disk)
+        .map(|(c, p)| (c, p.as_ref().ok_or_else(|| spare.pop().unwrap_or_default())))
+        .collect();
+    let started = std::time::Instant::now();
+    let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = jobs
+        .into_par_iter()
+        .map(|(c, job)| match job {
+            Err(buffer) => {
+                let scan = lidar::cast_into(
+                    world,
+                    store,
+                    &rigs[c.rig],
+                    c.revolution,
+                    sc.lidar.timing,
+                    sc.seed,
+                    buffer,
+                )?;
+                Ok((scan.points, true))
+            }
+            Ok(path) => {
+                let bytes = std::fs::read(path)
+                    .map_err(|source| DatasetError::Io { path: path.clone(), source })?;
+                let points = pcd::decode(&bytes)
+                    .map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
+                Ok((points, false))
+            }
+        })
+        .collect();
+    let elapsed = started.elapsed().as_secs_f64();
+    let mut scans = FrameScans {
+        clouds: Vec::new(),
+        cast: Vec::new(),
+        stats: Vec::new(),
+        rays: 0,
+        cast_seconds: 0.0,
+    };
+    for (c, r) in plan.contributions.iter().zip(done) {
+        let (points, cast) = r?;
+        if cast {
+            scans.rays +=
+                rigs[c.rig].spec.azimuth_steps as u64 * rigs[c.rig].spec.channels() as u64;
+        }
+        scans.stats.push(ScanStats::of(&points));
+        scans.clouds.push(points);
+        scans.cast.push(cast);
+    }
+    if scans.rays > 0 {
+        scans.cast_seconds = elapsed;
+    }
+    Ok(scans)
+}
+
+/// Writes one scenario's dataset frame by frame (the batch `write` and the online loop's disk
+/// sink): `open` checks the folder and writes scenario.yaml, `frame` writes a frame's new PCDs
+/// (and renders), `finish` writes trajectories.csv and, last, frames.jsonl.
+#[derive(Debug)]
+pub struct DiskWriter {
+    opts: Options,
+    lines: String,
+    summary: Summary,
+}
+
+impl DiskWriter {
+    pub fn open(sc: &Scenario, out: &Path, opts: &Options) -> Result<DiskWriter, DatasetError> {
+        let dir = scenario_dir(sc, out, &opts.split)?;
+        if dir.join("frames.jsonl").exists() {
+            return Err(DatasetError::AlreadyComplete(dir));
+        }
+        let yaml = sc.resolved_yaml();
+        let yaml_path = dir.join("scenario.yaml");
+        if yaml_path.exists() {
+            let old = std::fs::read_to_string(&yaml_path).map_err(io(&yaml_path))?;
+            if old != yaml {
+                return Err(DatasetError::Mismatch { dir });
+            }
+        }
+        atomic_write(&yaml_path, yaml.as_bytes()).map_err(io(&yaml_path))?;
+        Ok(DiskWriter {
+            opts: opts.clone(),
+            lines: String::new(),
+            summary: Summary {
+                dir,
+                frames: 0,
+                points: 0,
+                revolutions_cast: 0,
+                revolutions_resumed: 0,
+                rays: 0,
+                cast_seconds: 0.0,
+            },
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.summary.dir
+    }
+
+    /// The PCDs of `plan` already on disk (an interrupted run's), to read back, not cast.
+    pub fn on_disk(&self, rigs: &[SensorRig], plan: &frames::FramePlan) -> Vec<Option<PathBuf>> {
+        if self.opts.points {
+            pcds_on_disk(&self.summary.dir, rigs, plan)
+        } else {
+            vec![None; plan.contributions.len()]
+        }
+    }
+
+    pub fn frame(
+        &mut self,
+        rigs: &[SensorRig],
+        store: &TrajectoryStore,
+        plan: &frames::FramePlan,
+        scans: &FrameScans,
+        record: &FrameRecord,
+    ) -> Result<(), DatasetError> {
+        let dir = &self.summary.dir;
+        if self.opts.points {
+            let writes: Vec<(PathBuf, &Vec<lidar::scan::Point>)> = plan
+                .contributions
+                .iter()
+                .zip(&scans.clouds)
+                .zip(&scans.cast)
+                .filter(|(_, cast)| **cast)
+                .map(|((c, pts), _)| {
+                    (dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame)), pts)
+                })
+                .collect();
+            writes.into_par_iter().try_for_each(|(path, pts)| {
+                atomic_write(&path, &pcd::encode(pts)).map_err(io(&path))
+            })?;
+        }
+        let s = &mut self.summary;
+        for (pts, cast) in scans.clouds.iter().zip(&scans.cast) {
+            if *cast {
+                s.revolutions_cast += 1;
+            } else {
+                s.revolutions_resumed += 1;
+            }
+            s.points += pts.len();
+        }
+        s.rays += scans.rays;
+        s.cast_seconds += scans.cast_seconds;
+        if self.opts.render {
+            render_frame(&s.dir, record, rigs, plan, &scans.clouds, store)?;
+        }
+        self.lines.push_str(&serde_json::to_string(record).expect("frame record serialises"));
+        self.lines.push('\n');
+        s.frames += 1;
+        Ok(())
+    }
+
+    /// trajectories.csv, then frames.jsonl (last: its presence marks a complete dataset).
+    pub fn finish(self, store: &TrajectoryStore) -> Result<Summary, DatasetError> {
+        let dir = &self.summary.dir;
+        let csv = dir.join("trajectories.csv");
+        crate::export::write_trajectories_csv(store, &csv).map_err(io(&csv))?;
+        let fj = dir.join("frames.jsonl");
+        atomic_write(&fj, self.lines.as_bytes()).map_err(io(&fj))?;
+        Ok(self.summary)
+    }
+}
+
+/// The PCDs of `plan` that the scenario folder `dir` already holds, by contribution.
+pub fn pcds_on_disk(
+    dir: &Path,
+    rigs: &[SensorRig],
+    plan: &frames::FramePlan,
+) -> Vec<Option<PathBuf>> {
+    plan.contributions
+        .iter()
+        .map(|c| {
+            let p = dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame));
+            p.is_file().then_some(p)
+        })
+        .collect()
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError {
+    let path = path.to_path_buf();
+    move |source| DatasetError::Io { path, source }
 }
 
 /// The folder a scenario's dataset goes to.
@@ -73,6 +290,7 @@ pub fn scenario_dir(sc: &Scenario, out: &Path, split: &str) -> Result<PathBuf, D
     Ok(out.join(split).join(&sc.name))
 }
 
+/// The whole dataset of a simulated run (the batch path: the store holds the whole run).
 pub fn write(
     sc: &Scenario,
     store: &TrajectoryStore,
@@ -80,139 +298,22 @@ pub fn write(
     out: &Path,
     opts: &Options,
 ) -> Result<Summary, DatasetError> {
-    let dir = scenario_dir(sc, out, &opts.split)?;
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| DatasetError::Io { path, source }
-    };
-    if dir.join("frames.jsonl").exists() {
-        return Err(DatasetError::AlreadyComplete(dir));
-    }
-    let yaml = sc.resolved_yaml();
-    let yaml_path = dir.join("scenario.yaml");
-    if yaml_path.exists() {
-        let old = std::fs::read_to_string(&yaml_path).map_err(io(&yaml_path))?;
-        if old != yaml {
-            return Err(DatasetError::Mismatch { dir });
-        }
-    }
-    atomic_write(&yaml_path, yaml.as_bytes()).map_err(io(&yaml_path))?;
-    let csv = dir.join("trajectories.csv");
-    crate::export::write_trajectories_csv(store, &csv).map_err(io(&csv))?;
-
+    let mut writer = DiskWriter::open(sc, out, opts)?;
     let rigs = SensorRig::from_scenario(sc, store)?;
     let plans = frames::plan_frames(sc, &rigs, store)?;
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(plans.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg:10} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = crate::traffic::step_bar(plans.len(), opts.progress, "frames");
     bar.set_message("lidar");
-    let mut summary = Summary {
-        dir: dir.clone(),
-        frames: 0,
-        points: 0,
-        revolutions_cast: 0,
-        revolutions_resumed: 0,
-        rays: 0,
-        cast_seconds: 0.0,
-    };
-    let mut lines = String::new();
-    // The previous frame's point buffers, reused by this frame's casts (no fresh pages).
-    let mut spare: Vec<Vec<lidar::scan::Point>> = Vec::new();
+    let mut spare = Vec::new();
     for plan in &plans {
-        // The frame's revolutions, one per agent, cast side by side (each also splits its
-        // columns over idle threads); a revolution already on disk is read back instead.
-        let paths: Vec<PathBuf> = plan
-            .contributions
-            .iter()
-            .map(|c| dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame)))
-            .collect();
-        // A spare buffer for each revolution to cast; None for one already on disk.
-        let jobs: Vec<(&frames::Contribution, Option<Vec<lidar::scan::Point>>)> = plan
-            .contributions
-            .iter()
-            .zip(&paths)
-            .map(|(c, p)| (c, (!p.is_file()).then(|| spare.pop().unwrap_or_default())))
-            .collect();
-        let started = std::time::Instant::now();
-        let cast: Vec<Result<Option<Vec<lidar::scan::Point>>, DatasetError>> = jobs
-            .into_par_iter()
-            .map(|(c, buffer)| {
-                let Some(buffer) = buffer else { return Ok(None) };
-                Ok(Some(
-                    lidar::cast_into(
-                        world,
-                        store,
-                        &rigs[c.rig],
-                        c.revolution,
-                        sc.lidar.timing,
-                        sc.seed,
-                        buffer,
-                    )?
-                    .points,
-                ))
-            })
-            .collect();
-        let cast_time = started.elapsed().as_secs_f64();
-        // Written (or, where already on disk, read back) side by side too.
-        let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = cast
-            .into_par_iter()
-            .zip(&paths)
-            .map(|(r, path)| match r? {
-                Some(points) => {
-                    atomic_write(path, &pcd::encode(&points)).map_err(io(path))?;
-                    Ok((points, true))
-                }
-                None => {
-                    let bytes = std::fs::read(path).map_err(io(path))?;
-                    let points = pcd::decode(&bytes)
-                        .map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
-                    Ok((points, false))
-                }
-            })
-            .collect();
-        let mut stats = Vec::new();
-        let mut clouds = Vec::new();
-        let mut cast_any = false;
-        for (c, r) in plan.contributions.iter().zip(done) {
-            let (points, cast) = r?;
-            if cast {
-                cast_any = true;
-                summary.revolutions_cast += 1;
-                summary.rays +=
-                    rigs[c.rig].spec.azimuth_steps as u64 * rigs[c.rig].spec.channels() as u64;
-            } else {
-                summary.revolutions_resumed += 1;
-            }
-            summary.points += points.len();
-            stats.push(ScanStats::of(&points));
-            clouds.push(points);
-        }
-        if cast_any {
-            summary.cast_seconds += cast_time;
-        }
-        let record = frames::ground_truth(&rigs, store, plan, &stats)?;
-        if opts.render {
-            render_frame(&dir, &record, &rigs, plan, &clouds, store)?;
-        }
-        lines.push_str(&serde_json::to_string(&record).expect("frame record serialises"));
-        lines.push('\n');
-        summary.frames += 1;
-        spare.extend(clouds);
+        let on_disk = writer.on_disk(&rigs, plan);
+        let scans = scan_frame(sc, world, store, &rigs, plan, &on_disk, &mut spare)?;
+        let record = frames::ground_truth(&rigs, store, plan, &scans.stats)?;
+        writer.frame(&rigs, store, plan, &scans, &record)?;
+        spare.extend(scans.clouds);
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let fj = dir.join("frames.jsonl");
-    atomic_write(&fj, lines.as_bytes()).map_err(io(&fj))?;
-    Ok(summary)
+    writer.finish(store)
 }
 
 fn render_frame(
@@ -223,10 +324,6 @@ fn render_frame(
     clouds: &[Vec<lidar::scan::Point>],
     store: &TrajectoryStore,
 ) -> Result<(), DatasetError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| DatasetError::Io { path, source }
-    };
     let mut layers = Vec::new();
     for (c, pts) in plan.contributions.iter().zip(clouds) {
         let rig = &rigs[c.rig];

@@ -4,7 +4,7 @@
 pub mod plan;
 pub mod truth;
 
-pub use plan::{plan_frames, Contribution, FramePlan};
+pub use plan::{first_frame, plan_frame, plan_frames, Contribution, FramePlan};
 pub use truth::{ground_truth, AgentRecord, FrameRecord, ObjectRecord, ObservedRecord, ScanStats};
 
 #[derive(Debug, thiserror::Error)]

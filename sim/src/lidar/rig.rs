@@ -49,39 +49,65 @@ impl SensorRig {
         store: &TrajectoryStore,
     ) -> Result<Vec<SensorRig>, RigError> {
         let ego = sc.ego_agent().map(|a| a.id.as_str());
-        sc.agents
-            .iter()
-            .enumerate()
-            .filter(|(_, a)| {
-                let absent = a.kind == AgentKind::Cav && a.vehicle.as_deref().and_then(|v| store.id_of(v)).is_none();
-                if absent && Some(a.id.as_str()) != ego {
-                    tracing::warn!("agent `{}`: vehicle `{}` never appears in the traffic; it contributes nothing", a.id, a.vehicle.as_deref().unwrap_or(""));
+        let mut rigs = Vec::new();
+        for (index, a) in sc.agents.iter().enumerate() {
+            match Self::for_agent(sc, index, store)? {
+                Some(rig) => rigs.push(rig),
+                None if Some(a.id.as_str()) == ego => {
+                    return Err(RigError::NoCarrier {
+                        agent: a.id.clone(),
+                        vehicle: a.vehicle.clone().unwrap_or_default(),
+                    })
                 }
-                !absent || Some(a.id.as_str()) == ego
-            })
-            .map(|(index, a)| {
-                let spec = super::preset::agent_spec(sc, a)
-                    .map_err(|source| RigError::Spec { agent: a.id.clone(), source })?;
-                let mounting = match a.kind {
-                    AgentKind::Cav => {
-                        let v = a.vehicle.clone().unwrap_or_default();
-                        Mounting::Carrier(store.id_of(&v).ok_or(RigError::NoCarrier { agent: a.id.clone(), vehicle: v })?)
-                    }
-                    AgentKind::Rsu => {
-                        let p = a.position.unwrap_or_default();
-                        let base = Pose { x: p[0], y: p[1], z: p[2], ..Default::default() };
-                        Mounting::Fixed(base.compose(&a.mount))
-                    }
-                };
-                let period = spec.period();
-                let phase = match a.phase {
-                    Some(p) if p < period => p,
-                    Some(p) => return Err(RigError::Phase { agent: a.id.clone(), phase: p, period }),
-                    None => rng::stream(sc.seed, rng::PHASE, index as u64, 0, 0).random::<f64>() * period,
-                };
-                Ok(SensorRig { agent: a.id.clone(), kind: a.kind, index, spec, mount: a.mount, mounting, phase })
-            })
-            .collect()
+                None => tracing::warn!(
+                    "agent `{}`: vehicle `{}` never appears in the traffic; it contributes nothing",
+                    a.id,
+                    a.vehicle.as_deref().unwrap_or("")
+                ),
+            }
+        }
+        Ok(rigs)
+    }
+
+    /// The rig of agent `index` of the scenario, None for a CAV whose vehicle is not (yet) in
+    /// `store` (the online loop builds it once the vehicle appears).
+    pub fn for_agent(
+        sc: &Scenario,
+        index: usize,
+        store: &TrajectoryStore,
+    ) -> Result<Option<SensorRig>, RigError> {
+        let a = &sc.agents[index];
+        let spec = super::preset::agent_spec(sc, a)
+            .map_err(|source| RigError::Spec { agent: a.id.clone(), source })?;
+        let mounting = match a.kind {
+            AgentKind::Cav => {
+                let v = a.vehicle.as_deref().unwrap_or_default();
+                match store.id_of(v) {
+                    Some(id) => Mounting::Carrier(id),
+                    None => return Ok(None),
+                }
+            }
+            AgentKind::Rsu => {
+                let p = a.position.unwrap_or_default();
+                let base = Pose { x: p[0], y: p[1], z: p[2], ..Default::default() };
+                Mounting::Fixed(base.compose(&a.mount))
+            }
+        };
+        let period = spec.period();
+        let phase = match a.phase {
+            Some(p) if p < period => p,
+            Some(p) => return Err(RigError::Phase { agent: a.id.clone(), phase: p, period }),
+            None => rng::stream(sc.seed, rng::PHASE, index as u64, 0, 0).random::<f64>() * period,
+        };
+        Ok(Some(SensorRig {
+            agent: a.id.clone(),
+            kind: a.kind,
+            index,
+            spec,
+            mount: a.mount,
+            mounting,
+            phase,
+        }))
     }
 
     pub fn carrier(&self) -> Option<ObjectId> {

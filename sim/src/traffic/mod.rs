@@ -51,12 +51,41 @@ pub enum TrafficError {
     Io(#[from] std::io::Error),
 }
 
+/// A command to a vehicle, taking effect at the next step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// Drive at exactly this speed (m/s) from the next step on (a controlled vehicle).
+    Speed { vehicle: String, speed: f64 },
+    /// Slow to `speed` over `duration` seconds (a scripted event, e.g. a lead braking hard).
+    SlowDown { vehicle: String, speed: f64, duration: f64 },
+}
+
+/// What a controller may know about its own vehicle besides its detections.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleView {
+    pub speed: f64,
+    /// The speed limit of its lane for its type (m/s).
+    pub allowed_speed: f64,
+    /// Distance driven since departure (m).
+    pub driven: f64,
+    /// Length of its whole route (m), where the source knows it.
+    pub route_length: Option<f64>,
+    /// The next traffic light on its route: distance (m) and state (`r`, `y`, `g`, `G`, ...).
+    pub signal: Option<(f64, char)>,
+}
+
 pub trait TrafficSource {
     /// Advance by one step.
     fn step(&mut self) -> Result<StepResult, TrafficError>;
     fn step_length(&self) -> f64;
     /// Simulation time of the next step's state.
     fn time(&self) -> f64;
+    /// Hand `vehicle` to the caller's controller: the source applies its commands as given,
+    /// without its own car-following or lane changes.
+    fn take_control(&mut self, vehicle: &str) -> Result<(), TrafficError>;
+    fn apply(&mut self, command: &Command) -> Result<(), TrafficError>;
+    /// The vehicle's own state, None when it is not (or no longer) in the network.
+    fn view(&self, vehicle: &str) -> Result<Option<VehicleView>, TrafficError>;
 }
 
 /// Summary of a simulated run, written as `summary.json` by `tacood run`.
@@ -76,56 +105,39 @@ pub struct RunSummary {
     pub wall_seconds: f64,
 }
 
-/// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
-/// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None).
-pub fn simulate(
-    sc: &Scenario,
-    work_dir: Option<&Path>,
-    progress: bool,
-) -> Result<(TrajectoryStore, RunSummary), TrafficError> {
-    // A first-use set-up of the Python environment is not part of the run's wall time.
-    crate::python_env::PythonEnv::ensure()?;
-    let started = std::time::Instant::now();
-    let tmp;
-    let dir = match work_dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)?;
-            d.to_path_buf()
+/// Fills a trajectory store from a traffic source's steps and counts what `RunSummary` reports.
+/// `simulate` (batch) and the online pipeline both record through it, so both build the same
+/// store from the same steps.
+#[derive(Debug)]
+pub struct Recorder {
+    pub store: TrajectoryStore,
+    pub steps: usize,
+    pub max_concurrent: usize,
+    pub warnings: usize,
+}
+
+impl Recorder {
+    pub fn new(step_length: f64) -> Recorder {
+        Recorder {
+            store: TrajectoryStore::new(step_length),
+            steps: 0,
+            max_concurrent: 0,
+            warnings: 0,
         }
-        None => {
-            tmp = std::env::temp_dir().join(format!("tacood-{}-{}", sc.name, std::process::id()));
-            std::fs::create_dir_all(&tmp)?;
-            tmp
-        }
-    };
-    let mut source = sumo::SumoSource::start(sc, &dir)?;
-    let mut store = TrajectoryStore::new(source.step_length());
-    let steps = (sc.duration / sc.traffic.step_length).round() as usize;
-    let bar = if progress {
-        indicatif::ProgressBar::new(steps as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{msg:10} [{bar:40}] {pos}/{len} steps, {per_sec}, eta {eta}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    bar.set_message("traffic");
-    let (mut max_concurrent, mut warnings) = (0, 0);
-    for _ in 0..steps {
-        let r = source.step()?;
-        max_concurrent = max_concurrent.max(r.objects.len());
+    }
+
+    /// Append one step's objects and events to the store.
+    pub fn record(&mut self, r: StepResult) {
+        self.steps += 1;
+        self.max_concurrent = self.max_concurrent.max(r.objects.len());
         // SUMO prints its warnings to stderr itself; they are counted and kept in its log.
         for w in &r.warnings {
             tracing::debug!("SUMO: {w}");
         }
-        warnings += r.warnings.len();
+        self.warnings += r.warnings.len();
         for o in &r.objects {
             let sample = convert::sample_from_sumo(r.t, o);
-            store.record(
+            self.store.record(
                 r.t,
                 |id| ObjectInfo {
                     id,
@@ -142,33 +154,98 @@ pub fn simulate(
             );
         }
         for (name, kind) in r.events {
-            store.events.push(Event { t: r.t, name, kind });
+            self.store.events.push(Event { t: r.t, name, kind });
         }
+    }
+
+    /// The run's summary, `wall_seconds` since `started`.
+    pub fn summary(&self, sc: &Scenario, started: std::time::Instant) -> RunSummary {
+        let store = &self.store;
+        let mut by_class = std::collections::BTreeMap::new();
+        for tr in &store.tracks {
+            *by_class.entry(tr.info.class.as_str().to_string()).or_insert(0) += 1;
+        }
+        let count = |k: EventKind| store.events.iter().filter(|e| e.kind == k).count();
+        RunSummary {
+            scenario: sc.name.clone(),
+            seed: sc.seed,
+            duration: sc.duration,
+            step_length: sc.traffic.step_length,
+            steps: self.steps,
+            objects: store.tracks.len(),
+            by_class,
+            max_concurrent: self.max_concurrent,
+            teleports: count(EventKind::TeleportStart),
+            collisions: count(EventKind::Collision),
+            warnings: self.warnings,
+            wall_seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// The number of traffic steps of a scenario.
+pub fn step_count(sc: &Scenario) -> usize {
+    (sc.duration / sc.traffic.step_length).round() as usize
+}
+
+/// A progress bar over traffic steps (hidden unless `progress`).
+pub fn step_bar(steps: usize, progress: bool, unit: &str) -> indicatif::ProgressBar {
+    let bar = if progress {
+        indicatif::ProgressBar::new(steps as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{msg:10}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{per_sec}}, eta {{eta}}"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A folder for SUMO's logs and generated demand: `work_dir`, or a fresh temporary folder that
+/// is removed when the returned guard drops.
+pub fn work_folder(
+    sc: &Scenario,
+    work_dir: Option<&Path>,
+) -> Result<(std::path::PathBuf, Option<tempfile::TempDir>), TrafficError> {
+    match work_dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)?;
+            Ok((d.to_path_buf(), None))
+        }
+        None => {
+            let tmp = tempfile::Builder::new().prefix(&format!("tacood-{}-", sc.name)).tempdir()?;
+            Ok((tmp.path().to_path_buf(), Some(tmp)))
+        }
+    }
+}
+
+/// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
+/// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None, removed
+/// on every exit path).
+pub fn simulate(
+    sc: &Scenario,
+    work_dir: Option<&Path>,
+    progress: bool,
+) -> Result<(TrajectoryStore, RunSummary), TrafficError> {
+    // A first-use set-up of the Python environment is not part of the run's wall time.
+    crate::python_env::PythonEnv::ensure()?;
+    let started = std::time::Instant::now();
+    let (dir, _tmp) = work_folder(sc, work_dir)?;
+    let mut source = sumo::SumoSource::start(sc, &dir)?;
+    let mut rec = Recorder::new(source.step_length());
+    let steps = step_count(sc);
+    let bar = step_bar(steps, progress, "steps");
+    bar.set_message("traffic");
+    for _ in 0..steps {
+        rec.record(source.step()?);
         bar.inc(1);
     }
     bar.finish_and_clear();
     drop(source);
-    let mut by_class = std::collections::BTreeMap::new();
-    for tr in &store.tracks {
-        *by_class.entry(tr.info.class.as_str().to_string()).or_insert(0) += 1;
-    }
-    let count = |k: EventKind| store.events.iter().filter(|e| e.kind == k).count();
-    let summary = RunSummary {
-        scenario: sc.name.clone(),
-        seed: sc.seed,
-        duration: sc.duration,
-        step_length: sc.traffic.step_length,
-        steps,
-        objects: store.tracks.len(),
-        by_class,
-        max_concurrent,
-        teleports: count(EventKind::TeleportStart),
-        collisions: count(EventKind::Collision),
-        warnings,
-        wall_seconds: started.elapsed().as_secs_f64(),
-    };
-    if work_dir.is_none() {
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    Ok((store, summary))
+    let summary = rec.summary(sc, started);
+    Ok((rec.store, summary))
 }

@@ -83,6 +83,9 @@ impl SumoSource {
             "warn".into(),
             "--collision.check-junctions".into(),
             "true".into(),
+            // A collision is a real overlap of the boxes, not a violated minimum gap.
+            "--collision.mingap-factor".into(),
+            "0".into(),
             "--ignore-route-errors".into(),
             "true".into(),
         ];
@@ -180,7 +183,58 @@ impl SumoSource {
     }
 }
 
+impl SumoSource {
+    /// Call a bridge function whose result is not needed.
+    fn call_unit(
+        &self,
+        name: &str,
+        args: impl for<'py> pyo3::call::PyCallArgs<'py>,
+    ) -> Result<(), TrafficError> {
+        Python::attach(|py| {
+            self.bridge
+                .bind(py)
+                .getattr(name)
+                .and_then(|f| f.call1(args))
+                .map(|_| ())
+                .map_err(|e| py_err(py, e))
+        })
+    }
+}
+
 impl TrafficSource for SumoSource {
+    fn take_control(&mut self, vehicle: &str) -> Result<(), TrafficError> {
+        self.call_unit("take_control", (vehicle,))
+    }
+
+    fn apply(&mut self, command: &super::Command) -> Result<(), TrafficError> {
+        match command {
+            super::Command::Speed { vehicle, speed } => {
+                self.call_unit("set_speed", (vehicle.as_str(), *speed))
+            }
+            super::Command::SlowDown { vehicle, speed, duration } => {
+                self.call_unit("slow_down", (vehicle.as_str(), *speed, *duration))
+            }
+        }
+    }
+
+    fn view(&self, vehicle: &str) -> Result<Option<super::VehicleView>, TrafficError> {
+        let v: Option<(f64, f64, f64, f64, f64, String)> = Python::attach(|py| {
+            self.bridge
+                .bind(py)
+                .getattr("view")
+                .and_then(|f| f.call1((vehicle,)))
+                .and_then(|v| v.extract())
+                .map_err(|e| py_err(py, e))
+        })?;
+        Ok(v.map(|v| super::VehicleView {
+            speed: v.0,
+            allowed_speed: v.1,
+            driven: v.2,
+            route_length: (v.3 >= 0.0).then_some(v.3),
+            signal: (v.4 >= 0.0).then(|| (v.4, v.5.chars().next().unwrap_or('?'))),
+        }))
+    }
+
     fn step(&mut self) -> Result<StepResult, TrafficError> {
         let (t, objs, ev) =
             Python::attach(|py| -> Result<(f64, Vec<ObjTuple>, Events), TrafficError> {

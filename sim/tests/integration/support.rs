@@ -206,7 +206,7 @@ pub fn busy_scenario(dir: &Path, overrides: &[String]) -> Scenario {
 
 /// Dataset options of the tests: split `train`, quiet.
 pub fn dataset_opts() -> Options {
-    Options { split: "train".into(), progress: false, render: false }
+    Options { split: "train".into(), progress: false, render: false, points: true }
 }
 
 /// `rel` from the repository root (the scenarios, the perception configs). This file is

@@ -1,6 +1,10 @@
 //! Scenario files: typed structs parsed from YAML with serde (unknown keys rejected), `--set`
 //! overrides applied on the YAML tree, validation, and path resolution relative to the file.
 
+pub mod control;
+
+pub use control::{AccParams, ControlSection, EgoControl, Scripted};
+
 use crate::geometry::Pose;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -56,6 +60,10 @@ pub struct Scenario {
     pub perception: PerceptionSection,
     #[serde(default)]
     pub output: Output,
+    /// Who drives the ego and scripted events (left out of the resolved YAML when default, so
+    /// datasets of scenarios without it keep their bytes).
+    #[serde(default, skip_serializing_if = "ControlSection::is_default")]
+    pub control: ControlSection,
     /// Directory of the scenario file; relative paths resolve against it.
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -334,11 +342,14 @@ impl Default for PerceptionSection {
 pub struct Output {
     /// Default output directory (relative to the working directory) when `--out` is not given.
     pub dir: PathBuf,
+    /// `tacood run` also writes every frame's point clouds (PCDs) beside its frames.jsonl.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub points: bool,
 }
 
 impl Default for Output {
     fn default() -> Self {
-        Output { dir: PathBuf::from("out") }
+        Output { dir: PathBuf::from("out"), points: false }
     }
 }
 
@@ -553,6 +564,15 @@ impl Scenario {
             return Err(self.invalid(
                 "perception.eval_range",
                 format!("expected finite [x0, y0, z0, x1, y1, z1] with each min below its max, got {r:?}"),
+            ));
+        }
+        self.control.check().map_err(|(field, message)| self.invalid(&field, message))?;
+        if self.control.ego == EgoControl::Acc
+            && self.ego_agent().is_none_or(|a| a.kind != AgentKind::Cav)
+        {
+            return Err(self.invalid(
+                "control.ego",
+                "`acc` drives the ego's vehicle: the ego agent must be a cav",
             ));
         }
         Ok(())
