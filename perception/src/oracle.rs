@@ -6,6 +6,7 @@
 //!   saw it, else the cooperator's with the most points (as DairV2X/V2V4Real labels are fused).
 //! - `oracle-extrapolated`: the same boxes moved to `t_aligned` with their true velocity at
 //!   observation time: a perfect constant-velocity temporal model.
+//! - `none`: no detections (a blind ego: the lower bound of a closed-loop study).
 
 use crate::eval::FrameDetections;
 use sim::frames::{FrameRecord, ObjectRecord, ObservedRecord};
@@ -28,6 +29,7 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
             }
             ModelKind::OracleExtrapolated => seen_by(frame, o)
                 .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
+            ModelKind::None => None,
             ModelKind::SingleFrame => {
                 panic!("the single-frame detector is not a reference detector")
             }

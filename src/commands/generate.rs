@@ -26,6 +26,10 @@ pub struct Args {
     /// `<out>/cosense3d/<split>/<scenario>.json`). Repeatable.
     #[arg(long = "format", value_enum)]
     pub formats: Vec<Format>,
+    /// The reference batch path: the whole traffic first, then every frame (the online
+    /// pipeline's outputs are byte-identical; kept to check that).
+    #[arg(long)]
+    pub batch: bool,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -70,29 +74,8 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         render: a.render,
         points: true,
     };
-    // The online pipeline with the disk sink: each frame is cast and written once its
-    // revolutions are complete, while the traffic runs.
-    let mut disk = Disk::open(&sc, &out, &opts).map_err(loop_error)?;
-    let mut pipe = Pipeline::start(&sc, None)
-        .map_err(loop_error)
-        .with_context(|| format!("starting {}", a.scenario.scenario.display()))?;
-    let folder = disk.writer.dir().to_path_buf();
-    let resume = |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
-        dataset::pcds_on_disk(&folder, rigs, plan)
-    };
-    let bar = sim::traffic::step_bar(pipe.total_steps(), !a.quiet, "steps");
-    bar.set_message("generate");
-    while !pipe.done() {
-        pipe.step(Some(&resume), &mut |f| disk.frame(&f))
-            .map_err(loop_error)
-            .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
-        bar.inc(1);
-    }
-    pipe.finish(Some(&resume), &mut |f| disk.frame(&f)).map_err(loop_error)?;
-    bar.finish_and_clear();
-    let s = disk.finish(pipe.store()).map_err(loop_error)?;
-    let buildings = pipe.world().statics.len();
-    drop(pipe);
+    let (s, buildings) =
+        if a.batch { batch(&a, &sc, &out, &opts)? } else { online(&a, &sc, &out, &opts)? };
     for f in &a.formats {
         let written = match f {
             Format::Opv2v => sim::export::opv2v::export(&s.dir, &out.join("opv2v").join(&a.split)),
@@ -120,6 +103,54 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         s.dir.display()
     );
     Ok(())
+}
+
+/// The online pipeline with the disk sink: each frame is cast and written once its
+/// revolutions are complete, while the traffic runs.
+fn online(
+    a: &Args,
+    sc: &sim::scenario::Scenario,
+    out: &std::path::Path,
+    opts: &dataset::Options,
+) -> anyhow::Result<(dataset::Summary, usize)> {
+    let mut disk = Disk::open(sc, &out, &opts).map_err(loop_error)?;
+    let mut pipe = Pipeline::start(sc, None)
+        .map_err(loop_error)
+        .with_context(|| format!("starting {}", a.scenario.scenario.display()))?;
+    let folder = disk.writer.dir().to_path_buf();
+    let resume = |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
+        dataset::pcds_on_disk(&folder, rigs, plan)
+    };
+    let bar = sim::traffic::step_bar(pipe.total_steps(), !a.quiet, "steps");
+    bar.set_message("generate");
+    while !pipe.done() {
+        pipe.step(Some(&resume), &mut |f| disk.frame(&f))
+            .map_err(loop_error)
+            .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
+        bar.inc(1);
+    }
+    pipe.finish(Some(&resume), &mut |f| disk.frame(&f)).map_err(loop_error)?;
+    bar.finish_and_clear();
+    let s = disk.finish(pipe.store()).map_err(loop_error)?;
+    let buildings = pipe.world().statics.len();
+    drop(pipe);
+    Ok((s, buildings))
+}
+
+/// The batch path: `sim::traffic::simulate`, then `sim::dataset::write`.
+fn batch(
+    a: &Args,
+    sc: &sim::scenario::Scenario,
+    out: &std::path::Path,
+    opts: &dataset::Options,
+) -> anyhow::Result<(dataset::Summary, usize)> {
+    let (store, _) = sim::traffic::simulate(sc, None, !a.quiet)
+        .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
+    let env = sim::python_env::PythonEnv::ensure().context("locating the SUMO meshes")?;
+    let world = sim::world::World::build(sc, Some(&env.mesh_dir()))
+        .with_context(|| format!("building the world of {}", sc.name))?;
+    let s = dataset::write(sc, &store, &world, out, opts).map_err(user_error)?;
+    Ok((s, world.statics.len()))
 }
 
 /// The process's peak resident set size (Linux: VmHWM).

@@ -141,7 +141,8 @@ pub fn run_with<D: FrameDetector>(
     let acc_on = sc.control.ego == EgoControl::Acc;
     let mut monitor =
         Monitor::new(ego_vehicle.as_deref().unwrap_or(""), sc.control.acc.corridor_half_width);
-    let mut scripted = vec![false; sc.control.scripted.len()];
+    // Per scripted event: started, held.
+    let mut scripted = vec![(false, false); sc.control.scripted.len()];
     let dt = sc.traffic.step_length;
     let bar = sim::traffic::step_bar(pipe.total_steps(), progress, "steps");
     bar.set_message("loop");
@@ -173,17 +174,23 @@ pub fn run_with<D: FrameDetector>(
             pipe.source_mut().apply(&Command::Speed { vehicle: v.clone(), speed: d.speed })?;
             decision = Some(d);
         }
-        for (s, done) in sc.control.scripted.iter().zip(&mut scripted) {
-            if !*done && t + 1e-9 >= s.at {
-                if pipe.store().id_of(&s.vehicle).is_some() {
-                    let c = Command::SlowDown {
-                        vehicle: s.vehicle.clone(),
-                        speed: s.speed,
-                        duration: s.duration,
-                    };
-                    pipe.source_mut().apply(&c)?;
-                    *done = true;
-                }
+        for (s, (started, held)) in sc.control.scripted.iter().zip(&mut scripted) {
+            if *started && (*held || !s.hold) {
+                continue;
+            }
+            let present = pipe.source_mut().view(&s.vehicle)?.is_some();
+            if !*started && t + 1e-9 >= s.at && present {
+                let c = Command::SlowDown {
+                    vehicle: s.vehicle.clone(),
+                    speed: s.speed,
+                    duration: s.duration,
+                };
+                pipe.source_mut().apply(&c)?;
+                *started = true;
+            } else if *started && t + 1e-9 >= s.at + s.duration && present {
+                let c = Command::Speed { vehicle: s.vehicle.clone(), speed: s.speed };
+                pipe.source_mut().apply(&c)?;
+                *held = true;
             }
         }
         monitor.observe(pipe.store(), view.as_ref(), decision.as_ref());

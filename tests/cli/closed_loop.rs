@@ -18,6 +18,21 @@ fn short_run(out: &Path, extra: &[&str]) -> Vec<String> {
     args.iter().chain(extra).map(|s| s.to_string()).collect()
 }
 
+/// Every file under `dir`.
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}
+
 fn metrics(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap()
 }
@@ -29,6 +44,7 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
     let common = short_run(&out, &["--set", "communication.latency=0.1"]);
     let common: Vec<&str> = common.iter().map(String::as_str).collect();
     let mut ap7 = std::collections::BTreeMap::new();
+    let mut frames = std::collections::BTreeMap::new();
     for model in ["oracle-aligned", "oracle-observed", "oracle-extrapolated"] {
         let setting = format!("perception.model={model}");
         let stdout = tacood(&[&common[..], &["--set", &setting]].concat());
@@ -36,13 +52,17 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
         assert_eq!(m["model"], model);
         assert!(m["num_gt"].as_u64().unwrap() > 20, "too few objects to mean anything: {m}");
         ap7.insert(model, m["AP@0.7"].as_f64().unwrap());
-        if model != "oracle-aligned" {
-            assert!(
-                stdout.contains("reused"),
-                "the frames of an identical scenario were not reused: {stdout}"
-            );
-        }
+        assert!(stdout.contains("frames/s"), "{stdout}");
+        assert!(m["frames_per_second"].as_f64().unwrap() > 0.0, "{m}");
+        assert!(m["realtime_factor"].as_f64().unwrap() > 0.0, "{m}");
+        frames.insert(model, std::fs::read(out.join("run/intersection/frames.jsonl")).unwrap());
     }
+    // Every model sees the same frames (the loop is deterministic), and without
+    // `output.points` no point cloud is written.
+    assert_eq!(frames["oracle-aligned"], frames["oracle-observed"]);
+    assert_eq!(frames["oracle-aligned"], frames["oracle-extrapolated"]);
+    let pcds = walk(&out).into_iter().filter(|p| p.extension().is_some_and(|e| e == "pcd")).count();
+    assert_eq!(pcds, 0, "point clouds written without output.points");
     assert_eq!(ap7["oracle-aligned"], 100.0);
     // Ignoring sub-frame time costs AP at 0.7; a perfect constant-velocity model recovers it.
     assert!(ap7["oracle-observed"] < 90.0, "{ap7:?}");
@@ -71,12 +91,28 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
 /// The trained single-frame detector in the loop, from the shipped weights: it writes
 /// detections for every frame and scores them. The bound is what the shipped model reaches on
 /// this short window with a margin (results/single_frame/README.md), far above an untrained
-/// head (which scores nothing above 0.5).
+/// head (which scores nothing above 0.5). Online detection equals batch detection: `tacood
+/// detect` over the point clouds the loop wrote gives the same detections, byte for byte.
 #[test]
 fn the_shipped_single_frame_detector_runs_in_the_loop() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let stdout = tacood(&short_run(&out, &["--set", "perception.model=single-frame"]));
+    let args =
+        short_run(&out, &["--set", "perception.model=single-frame", "--set", "output.points=true"]);
+    let stdout = tacood(&args);
+    let batch = dir.path().join("batch.jsonl");
+    tacood(&[
+        "detect",
+        "--data",
+        out.join("run/intersection").to_str().unwrap(),
+        "--out",
+        batch.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&batch).unwrap(),
+        std::fs::read(out.join("detections.jsonl")).unwrap(),
+        "online and batch detections differ"
+    );
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);
     assert_eq!(m["model"], "single-frame");
@@ -89,3 +125,33 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
 
 /// AP@0.5 of the shipped weights on the window above (77.8 at step 16000), less a margin.
 const SHIPPED_AP50_BOUND: f64 = 70.0;
+
+/// The online pipeline (`generate`) writes the same bytes as the batch path (`generate
+/// --batch`: the whole traffic first, then every frame): dataset, PCDs and frames.jsonl.
+#[test]
+fn online_generate_writes_the_batch_dataset_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/t-junction.yaml");
+    let mut trees = Vec::new();
+    for mode in ["online", "batch"] {
+        let out = dir.path().join(mode);
+        let mut args = vec!["generate", sc.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend(["--quiet", "--set", "warmup=8", "--set", "duration=10"]);
+        if mode == "batch" {
+            args.push("--batch");
+        }
+        tacood(&args);
+        let files: Vec<(std::path::PathBuf, Vec<u8>)> = walk(&out)
+            .into_iter()
+            .map(|p| (p.strip_prefix(&out).unwrap().to_path_buf(), std::fs::read(&p).unwrap()))
+            .collect();
+        trees.push(files);
+    }
+    let pcds = trees[0].iter().filter(|(p, _)| p.extension().is_some_and(|e| e == "pcd")).count();
+    assert!(pcds >= 20, "too few frames to mean anything: {pcds} PCDs");
+    assert_eq!(trees[0].len(), trees[1].len());
+    for ((pa, a), (pb, b)) in trees[0].iter().zip(&trees[1]) {
+        assert_eq!(pa, pb);
+        assert!(a == b, "{} differs between the online and the batch path", pa.display());
+    }
+}

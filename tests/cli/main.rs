@@ -4,6 +4,7 @@
 #[path = "../../sim/tests/integration/support.rs"]
 mod support;
 
+mod acc_loop;
 mod closed_loop;
 mod eval_cli;
 mod lidar_generate;

@@ -55,7 +55,8 @@ impl Default for AccParams {
     }
 }
 
-/// A scripted slow-down of a vehicle (SUMO's `slowDown`).
+/// A scripted slow-down of a vehicle (SUMO's `slowDown`), then (with `hold`) that speed kept
+/// until the end.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scripted {
@@ -66,6 +67,13 @@ pub struct Scripted {
     pub speed: f64,
     /// Seconds to reach it.
     pub duration: f64,
+    /// Keep the speed once reached (default), instead of handing the vehicle back to SUMO.
+    #[serde(default = "yes")]
+    pub hold: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]

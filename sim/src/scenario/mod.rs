@@ -293,6 +293,8 @@ pub enum ModelKind {
     OracleExtrapolated,
     /// The trained single-frame detector on the ego's frames (`perception.weights`).
     SingleFrame,
+    /// No detections at all: the blind lower bound of a closed-loop study.
+    None,
 }
 
 /// The longest scenario accepted, seconds.
