@@ -113,7 +113,7 @@ fn online(
     out: &std::path::Path,
     opts: &dataset::Options,
 ) -> anyhow::Result<(dataset::Summary, usize)> {
-    let mut disk = Disk::open(sc, &out, &opts).map_err(loop_error)?;
+    let mut disk = Disk::open(sc, out, opts).map_err(loop_error)?;
     let mut pipe = Pipeline::start(sc, None)
         .map_err(loop_error)
         .with_context(|| format!("starting {}", a.scenario.scenario.display()))?;

@@ -47,6 +47,9 @@ pub struct SafetyMetrics {
     pub steps: usize,
 }
 
+/// One plotted series: its name, colour and points.
+type Series = (&'static str, RGBColor, Vec<(f64, f64)>);
+
 pub struct Monitor {
     ego: String,
     shape: Option<EgoShape>,
@@ -221,7 +224,7 @@ impl Monitor {
             let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
             root.fill(&WHITE).map_err(|e| err(&e))?;
             let panels = root.split_evenly((3, 1));
-            let series: [(&str, Vec<(&str, RGBColor, Vec<(f64, f64)>)>); 3] = [
+            let series: [(&str, Vec<Series>); 3] = [
                 (
                     "speed (m/s)",
                     vec![
@@ -341,7 +344,7 @@ mod tests {
         let t = time_to_collision(
             &car(0.0, 0.0, 0.0),
             [10.0, 0.0],
-            &car(30.0, -30.0, 1.5708),
+            &car(30.0, -30.0, std::f64::consts::FRAC_PI_2),
             [0.0, 10.0],
         );
         assert!(t.is_some_and(|t| (2.3..3.2).contains(&t)), "{t:?}");
