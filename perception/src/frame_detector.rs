@@ -53,10 +53,10 @@ pub struct Oracle(pub ModelKind);
 impl FrameDetector for Oracle {
     type State = ();
     fn detect(&self, frame: &LoopFrame<'_>, _: &mut ()) -> Result<FrameDetections, DetectError> {
-        if self.0 == ModelKind::SingleFrame {
+        if matches!(self.0, ModelKind::SingleFrame | ModelKind::External) {
             return Err(DetectError::Frame {
                 frame: frame.record.frame,
-                message: "the single-frame detector is a learned model, not a reference".into(),
+                message: format!("{:?} is not a reference detector", self.0),
             });
         }
         Ok(crate::oracle::detect(self.0, frame.record))

@@ -17,8 +17,8 @@ use sim::scenario::ModelKind;
 /// labelled with its object's class.
 ///
 /// # Panics
-/// For `ModelKind::SingleFrame`, which is a learned model (`detector::inference`), not a
-/// reference detector.
+/// For `ModelKind::SingleFrame`, which is a learned model (`detector::inference`), and
+/// `ModelKind::External` (a user's program): not reference detectors.
 pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
     let (mut boxes, mut classes) = (Vec::new(), Vec::new());
     for o in frame.objects.iter().filter(|o| !o.is_ego) {
@@ -30,6 +30,7 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
             ModelKind::OracleExtrapolated => seen_by(frame, o)
                 .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
             ModelKind::None => None,
+            ModelKind::External => panic!("an external detector is not a reference detector"),
             ModelKind::SingleFrame => {
                 panic!("the single-frame detector is not a reference detector")
             }

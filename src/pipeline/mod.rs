@@ -8,6 +8,7 @@
 //! traffic (`source_mut`) before the next step.
 
 pub mod acc;
+pub mod external;
 pub mod run;
 pub mod safety;
 pub mod sinks;

@@ -50,6 +50,11 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
             let detector = TrainedDetector::load(&sc.perception.weights_file(sc))?;
             run_with(sc, out, progress, &detector)
         }
+        ModelKind::External => {
+            let p = &sc.perception;
+            let detector = super::external::External::start(&p.command, &sc.base_dir, p.timeout)?;
+            run_with(sc, out, progress, &detector)
+        }
         model => run_with(sc, out, progress, &Oracle(model)),
     }
 }
@@ -151,53 +156,69 @@ pub fn run_with<D: FrameDetector>(
         sim::dataset::pcds_on_disk(&points_dir, rigs, plan)
     };
     let on_disk: Option<super::OnDisk<'_>> = sc.output.points.then_some(&resume);
-    while !pipe.done() {
-        pipe.step(on_disk, &mut |f| h.frame(f))?;
-        let t = pipe.time();
-        let view = match &ego_vehicle {
-            Some(v) => pipe.source_mut().view(v)?,
-            None => None,
-        };
-        let mut decision = None;
-        if let (true, Some(v), Some(view)) = (acc_on, &ego_vehicle, &view) {
-            if h.acc.is_none() {
-                pipe.source_mut().take_control(v)?;
-                let id = pipe.store().id_of(v).expect("the ego is in the network");
-                let info = &pipe.store().track(id).expect("known id").info;
-                let mount = ego_agent.map(|a| a.mount).unwrap_or_default();
-                h.acc = Some(Acc::new(
-                    sc.control.acc.clone(),
-                    EgoShape { length: info.length, width: info.width, mount },
-                ));
+    let looped = (|| -> Result<(), LoopError> {
+        while !pipe.done() {
+            pipe.step(on_disk, &mut |f| h.frame(f))?;
+            let t = pipe.time();
+            let view = match &ego_vehicle {
+                Some(v) => pipe.source_mut().view(v)?,
+                None => None,
+            };
+            let mut decision = None;
+            if let (true, Some(v), Some(view)) = (acc_on, &ego_vehicle, &view) {
+                if h.acc.is_none() {
+                    pipe.source_mut().take_control(v)?;
+                    let id = pipe.store().id_of(v).expect("the ego is in the network");
+                    let info = &pipe.store().track(id).expect("known id").info;
+                    let mount = ego_agent.map(|a| a.mount).unwrap_or_default();
+                    h.acc = Some(Acc::new(
+                        sc.control.acc.clone(),
+                        EgoShape { length: info.length, width: info.width, mount },
+                    ));
+                }
+                let d = h.acc.as_ref().expect("made above").decide(t, dt, view);
+                pipe.source_mut().apply(&Command::Speed { vehicle: v.clone(), speed: d.speed })?;
+                decision = Some(d);
             }
-            let d = h.acc.as_ref().expect("made above").decide(t, dt, view);
-            pipe.source_mut().apply(&Command::Speed { vehicle: v.clone(), speed: d.speed })?;
-            decision = Some(d);
+            for (s, (started, held)) in sc.control.scripted.iter().zip(&mut scripted) {
+                if *started && (*held || !s.hold) {
+                    continue;
+                }
+                let present = pipe.source_mut().view(&s.vehicle)?.is_some();
+                if !*started && t + 1e-9 >= s.at && present {
+                    let c = Command::SlowDown {
+                        vehicle: s.vehicle.clone(),
+                        speed: s.speed,
+                        duration: s.duration,
+                    };
+                    pipe.source_mut().apply(&c)?;
+                    *started = true;
+                } else if *started && t + 1e-9 >= s.at + s.duration && present {
+                    let c = Command::Speed { vehicle: s.vehicle.clone(), speed: s.speed };
+                    pipe.source_mut().apply(&c)?;
+                    *held = true;
+                }
+            }
+            monitor.observe(pipe.store(), view.as_ref(), decision.as_ref());
+            bar.inc(1);
         }
-        for (s, (started, held)) in sc.control.scripted.iter().zip(&mut scripted) {
-            if *started && (*held || !s.hold) {
-                continue;
-            }
-            let present = pipe.source_mut().view(&s.vehicle)?.is_some();
-            if !*started && t + 1e-9 >= s.at && present {
-                let c = Command::SlowDown {
-                    vehicle: s.vehicle.clone(),
-                    speed: s.speed,
-                    duration: s.duration,
-                };
-                pipe.source_mut().apply(&c)?;
-                *started = true;
-            } else if *started && t + 1e-9 >= s.at + s.duration && present {
-                let c = Command::Speed { vehicle: s.vehicle.clone(), speed: s.speed };
-                pipe.source_mut().apply(&c)?;
-                *held = true;
-            }
-        }
-        monitor.observe(pipe.store(), view.as_ref(), decision.as_ref());
-        bar.inc(1);
-    }
-    pipe.finish(on_disk, &mut |f| h.frame(f))?;
+        pipe.finish(on_disk, &mut |f| h.frame(f))?;
+        Ok(())
+    })();
     bar.finish_and_clear();
+    if let Err(e) = looped {
+        // What was scored so far is kept.
+        let dets_path = out.join("detections.jsonl");
+        eval::write_detections(&dets_path, &h.scorer.detections)
+            .map_err(|source| LoopError::Io { path: dets_path, source })?;
+        let metrics = score(sc, &h.scorer.truth, &h.scorer.detections);
+        let mut json = serde_json::to_value(metrics.to_json()).expect("metrics serialise");
+        json["complete"] = serde_json::json!(false);
+        json["error"] = serde_json::json!(e.to_string());
+        let text = serde_json::to_string_pretty(&json).expect("json") + "\n";
+        write(out, "metrics.json", text.as_bytes())?;
+        return Err(e);
+    }
     let wall = started.elapsed().as_secs_f64();
     let traffic = pipe.recorder.summary(sc, started);
     let store = pipe.store();
@@ -246,6 +267,7 @@ pub fn run_with<D: FrameDetector>(
     json["latency"] = serde_json::json!(sc.communication.latency);
     json["scenario"] = serde_json::json!(sc.name);
     json["control"] = serde_json::json!(sc.control.ego);
+    json["complete"] = serde_json::json!(true);
     json["frames_per_second"] = serde_json::json!(speed.frames_per_second);
     json["realtime_factor"] = serde_json::json!(speed.realtime_factor);
     json["loop"] = serde_json::to_value(speed).expect("speed");

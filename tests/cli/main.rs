@@ -7,6 +7,7 @@ mod support;
 mod acc_loop;
 mod closed_loop;
 mod eval_cli;
+mod external_detector;
 mod lidar_generate;
 mod render;
 mod scenario_errors;

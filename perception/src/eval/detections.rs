@@ -61,37 +61,42 @@ pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> 
         let f: FrameDetections = parse_line(path, line_no, &line)?;
         let bad =
             |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
-        if f.boxes.len() != f.scores.len() {
-            return Err(bad(format!(
-                "{} boxes but {} scores: need one score per box",
-                f.boxes.len(),
-                f.scores.len()
-            )));
-        }
-        for (i, b) in f.boxes.iter().enumerate() {
-            let v: [f64; 7] = (*b).into();
-            if v.iter().any(|x| !x.is_finite()) || v[3..6].iter().any(|&s| s < 0.0) {
-                return Err(bad(format!(
-                    "boxes[{i}]: expected finite [x,y,z,l,w,h,yaw] with l, w, h >= 0"
-                )));
-            }
-        }
-        if !f.classes.is_empty() && f.classes.len() != f.boxes.len() {
-            return Err(bad(format!(
-                "{} boxes but {} classes: need one class per box, or no `classes`",
-                f.boxes.len(),
-                f.classes.len()
-            )));
-        }
-        if let Some(i) = f.scores.iter().position(|s| !(0.0..=1.0).contains(s)) {
-            return Err(bad(format!("scores[{i}] = {}: expected a score in [0, 1]", f.scores[i])));
-        }
+        check(&f).map_err(bad)?;
         if !seen.insert(f.frame) {
             return Err(bad(format!("frame {} appears twice", f.frame)));
         }
         frames.push(f);
     }
     Ok(frames)
+}
+
+/// What a detections line must satisfy: one score (in [0, 1]) per box, finite boxes with
+/// non-negative sizes, one class per box or none.
+pub fn check(f: &FrameDetections) -> Result<(), String> {
+    if f.boxes.len() != f.scores.len() {
+        return Err(format!(
+            "{} boxes but {} scores: need one score per box",
+            f.boxes.len(),
+            f.scores.len()
+        ));
+    }
+    for (i, b) in f.boxes.iter().enumerate() {
+        let v: [f64; 7] = (*b).into();
+        if v.iter().any(|x| !x.is_finite()) || v[3..6].iter().any(|&s| s < 0.0) {
+            return Err(format!("boxes[{i}]: expected finite [x,y,z,l,w,h,yaw] with l, w, h >= 0"));
+        }
+    }
+    if !f.classes.is_empty() && f.classes.len() != f.boxes.len() {
+        return Err(format!(
+            "{} boxes but {} classes: need one class per box, or no `classes`",
+            f.boxes.len(),
+            f.classes.len()
+        ));
+    }
+    if let Some(i) = f.scores.iter().position(|s| !(0.0..=1.0).contains(s)) {
+        return Err(format!("scores[{i}] = {}: expected a score in [0, 1]", f.scores[i]));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

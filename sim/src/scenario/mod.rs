@@ -295,6 +295,9 @@ pub enum ModelKind {
     SingleFrame,
     /// No detections at all: the blind lower bound of a closed-loop study.
     None,
+    /// A user's program (`perception.command`) speaking the JSON-lines protocol of the README
+    /// ("External detectors") on its stdin and stdout.
+    External,
 }
 
 /// The longest scenario accepted, seconds.
@@ -316,6 +319,20 @@ pub struct PerceptionSection {
     /// The learned model's weights (safetensors) with its config as `<same stem>.yaml` beside
     /// them; the shipped ones when absent.
     pub weights: Option<PathBuf>,
+    /// The external detector's command line (`model: external`): program and arguments; a
+    /// relative program path with a `/` resolves against the scenario's folder.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub command: Vec<String>,
+    /// Seconds the external detector may take for one frame.
+    #[serde(skip_serializing_if = "is_default_timeout")]
+    pub timeout: f64,
+}
+
+/// The external detector's default time per frame, seconds.
+pub const DEFAULT_EXTERNAL_TIMEOUT: f64 = 30.0;
+
+fn is_default_timeout(t: &f64) -> bool {
+    *t == DEFAULT_EXTERNAL_TIMEOUT
 }
 
 impl PerceptionSection {
@@ -335,6 +352,8 @@ impl Default for PerceptionSection {
             score_threshold: 0.5,
             classes: crate::trajectory::ClassGroup::Vehicle,
             weights: None,
+            command: Vec::new(),
+            timeout: DEFAULT_EXTERNAL_TIMEOUT,
         }
     }
 }
@@ -460,6 +479,18 @@ impl Scenario {
         }
         if let Some(b) = &self.world.buildings {
             check_file("world.buildings".into(), b)?;
+        }
+        if self.perception.model == ModelKind::External && self.perception.command.is_empty() {
+            return Err(self.invalid(
+                "perception.command",
+                "`model: external` needs the detector's command line, e.g. [python3, detector.py]",
+            ));
+        }
+        if !(self.perception.timeout.is_finite() && self.perception.timeout > 0.0) {
+            return Err(self.invalid(
+                "perception.timeout",
+                format!("expected seconds > 0, got {}", self.perception.timeout),
+            ));
         }
         if self.perception.model == ModelKind::SingleFrame {
             let w = self.perception.weights_file(self);
