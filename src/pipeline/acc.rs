@@ -41,6 +41,9 @@ pub struct Acc {
     pub lead: Option<Lead>,
     /// The ego's own speed at the newest frame (odometry: known to the ego).
     ego_speed_at_frame: f64,
+    frames: usize,
+    /// Whether the traffic source has handed the ego over.
+    pub in_control: bool,
 }
 
 /// What the controller decided for one step.
@@ -79,7 +82,12 @@ pub fn nearest_in_corridor(
 
 impl Acc {
     pub fn new(params: AccParams, shape: EgoShape) -> Acc {
-        Acc { params, shape, lead: None, ego_speed_at_frame: 0.0 }
+        Acc { params, shape, lead: None, ego_speed_at_frame: 0.0, frames: 0, in_control: false }
+    }
+
+    /// Whether any frame has been perceived yet.
+    pub fn perceived(&self) -> bool {
+        self.frames > 0
     }
 
     /// A new frame's detections (in the ego sensor frame at `t_aligned`); `ego_speed` is the
@@ -113,6 +121,7 @@ impl Acc {
             Lead { t: t_aligned, gap, speed }
         });
         self.ego_speed_at_frame = ego_speed;
+        self.frames += 1;
     }
 
     /// The speed to command for the next step of length `dt`, at time `now`.

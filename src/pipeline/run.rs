@@ -167,7 +167,6 @@ pub fn run_with<D: FrameDetector>(
             let mut decision = None;
             if let (true, Some(v), Some(view)) = (acc_on, &ego_vehicle, &view) {
                 if h.acc.is_none() {
-                    pipe.source_mut().take_control(v)?;
                     let id = pipe.store().id_of(v).expect("the ego is in the network");
                     let info = &pipe.store().track(id).expect("known id").info;
                     let mount = ego_agent.map(|a| a.mount).unwrap_or_default();
@@ -176,9 +175,19 @@ pub fn run_with<D: FrameDetector>(
                         EgoShape { length: info.length, width: info.width, mount },
                     ));
                 }
-                let d = h.acc.as_ref().expect("made above").decide(t, dt, view);
-                pipe.source_mut().apply(&Command::Speed { vehicle: v.clone(), speed: d.speed })?;
-                decision = Some(d);
+                let acc = h.acc.as_mut().expect("made above");
+                // The ACC drives from the first frame on (SUMO drives the warm-up, in which
+                // there is nothing perceived to act on).
+                if acc.perceived() {
+                    if !acc.in_control {
+                        pipe.source_mut().take_control(v)?;
+                        acc.in_control = true;
+                    }
+                    let d = acc.decide(t, dt, view);
+                    let c = Command::Speed { vehicle: v.clone(), speed: d.speed };
+                    pipe.source_mut().apply(&c)?;
+                    decision = Some(d);
+                }
             }
             for (s, (started, held)) in sc.control.scripted.iter().zip(&mut scripted) {
                 if *started && (*held || !s.hold) {
