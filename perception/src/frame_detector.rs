@@ -6,7 +6,7 @@
 use crate::detector::inference::TrainedDetector;
 use crate::detector::training::DetectorError;
 use crate::eval::FrameDetections;
-use sim::frames::FrameRecord;
+use sim::frames::{FrameId, FrameRecord};
 use sim::lidar::scan::Point;
 use sim::scenario::ModelKind;
 use sim::trajectory::TrajectoryStore;
@@ -30,9 +30,11 @@ pub enum DetectError {
     #[error(transparent)]
     Model(#[from] DetectorError),
     #[error("frame {frame}: the sensor pose of agent `{agent}`: {source}")]
-    Pose { frame: i64, agent: String, source: sim::trajectory::TrajectoryError },
+    Pose { frame: FrameId, agent: String, source: sim::trajectory::TrajectoryError },
     #[error("frame {frame}: {message}")]
-    Frame { frame: i64, message: String },
+    Frame { frame: FrameId, message: String },
+    #[error("{0}")]
+    Start(String),
 }
 
 pub trait FrameDetector {
@@ -97,10 +99,7 @@ impl FrameDetector for TrainedDetector {
             .detector
             .detect(&points, &self.config.inference.nms())
             .map_err(DetectorError::from)?;
-        let id = u64::try_from(frame.record.frame).map_err(|_| DetectError::Frame {
-            frame: frame.record.frame,
-            message: "frames are numbered from 0".into(),
-        })?;
+        let id = frame.record.frame;
         Ok(FrameDetections::new(
             id,
             found.iter().map(|d| d.0).collect(),

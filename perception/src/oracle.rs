@@ -41,7 +41,7 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
         }
     }
     let scores = vec![1.0; boxes.len()];
-    FrameDetections { frame: frame.frame as u64, boxes, scores, classes }
+    FrameDetections { frame: frame.frame, boxes, scores, classes }
 }
 
 /// The observation the fused label takes: the ego's if it hit the object, else the cooperator

@@ -17,6 +17,7 @@ for scenario in intersection t-junction; do
         # A blind ego does not depend on latency.
         [ "$model" = none ] && [ "$latency" != 0.0 ] && continue
         dir=$out/$scenario/seed$seed/$model/lat$latency
+        mkdir -p "$(dirname "$dir")"
         if grep -q '"complete": true' "$dir/metrics.json" 2>/dev/null; then continue; fi
         "$bin" run "$repo/scenarios/$scenario.yaml" --out "$dir" --quiet \
           --set control.ego=acc --set seed="$seed" --set perception.model="$model" \

@@ -5,6 +5,7 @@
 //! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
 //! - `trajectory`: the trajectory store and the one pose interpolation rule.
 //! - `geometry`: boxes, poses, angle wrapping.
+//! - `jsonl`: JSON lines (the one reader and writer of every `.jsonl` file).
 //! - `isa`: the instruction set of both crates' hand-written kernels, chosen once per process.
 //! - `world`: static geometry (ground, buildings as blocks or extruded polygon outlines, poles)
 //!   and object shapes (meshes indexed by the planes that cut them, boxes).
@@ -20,6 +21,7 @@ pub mod export;
 pub mod frames;
 pub mod geometry;
 pub mod isa;
+pub mod jsonl;
 pub mod lidar;
 pub mod python_env;
 pub mod render;

@@ -69,9 +69,8 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     };
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let metrics_path = out.join("metrics.json");
-    let mut text = serde_json::to_string_pretty(&metrics.to_json())?;
-    text.push('\n');
-    sim::export::atomic_write(&metrics_path, text.as_bytes())
+    metrics
+        .write_json(&metrics_path, &[])
         .with_context(|| format!("writing {}", metrics_path.display()))?;
     let plot_path = out.join("pr_curve.png");
     let png = eval::plot::pr_plot_png(&metrics)?;

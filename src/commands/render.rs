@@ -3,6 +3,7 @@
 use super::BadInput;
 use anyhow::Context;
 use sim::dataset::render::SavedDataset;
+use sim::frames::FrameId;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
@@ -31,14 +32,14 @@ pub struct Args {
 }
 
 /// Frame numbers from `spec` (`all`, numbers, `a-b` ranges, comma-separated).
-fn parse_frames(spec: &str, have: &BTreeSet<i64>) -> Result<BTreeSet<i64>, String> {
+fn parse_frames(spec: &str, have: &BTreeSet<FrameId>) -> Result<BTreeSet<FrameId>, String> {
     if spec.trim() == "all" {
         return Ok(have.clone());
     }
     let mut out = BTreeSet::new();
     for part in spec.split(',').map(str::trim) {
         let num = |s: &str| {
-            s.trim().parse::<i64>().map_err(|_| format!("--frames `{spec}`: `{s}` is not a frame number (expected e.g. 12, 3,8, 10-20 or all)"))
+            s.trim().parse::<FrameId>().map_err(|_| format!("--frames `{spec}`: `{s}` is not a frame number (expected e.g. 12, 3,8, 10-20 or all)"))
         };
         match part.split_once('-') {
             Some((a, b)) => {
@@ -65,7 +66,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         .into());
     }
     let data = SavedDataset::open(&a.data).map_err(|e| BadInput(e.to_string()))?;
-    let have: BTreeSet<i64> = data.frames.iter().map(|f| f.frame).collect();
+    let have: BTreeSet<FrameId> = data.frames.iter().map(|f| f.frame).collect();
     let (Some(first), Some(last)) = (have.first(), have.last()) else {
         return Err(BadInput(format!("{}: no frames in frames.jsonl", a.data.display())).into());
     };
@@ -109,7 +110,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     for f in data.frames.iter().filter(|f| wanted.contains(&f.frame)) {
         let dets = detections.as_ref().map(|d| {
             d.iter()
-                .filter(|fd| fd.frame as i64 == f.frame)
+                .filter(|fd| fd.frame == f.frame)
                 .flat_map(|fd| fd.boxes.iter().zip(&fd.scores))
                 .filter(|(_, s)| **s > a.score_threshold)
                 .map(|(b, _)| b.from_frame(&f.ego_pose_aligned))
@@ -137,7 +138,7 @@ mod tests {
 
     #[test]
     fn frame_lists_ranges_and_all() {
-        let have: BTreeSet<i64> = [30, 31, 32, 40].into();
+        let have: BTreeSet<FrameId> = [30, 31, 32, 40].into();
         assert_eq!(parse_frames("all", &have).unwrap(), have);
         assert_eq!(parse_frames("31", &have).unwrap(), [31].into());
         assert_eq!(parse_frames("30-35, 40", &have).unwrap(), [30, 31, 32, 40].into());

@@ -37,7 +37,7 @@ struct Io {
 impl External {
     /// Start `command` (program and arguments; a program path with a `/` relative to `base`).
     pub fn start(command: &[String], base: &Path, timeout: f64) -> Result<External, DetectError> {
-        let err = |message: String| DetectError::Frame { frame: -1, message };
+        let err = DetectError::Start;
         let (program, args) = command.split_first().ok_or_else(|| err("empty command".into()))?;
         let program = if program.contains('/') && Path::new(program).is_relative() {
             base.join(program)
@@ -140,7 +140,7 @@ impl FrameDetector for External {
             .map_err(|e| err(format!("reply `{short}` is not a detections line: {e}")))?;
         perception::eval::detections::check(&dets)
             .map_err(|m| err(format!("reply `{short}`: {m}")))?;
-        if i64::try_from(dets.frame) != Ok(id) {
+        if dets.frame != id {
             return Err(err(format!("replied for frame {} instead", dets.frame)));
         }
         // This frame's point clouds are no longer needed.

@@ -82,6 +82,7 @@ pub struct Pipeline<'s> {
     rigs: Vec<SensorRig>,
     placed: Vec<bool>,
     ego: Option<usize>,
+    /// The ego revolution of the next frame to assemble.
     next_frame: Option<i64>,
     steps: usize,
     spare: Vec<Vec<Point>>,

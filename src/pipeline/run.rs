@@ -13,6 +13,7 @@ use super::{Frame, LoopError, Pipeline};
 use perception::detector::inference::TrainedDetector;
 use perception::eval::{self, EvalConfig, EvalRange, FrameDetections, Metrics};
 use perception::frame_detector::{FrameDetector, Oracle};
+use serde_json::json;
 use sim::dataset::Options;
 use sim::scenario::{EgoControl, ModelKind, Scenario};
 use sim::traffic::{Command, RunSummary, TrafficSource};
@@ -221,11 +222,9 @@ pub fn run_with<D: FrameDetector>(
         eval::write_detections(&dets_path, &h.scorer.detections)
             .map_err(|source| LoopError::Io { path: dets_path, source })?;
         let metrics = score(sc, &h.scorer.truth, &h.scorer.detections);
-        let mut json = serde_json::to_value(metrics.to_json()).expect("metrics serialise");
-        json["complete"] = serde_json::json!(false);
-        json["error"] = serde_json::json!(e.to_string());
-        let text = serde_json::to_string_pretty(&json).expect("json") + "\n";
-        write(out, "metrics.json", text.as_bytes())?;
+        let extra = [("complete", json!(false)), ("error", json!(e.to_string()))];
+        let path = out.join("metrics.json");
+        metrics.write_json(&path, &extra).map_err(|source| LoopError::Io { path, source })?;
         return Err(e);
     }
     let wall = started.elapsed().as_secs_f64();
@@ -237,9 +236,7 @@ pub fn run_with<D: FrameDetector>(
         "summary.json",
         serde_json::to_string_pretty(&traffic).expect("summary").as_bytes(),
     )?;
-    let events: String =
-        store.events.iter().map(|e| serde_json::to_string(e).expect("event") + "\n").collect();
-    write(out, "events.jsonl", events.as_bytes())?;
+    write(out, "events.jsonl", sim::jsonl::to_string(&store.events).as_bytes())?;
     let frames = pipe.frames;
     let speed = LoopSpeed {
         wall_seconds: wall,
@@ -271,23 +268,21 @@ pub fn run_with<D: FrameDetector>(
     eval::write_detections(&dets_path, &scorer.detections)
         .map_err(|source| LoopError::Io { path: dets_path, source })?;
     let metrics = score(sc, &scorer.truth, &scorer.detections);
-    let mut json = serde_json::to_value(metrics.to_json()).expect("metrics serialise");
-    json["model"] = serde_json::json!(sc.perception.model);
-    json["latency"] = serde_json::json!(sc.communication.latency);
-    json["scenario"] = serde_json::json!(sc.name);
-    json["control"] = serde_json::json!(sc.control.ego);
-    json["complete"] = serde_json::json!(true);
-    json["frames_per_second"] = serde_json::json!(speed.frames_per_second);
-    json["realtime_factor"] = serde_json::json!(speed.realtime_factor);
-    json["loop"] = serde_json::to_value(speed).expect("speed");
+    let mut extra = vec![
+        ("model", json!(sc.perception.model)),
+        ("latency", json!(sc.communication.latency)),
+        ("scenario", json!(sc.name)),
+        ("control", json!(sc.control.ego)),
+        ("complete", json!(true)),
+        ("frames_per_second", json!(speed.frames_per_second)),
+        ("realtime_factor", json!(speed.realtime_factor)),
+        ("loop", serde_json::to_value(speed).expect("speed")),
+    ];
     if let Some(s) = &safety {
-        json["safety"] = serde_json::to_value(s).expect("safety");
+        extra.push(("safety", serde_json::to_value(s).expect("safety")));
     }
-    write(
-        out,
-        "metrics.json",
-        (serde_json::to_string_pretty(&json).expect("json") + "\n").as_bytes(),
-    )?;
+    let path = out.join("metrics.json");
+    metrics.write_json(&path, &extra).map_err(|source| LoopError::Io { path, source })?;
     let png = eval::plot::pr_plot_png(&metrics).map_err(|e| LoopError::Plot(e.to_string()))?;
     write(out, "pr_curve.png", &png)?;
     if let Some(png) = busiest.render(store)? {

@@ -71,11 +71,11 @@ fn held_out_detections_rescore_with_eval() {
     assert!(first > 0, "the busy dataset starts after its warm-up");
 
     let dets = std::fs::read_to_string(out.join("detections.jsonl")).unwrap();
-    let numbers: Vec<i64> = dets
+    let numbers: Vec<u64> = dets
         .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["frame"].as_i64().unwrap())
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["frame"].as_u64().unwrap())
         .collect();
-    let want: Vec<i64> = sim::export::read_frames(&data).unwrap().iter().map(|r| r.frame).collect();
+    let want: Vec<u64> = sim::export::read_frames(&data).unwrap().iter().map(|r| r.frame).collect();
     assert_eq!(numbers, want);
 
     let rescored = dir.path().join("eval");

@@ -71,7 +71,7 @@ impl TrainedDetector {
             .map(|i| {
                 let sample = ds.load(i)?;
                 let found = self.detector.detect(&sample.points, &nms)?;
-                let frame = u64::try_from(ds.origin(i).1).expect("frames are numbered from 0");
+                let frame = ds.origin(i).1;
                 Ok(FrameDetections::new(
                     frame,
                     found.iter().map(|d| d.0).collect(),

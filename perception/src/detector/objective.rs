@@ -76,7 +76,7 @@ impl Frames {
             Frames::Synthetic(s) => (0, (s.train_scenes + i) as u64),
             Frames::Generated { val, .. } => {
                 let (folder, frame) = val.origin(i);
-                (folder, u64::try_from(frame).expect("generated frames are numbered from 0"))
+                (folder, frame)
             }
         }
     }

@@ -118,8 +118,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let metrics =
         score(&gts, &dets, &nms, EvalRange { min: [g[0], g[1], g[2]], max: [g[3], g[4], g[5]] });
     let metrics_path = opts.out.join("metrics.json");
-    let json = serde_json::to_vec_pretty(&metrics.to_json()).expect("metrics serialise");
-    atomic_write(&metrics_path, &json).map_err(io(&metrics_path))?;
+    metrics.write_json(&metrics_path, &[]).map_err(io(&metrics_path))?;
 
     Ok(TrainReport {
         resumed_from,

@@ -2,7 +2,7 @@
 //! Only the fields scoring needs are read; unknown fields are ignored, so the reader does not
 //! follow every change of the simulator's frame record.
 
-use super::error::{parse_line, read_lines, InputError};
+use super::error::InputError;
 use serde::Deserialize;
 use sim::geometry::Box3;
 use sim::trajectory::ObjectClass;
@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 /// One frame's scored objects (the ego's carrier excluded).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GtFrame {
-    pub frame: u64,
+    pub frame: sim::frames::FrameId,
     pub objects: Vec<GtObject>,
 }
 
@@ -50,40 +50,11 @@ impl std::str::FromStr for Truth {
     }
 }
 
-#[derive(Deserialize)]
-struct FrameLine {
-    frame: u64,
-    #[serde(default)]
-    ego: String,
-    ego_pose_aligned: Option<sim::geometry::Pose>,
-    objects: Vec<ObjectLine>,
-}
-
-#[derive(Deserialize)]
-struct ObjectLine {
-    box_aligned_ego: Box3,
-    velocity: [f64; 2],
-    class: ObjectClass,
-    #[serde(default)]
-    is_ego: bool,
-    #[serde(default)]
-    observed: Vec<ObservedLine>,
-}
-
-#[derive(Deserialize)]
-struct ObservedLine {
-    agent: String,
-    #[serde(rename = "box")]
-    bbox: Box3,
-    velocity: [f64; 2],
-    num_points: usize,
-}
-
 /// The aligned truth of one frame record held in memory (the online loop's scorer): the same
 /// objects `load_ground_truth` reads from its line.
 pub fn gt_frame(record: &sim::frames::FrameRecord) -> GtFrame {
     GtFrame {
-        frame: u64::try_from(record.frame).unwrap_or(0),
+        frame: record.frame,
         objects: record
             .objects
             .iter()
@@ -120,19 +91,19 @@ pub fn load_ground_truth(data: &Path) -> Result<Vec<GtFrame>, InputError> {
     load_truth(data, Truth::Aligned)
 }
 
-/// All frames of `frames.jsonl`, with `truth`'s boxes.
+/// All frames of `frames.jsonl`, with `truth`'s boxes (read by the one frames.jsonl reader,
+/// `sim::frames::read_frames`).
 pub fn load_truth(data: &Path, truth: Truth) -> Result<Vec<GtFrame>, InputError> {
     let path = frames_file(data)?;
     let mut seen = BTreeSet::new();
     let mut frames = Vec::new();
-    for (line_no, line) in read_lines(&path)? {
-        let parsed: FrameLine = parse_line(&path, line_no, &line)?;
+    for (line_no, rec) in sim::frames::read_frames(&path)? {
         let bad = |message: String| InputError::Line { path: path.clone(), line: line_no, message };
-        if !seen.insert(parsed.frame) {
-            return Err(bad(format!("frame {} appears twice", parsed.frame)));
+        if !seen.insert(rec.frame) {
+            return Err(bad(format!("frame {} appears twice", rec.frame)));
         }
         let mut objects = Vec::new();
-        for (i, o) in parsed.objects.into_iter().filter(|o| !o.is_ego).enumerate() {
+        for (i, o) in rec.objects.iter().filter(|o| !o.is_ego).enumerate() {
             let b: [f64; 7] = o.box_aligned_ego.into();
             if b.iter().chain(&o.velocity).any(|v| !v.is_finite())
                 || b[3..6].iter().any(|&s| s < 0.0)
@@ -148,13 +119,10 @@ pub fn load_truth(data: &Path, truth: Truth) -> Result<Vec<GtFrame>, InputError>
                     class: o.class,
                 }),
                 Truth::Observed => {
-                    let Some(pose) = &parsed.ego_pose_aligned else {
-                        return Err(bad("observed truth needs `ego_pose_aligned`".into()));
-                    };
-                    let seen = o.observed.iter().find(|ob| ob.agent == parsed.ego);
+                    let seen = o.observed.iter().find(|ob| ob.agent == rec.ego);
                     if let Some(ob) = seen.filter(|ob| ob.num_points > 0) {
                         objects.push(GtObject {
-                            bbox: ob.bbox.in_frame(pose),
+                            bbox: ob.bbox.in_frame(&rec.ego_pose_aligned),
                             speed: ob.velocity[0].hypot(ob.velocity[1]),
                             class: o.class,
                         });
@@ -162,7 +130,7 @@ pub fn load_truth(data: &Path, truth: Truth) -> Result<Vec<GtFrame>, InputError>
                 }
             }
         }
-        frames.push(GtFrame { frame: parsed.frame, objects });
+        frames.push(GtFrame { frame: rec.frame, objects });
     }
     Ok(frames)
 }
@@ -172,11 +140,12 @@ mod tests {
     use super::*;
 
     const LINE: &str = r#"{"frame": 3, "t_aligned": 0.4, "aligned": "scan_end", "ego": "cav0", "agents": [],
+        "ego_pose_aligned": [0, 0, 2, 0, 0, 0],
         "objects": [
           {"id": 1, "name": "ego", "class": "car", "is_ego": true, "box_aligned": [0,0,0,4,2,1.5,0],
-           "box_aligned_ego": [0,0,-1,4,2,1.5,0], "velocity": [10, 0], "observed": []},
-          {"id": 2, "name": "v2", "class": "car", "box_aligned": [9,0,0,4,2,1.5,0],
-           "box_aligned_ego": [9,1,-1,4.5,1.8,1.5,0.1], "velocity": [3, 4], "observed": []}]}"#;
+           "box_aligned_ego": [0,0,-1,4,2,1.5,0], "velocity": [10, 0], "velocity_ego": [10, 0], "observed": []},
+          {"id": 2, "name": "v2", "class": "car", "is_ego": false, "box_aligned": [9,0,0,4,2,1.5,0],
+           "box_aligned_ego": [9,1,-1,4.5,1.8,1.5,0.1], "velocity": [3, 4], "velocity_ego": [3, 4], "observed": []}]}"#;
 
     #[test]
     fn reads_scored_objects_and_skips_the_ego_carrier() {
@@ -196,15 +165,22 @@ mod tests {
     fn observed_truth_is_the_egos_observations_in_the_aligned_ego_frame() {
         // The ego at (10, 0) facing +y saw car 2 (at world (10, 9), yaw pi/2) with 40 points,
         // car 3 only through another agent, car 4 with no point.
-        let line = r#"{"frame": 5, "ego": "cav0", "ego_pose_aligned": [10, 0, 2, 0, 0, 1.5707963267948966],
+        let line = r#"{"frame": 5, "t_aligned": 0.5, "aligned": "scan_end", "agents": [], "ego": "cav0",
+            "ego_pose_aligned": [10, 0, 2, 0, 0, 1.5707963267948966],
             "objects": [
-              {"id": 2, "class": "car", "box_aligned_ego": [9.5,0,-1,4,2,1.5,0], "velocity": [0, 5],
+              {"id": 2, "name": "a", "class": "car", "is_ego": false, "box_aligned": [10,9,0.75,4,2,1.5,0],
+               "box_aligned_ego": [9.5,0,-1,4,2,1.5,0], "velocity": [0, 5], "velocity_ego": [5, 0],
                "observed": [{"agent": "cav0", "box": [10,9,0.75,4,2,1.5,1.5707963267948966],
+                             "box_sensor": [0,0,0,4,2,1.5,0], "time": 0.45,
                              "velocity": [0, 5], "num_points": 40}]},
-              {"id": 3, "class": "car", "box_aligned_ego": [3,3,-1,4,2,1.5,0], "velocity": [0, 0],
-               "observed": [{"agent": "rsu", "box": [7,3,0.75,4,2,1.5,0], "velocity": [0, 0], "num_points": 9}]},
-              {"id": 4, "class": "bus", "box_aligned_ego": [20,0,-1,9,2.5,3,0], "velocity": [0, 0],
-               "observed": [{"agent": "cav0", "box": [10,20,1.5,9,2.5,3,0], "velocity": [0, 0], "num_points": 0}]}]}"#;
+              {"id": 3, "name": "b", "class": "car", "is_ego": false, "box_aligned": [7,3,0.75,4,2,1.5,0],
+               "box_aligned_ego": [3,3,-1,4,2,1.5,0], "velocity": [0, 0], "velocity_ego": [0, 0],
+               "observed": [{"agent": "rsu", "box": [7,3,0.75,4,2,1.5,0], "box_sensor": [0,0,0,4,2,1.5,0],
+                             "time": 0.45, "velocity": [0, 0], "num_points": 9}]},
+              {"id": 4, "name": "c", "class": "bus", "is_ego": false, "box_aligned": [10,20,1.5,9,2.5,3,0],
+               "box_aligned_ego": [20,0,-1,9,2.5,3,0], "velocity": [0, 0], "velocity_ego": [0, 0],
+               "observed": [{"agent": "cav0", "box": [10,20,1.5,9,2.5,3,0], "box_sensor": [0,0,0,4,2,1.5,0],
+                             "time": 0.45, "velocity": [0, 0], "num_points": 0}]}]}"#;
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("frames.jsonl"), line.replace('\n', "") + "\n").unwrap();
         let aligned = load_truth(dir.path(), Truth::Aligned).unwrap();

@@ -4,7 +4,7 @@
 //! names) from a model that predicts them. A frame evaluated with nothing detected is still
 //! listed, with empty lists.
 
-use super::error::{parse_line, read_lines, InputError};
+use super::error::InputError;
 use serde::{Deserialize, Serialize};
 use sim::geometry::Box3;
 use sim::trajectory::ObjectClass;
@@ -14,7 +14,7 @@ use std::path::Path;
 /// One frame's detections, `boxes[i]` scored `scores[i]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameDetections {
-    pub frame: u64,
+    pub frame: sim::frames::FrameId,
     pub boxes: Vec<Box3>,
     pub scores: Vec<f64>,
     /// One class per box, or empty for a class-agnostic detector (its boxes count in every
@@ -25,7 +25,7 @@ pub struct FrameDetections {
 
 impl FrameDetections {
     /// Class-agnostic detections.
-    pub fn new(frame: u64, boxes: Vec<Box3>, scores: Vec<f64>) -> FrameDetections {
+    pub fn new(frame: sim::frames::FrameId, boxes: Vec<Box3>, scores: Vec<f64>) -> FrameDetections {
         FrameDetections { frame, boxes, scores, classes: Vec::new() }
     }
 
@@ -37,19 +37,12 @@ impl FrameDetections {
 
 /// The file's text: one compact JSON object per line, in the given order.
 pub fn detections_jsonl(frames: &[FrameDetections]) -> String {
-    let mut out = String::new();
-    for f in frames {
-        out.push_str(
-            &serde_json::to_string(f).expect("detections serialise: plain numbers and lists"),
-        );
-        out.push('\n');
-    }
-    out
+    sim::jsonl::to_string(frames)
 }
 
 /// Write `detections.jsonl` atomically.
 pub fn write_detections(path: &Path, frames: &[FrameDetections]) -> std::io::Result<()> {
-    sim::export::atomic_write(path, detections_jsonl(frames).as_bytes())
+    sim::jsonl::write(path, frames)
 }
 
 /// Read and validate a detections file: one score per box, finite numbers, sizes >= 0, scores
@@ -57,8 +50,7 @@ pub fn write_detections(path: &Path, frames: &[FrameDetections]) -> std::io::Res
 pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> {
     let mut seen = BTreeSet::new();
     let mut frames = Vec::new();
-    for (line_no, line) in read_lines(path)? {
-        let f: FrameDetections = parse_line(path, line_no, &line)?;
+    for (line_no, f) in sim::jsonl::read::<FrameDetections>(path)? {
         let bad =
             |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
         check(&f).map_err(bad)?;

@@ -321,6 +321,22 @@ impl Metrics {
         self.thresholds.iter().find(|t| t.iou == iou).and_then(|t| t.ap)
     }
 
+    /// The one `metrics.json` writer (`tacood run`, `eval`, `train`): `to_json` plus the
+    /// caller's `extra` keys (model, latency, the loop's speed, ...), pretty, newline-ended,
+    /// written atomically.
+    pub fn write_json(
+        &self,
+        path: &std::path::Path,
+        extra: &[(&str, Value)],
+    ) -> std::io::Result<()> {
+        let mut json = self.to_json();
+        for (k, v) in extra {
+            json[*k] = v.clone();
+        }
+        let text = serde_json::to_string_pretty(&json).expect("metrics serialise") + "\n";
+        sim::export::atomic_write(path, text.as_bytes())
+    }
+
     /// The `metrics.json` object. Undefined values (no ground truth, no TP) are null.
     pub fn to_json(&self) -> Value {
         let mut m = Map::new();

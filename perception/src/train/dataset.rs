@@ -8,6 +8,7 @@
 
 use crate::eval::GtObject;
 use crate::heads::targets::LabeledBox;
+use sim::frames::FrameId;
 use sim::frames::FrameRecord;
 use sim::trajectory::{ClassGroup, TrajectoryError, TrajectoryStore};
 use std::path::{Path, PathBuf};
@@ -21,11 +22,11 @@ pub enum DatasetError {
     #[error("{path}: {message}")]
     Pcd { path: PathBuf, message: String },
     #[error("{path} frame {frame}: the ego `{ego}` is not among the frame's agents")]
-    NoEgo { path: PathBuf, frame: i64, ego: String },
+    NoEgo { path: PathBuf, frame: FrameId, ego: String },
     #[error("{0}: no frames (expected a scenario folder holding a non-empty frames.jsonl)")]
     Empty(PathBuf),
     #[error("{path} frame {frame}: cannot pose the ego sensor at a point's time: {source}")]
-    Pose { path: PathBuf, frame: i64, source: TrajectoryError },
+    Pose { path: PathBuf, frame: FrameId, source: TrajectoryError },
 }
 
 /// One sample, all in the ego sensor frame at `t_aligned`: points `[x, y, z, intensity]`
@@ -125,7 +126,7 @@ impl FrameDataset {
 
     /// Where sample `index` comes from: its folder (an index into the folders the dataset was
     /// opened with) and its frame number there (`frames.jsonl`'s `frame`).
-    pub fn origin(&self, index: usize) -> (usize, i64) {
+    pub fn origin(&self, index: usize) -> (usize, FrameId) {
         let (dir, rec) = &self.frames[self.samples[index].0];
         (*dir, rec.frame)
     }

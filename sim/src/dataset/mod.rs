@@ -237,8 +237,7 @@ impl DiskWriter {
         if self.opts.render {
             render_frame(&s.dir, record, rigs, plan, &scans.clouds, store)?;
         }
-        self.lines.push_str(&serde_json::to_string(record).expect("frame record serialises"));
-        self.lines.push('\n');
+        self.lines.push_str(&crate::jsonl::to_string([record]));
         s.frames += 1;
         Ok(())
     }

@@ -55,6 +55,8 @@ pub enum ExportError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
+    #[error(transparent)]
+    Frames(#[from] crate::jsonl::JsonlError),
 }
 
 impl ExportError {
@@ -65,18 +67,7 @@ impl ExportError {
 
 /// Every frame record of a native scenario folder (or of a frames.jsonl file itself).
 pub fn read_frames(data: &Path) -> Result<Vec<FrameRecord>, ExportError> {
-    let path = if data.is_dir() { data.join("frames.jsonl") } else { data.to_path_buf() };
-    let text = std::fs::read_to_string(&path).map_err(|e| ExportError::io(&path, e))?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| ExportError::Format {
-                path: path.clone(),
-                message: format!("line {}: {e}", i + 1),
-            })
-        })
-        .collect()
+    Ok(crate::frames::read_frames(data)?.into_iter().map(|(_, f)| f).collect())
 }
 
 #[cfg(test)]

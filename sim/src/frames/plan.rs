@@ -18,7 +18,7 @@ pub struct Contribution {
 #[derive(Debug, Clone, PartialEq)]
 pub struct FramePlan {
     /// The ego's revolution index.
-    pub frame: i64,
+    pub frame: super::FrameId,
     pub t_aligned: f64,
     pub aligned: Aligned,
     /// The ego first, then cooperators in scenario order.
@@ -95,5 +95,6 @@ pub fn plan_frame(
             contributions.push(Contribution { rig: i, revolution: kc, latency });
         }
     }
-    Ok(Some(FramePlan { frame: k, t_aligned, aligned: sc.ground_truth.aligned, contributions }))
+    let frame = super::FrameId::try_from(k).expect("frames start at or after t = 0");
+    Ok(Some(FramePlan { frame, t_aligned, aligned: sc.ground_truth.aligned, contributions }))
 }

@@ -62,7 +62,7 @@ pub struct ObjectRecord {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameRecord {
-    pub frame: i64,
+    pub frame: super::FrameId,
     pub t_aligned: f64,
     pub aligned: Aligned,
     pub ego: String,
@@ -103,7 +103,7 @@ impl ScanStats {
     }
 }
 
-pub fn pcd_path(agent: &str, frame: i64) -> String {
+pub fn pcd_path(agent: &str, frame: super::FrameId) -> String {
     format!("{agent}/{frame:06}.pcd")
 }
 

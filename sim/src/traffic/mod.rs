@@ -4,6 +4,7 @@
 
 pub mod convert;
 pub mod demand;
+#[cfg(feature = "sumo")]
 pub mod sumo;
 
 use crate::scenario::Scenario;
@@ -224,6 +225,7 @@ pub fn work_folder(
 }
 
 /// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
+#[cfg(feature = "sumo")]
 /// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None, removed
 /// on every exit path).
 pub fn simulate(
