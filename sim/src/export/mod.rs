@@ -1,11 +1,12 @@
 //! Files written from the simulation: the atomic write every writer uses, `trajectories.csv`
 //! (written and read back in `trajectories`),
 //! and the compatibility exports of a native dataset (`opv2v`, `cosense3d`, through the one
-//! CARLA frame conversion in `carla`).
+//! CARLA frame conversion in `carla`, every agent in every frame by `roster`).
 
 pub mod carla;
 pub mod cosense3d;
 pub mod opv2v;
+pub mod roster;
 #[cfg(test)]
 mod tests;
 mod trajectories;

@@ -3,6 +3,7 @@
 
 mod support;
 
+mod export_loaders;
 mod isa_cap;
 mod lidar_buildings;
 mod lidar_crosscheck;

@@ -15,7 +15,7 @@ fn scenario(name: &str, overrides: &[&str]) -> Scenario {
     Scenario::load(&file, &o).expect("shipped scenario loads")
 }
 
-fn lock() -> std::sync::MutexGuard<'static, ()> {
+pub(crate) fn lock() -> std::sync::MutexGuard<'static, ()> {
     SUMO.lock().unwrap_or_else(|e| e.into_inner())
 }
 
