@@ -119,7 +119,6 @@ def check_opencood(out, scenario, frames, st):
     from opencood.data_utils.datasets import GT_RANGE
     from opencood.hypes_yaml.yaml_utils import load_yaml
     from opencood.utils import box_utils
-    from opencood.utils.transformation_utils import x1_to_x2
 
     root = os.path.join(out, "opv2v", "train")
     params = {"data_augment": [], "root_dir": root, "validate_dir": root,
@@ -186,18 +185,37 @@ def check_opencood(out, scenario, frames, st):
         # Every other agent's cloud: its native points, or none where it did not contribute.
         for c, d in data.items():
             y = load_yaml(ds.scenario_database[scen_index][c][key]["yaml"])
+            if not y["contributes"]:
+                # Not in the native frame: an empty cloud (OpenCOOD's COM_RANGE decides).
+                assert d["lidar_np"].shape[0] == 0, d["lidar_np"].shape
+                st.add("opencood empty clouds (non-contributing agents)")
+                continue
             a = [a for a in f["agents"] if pose_match(a, y)]
-            expect = len(read_native_pcd(os.path.join(out, "train", scenario, a[0]["pcd"]))) if y["contributes"] else 0
-            if d["lidar_np"].shape[0] != expect:
+            assert len(a) == 1, (c, key)
+            if d["lidar_np"].shape[0] != len(read_native_pcd(os.path.join(out, "train", scenario, a[0]["pcd"]))):
                 st.add("opencood cloud size mismatches")
-            # x1_to_x2 from this agent to the ego: what OpenCOOD fuses with.
-            t = x1_to_x2(y["lidar_pose"], ego_pose)
-            st.max("opencood transform det error", abs(np.linalg.det(t[:3, :3]) - 1))
+            # reform_param's x1_to_x2 (this agent's LiDAR to the ego's), against our poses.
+            p = e if d["ego"] else a[0]["sensor_pose_end"]
+            mine = MIRROR @ np.linalg.inv(pose_matrix(e)) @ pose_matrix(p) @ MIRROR
+            st.max("opencood transformation_matrix diff", np.abs(d["params"]["transformation_matrix"] - mine).max())
         st.add("opencood samples loaded")
 
 
+MIRROR = np.diag([1.0, -1.0, 1.0, 1.0])
+
+
+def pose_matrix(p):
+    """Our pose [x, y, z, roll, pitch, yaw] as a 4x4 matrix, R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    (cr, sr), (cp, sp), (cy, sy) = [(math.cos(v), math.sin(v)) for v in p[3:6]]
+    m = np.eye(4)
+    m[:3, :3] = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array(
+        [[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]]) @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    m[:3, 3] = p[:3]
+    return m
+
+
 def pose_match(agent, yaml):
-    p = agent["sensor_pose_end"]
+    p = agent["sensor_pose_end"]  # the ego's is at t_aligned: equal under scan_end
     return abs(p[0] - yaml["lidar_pose"][0]) < 1e-9 and abs(-p[1] - yaml["lidar_pose"][1]) < 1e-9
 
 

@@ -21,8 +21,9 @@
 //! - The point clouds are binary PCD `x y z intensity timestamp` (F4 F4 F4 F4 F8), sensor frame,
 //!   `timestamp` each point's absolute firing time (s): the loader's per-point `time`.
 //! - Every agent is listed in every frame (see `roster`): their sequence loader keeps a
-//!   sequence's first-frame agents for the whole sequence. A non-contributing agent has an empty
-//!   cloud and `contributes: false`; their `com_range` decides whether it is used.
+//!   sequence's first-frame agents for the whole sequence. A non-contributing agent has
+//!   `contributes: false` and an empty cloud, an empty `<frame>.bin` (their PCD reader refuses
+//!   zero points, their `.bin` branch yields none); their `com_range` decides whether it is used.
 //! - A frame with no vehicle is left out: the loader indexes `global_bbox_time[0]` and the
 //!   columns of `bbx_center_global`, which an empty frame does not have.
 
@@ -51,9 +52,12 @@ fn box_row(id: u32, class: u32, b: &Box3) -> Value {
     json!([id, class, b.x, b.y, b.z, b.l, b.w, b.h, 0.0, 0.0, b.yaw])
 }
 
-/// The PCD path of an agent's frame, relative to the meta file's folder.
-pub fn pcd_name(scenario: &str, agent: &str, frame: i64) -> String {
-    format!("{scenario}/{agent}/{frame:06}.pcd")
+/// The cloud of an agent's frame, relative to the meta file's folder: a PCD, or where the agent
+/// did not contribute an empty `.bin` (their PCD reader refuses a cloud of zero points; their
+/// `.bin` branch reads an empty file as no points).
+pub fn cloud_name(scenario: &str, agent: &str, frame: i64, contributes: bool) -> String {
+    let ext = if contributes { "pcd" } else { "bin" };
+    format!("{scenario}/{agent}/{frame:06}.{ext}")
 }
 
 /// Binary PCD with `x y z intensity timestamp` (F4 F4 F4 F4 F8), sensor frame.
@@ -103,7 +107,7 @@ pub fn frame_meta(f: &FrameRecord, agents: &[ListedAgent], scenario: &str) -> Op
                 "pose": pose,
                 "time": a.scan_end,
                 "lidar": {"0": {"pose": pose, "time": a.scan_end, "time_start": a.scan_start,
-                                "filename": pcd_name(scenario, &a.id, f.frame)}},
+                                "filename": cloud_name(scenario, &a.id, f.frame, la.contributes)}},
                 "gt_boxes": boxes,
                 "gt_boxes_time": times,
                 "num_pts": pts,
@@ -174,18 +178,19 @@ pub fn export(data: &Path, out: &Path) -> Result<PathBuf, ExportError> {
     for (f, agents) in frames.iter().zip(&listed) {
         let Some(meta) = frame_meta(f, agents, &name) else { continue };
         for a in agents {
-            let points = if a.contributes {
+            let path = out.join(cloud_name(&name, &a.record.id, f.frame, a.contributes));
+            let bytes = if a.contributes {
                 let src = data.join(&a.record.pcd);
                 let bytes = std::fs::read(&src).map_err(|e| ExportError::io(&src, e))?;
-                pcd::decode(&bytes).map_err(|e| ExportError::Format {
+                let points = pcd::decode(&bytes).map_err(|e| ExportError::Format {
                     path: src.clone(),
                     message: e.to_string(),
-                })?
+                })?;
+                pcd_bytes(&points)
             } else {
                 Vec::new()
             };
-            let path = out.join(pcd_name(&name, &a.record.id, f.frame));
-            atomic_write(&path, &pcd_bytes(&points)).map_err(|e| ExportError::io(&path, e))?;
+            atomic_write(&path, &bytes).map_err(|e| ExportError::io(&path, e))?;
         }
         all.insert(format!("{:06}", f.frame), meta);
     }

@@ -321,6 +321,11 @@ fn cosense3d_meta_is_what_load_annotations_indexes() {
     assert!((v[1].as_f64().unwrap() / 3.6 - 3.0).abs() < 1e-12, "{v}");
     let a = &meta["agents"]["cav1"];
     assert_eq!(a["lidar"]["0"]["filename"], "s/cav1/000007.pcd");
+    let mut agents = listed(&f);
+    agents[2].contributes = false;
+    let m2 = cosense3d::frame_meta(&f, &agents, "s").unwrap();
+    assert_eq!(m2["agents"]["rsu1"]["lidar"]["0"]["filename"], "s/rsu1/000007.bin");
+    assert_eq!(m2["agents"]["rsu1"]["contributes"], false);
     assert_eq!(a["lidar"]["0"]["pose"].as_array().unwrap().len(), 6);
     // cav1's own carrier is not among its labels; the pedestrian neither; the others are, at
     // their observation times, one num_pts each.

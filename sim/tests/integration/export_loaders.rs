@@ -58,7 +58,11 @@ fn pcd_fields_and_points(path: &Path) -> (String, String, usize) {
 }
 
 /// The checks both scenarios share; returns the OPV2V folder of each agent id.
-fn check_exports(native: &Path, opv: &Path, meta: &Path) -> std::collections::BTreeMap<String, String> {
+fn check_exports(
+    native: &Path,
+    opv: &Path,
+    meta: &Path,
+) -> std::collections::BTreeMap<String, String> {
     let fr = frames(native);
     assert!(!fr.is_empty());
     let all: BTreeSet<String> = fr.iter().map(|f| format!("{:06}", f.frame)).collect();
@@ -81,9 +85,10 @@ fn check_exports(native: &Path, opv: &Path, meta: &Path) -> std::collections::BT
             let stem = opv.join(folder).join(format!("{:06}", f.frame));
             let (fields, types, n) = pcd_fields_and_points(&stem.with_extension("pcd"));
             assert_eq!((fields.as_str(), types.as_str()), ("FIELDS x y z rgb", "TYPE F F F U"));
-            let y: serde_norway::Value =
-                serde_norway::from_str(&std::fs::read_to_string(stem.with_extension("yaml")).unwrap())
-                    .unwrap();
+            let y: serde_norway::Value = serde_norway::from_str(
+                &std::fs::read_to_string(stem.with_extension("yaml")).unwrap(),
+            )
+            .unwrap();
             let native = f.agents.iter().find(|a| &a.id == id);
             assert_eq!(y["contributes"].as_bool(), Some(native.is_some()), "{id} {}", f.frame);
             assert_eq!(n, native.map_or(0, |a| a.num_points), "{id} {}", f.frame);
@@ -95,7 +100,8 @@ fn check_exports(native: &Path, opv: &Path, meta: &Path) -> std::collections::BT
     }
     // CoSense3D: every agent in every frame (with a vehicle), per-box times, integer classes,
     // clouds with a per-point `timestamp`.
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(meta).unwrap()).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(meta).unwrap()).unwrap();
     let m = m.as_object().unwrap();
     assert!(!m.is_empty());
     let dir = meta.parent().unwrap();
@@ -110,10 +116,19 @@ fn check_exports(native: &Path, opv: &Path, meta: &Path) -> std::collections::BT
         }
         for (id, a) in agents {
             let p = dir.join(a["lidar"]["0"]["filename"].as_str().unwrap());
-            let (fields, _, n) = pcd_fields_and_points(&p);
-            assert_eq!(fields, "FIELDS x y z intensity timestamp");
-            let native = f.agents.iter().find(|x| &x.id == id);
-            assert_eq!(n, native.map_or(0, |a| a.num_points));
+            match f.agents.iter().find(|x| &x.id == id) {
+                Some(native) => {
+                    let (fields, _, n) = pcd_fields_and_points(&p);
+                    assert_eq!(fields, "FIELDS x y z intensity timestamp");
+                    assert_eq!(n, native.num_points);
+                }
+                // Their PCD reader refuses zero points; an empty `.bin` reads as none.
+                None => {
+                    assert_eq!(p.extension().unwrap(), "bin", "{}", p.display());
+                    assert_eq!(std::fs::metadata(&p).unwrap().len(), 0);
+                    assert_eq!(a["contributes"], false);
+                }
+            }
         }
     }
     folders
