@@ -4,10 +4,10 @@ they yield with the native dataset (frames.jsonl and the native PCDs).
     python verify_loaders.py --opencood PATH/OpenCOOD --cosense3d PATH/CoSense3D OUT [OUT ...]
 
 Each OUT is a `tacood generate --out OUT --format opv2v --format cosense3d` folder (split
-`train`). The loaders are imported from the given checkouts, unmodified. Only third-party
-modules that cannot be installed here are stubbed (listed in STUBBED): torch (its PyPI wheel
-needs the CUDA libraries, the CPU index is not reachable), and the compiled CUDA extensions
-(cuda_ops, torch_scatter, cumm, spconv); none of them is on a code path this script calls.
+`train`). The loaders are imported from the given checkouts, unmodified. A third-party module
+in STUBBED is replaced by a placeholder only when it is not installed: meant for the compiled
+CUDA extensions that cannot be built here (cuda_ops, torch_scatter, cumm, spconv), imported at
+module level by the loaders but on no path this script calls. The script prints which it used.
 """
 
 import argparse

@@ -135,19 +135,22 @@ fn opv2v_pcd_is_x_y_z_rgb_and_the_intensity_is_the_first_colour_channel() {
     assert_eq!(rows.len(), pts.len());
 }
 
-/// `open3d.io.read_point_cloud` itself, where the Python env has Open3D (`TACOOD_OPEN3D_PYTHON`,
-/// else the product's environment); skipped cleanly without it.
+/// `open3d.io.read_point_cloud` itself, where the test's Python env has Open3D
+/// (`TACOOD_OPEN3D_PYTHON`, else the product's environment: `TACOOD_PYTHON_ENV` or the
+/// workspace's `.venv`, never created here); skipped cleanly without it.
 #[test]
 fn opv2v_pcd_through_open3d_where_installed() {
-    let python = match std::env::var_os("TACOOD_OPEN3D_PYTHON") {
-        Some(p) => std::path::PathBuf::from(p),
-        None => match crate::python_env::PythonEnv::ensure() {
-            Ok(env) => env.python,
-            Err(e) => {
-                println!("SKIPPED: no Python environment ({e})");
-                return;
-            }
-        },
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let python =
+        std::env::var_os("TACOOD_OPEN3D_PYTHON").map(std::path::PathBuf::from).or_else(|| {
+            let env = std::env::var_os("TACOOD_PYTHON_ENV")
+                .map(std::path::PathBuf::from)
+                .unwrap_or_else(|| root.join(".venv"));
+            Some(env.join("bin/python")).filter(|p| p.is_file())
+        });
+    let Some(python) = python else {
+        println!("SKIPPED: no Python environment with open3d");
+        return;
     };
     let has = std::process::Command::new(&python).args(["-c", "import open3d"]).output();
     if !has.is_ok_and(|o| o.status.success()) {
