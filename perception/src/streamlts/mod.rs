@@ -1,6 +1,20 @@
-//! StreamLTS (streamlts.md): the parts of the fully sparse, query-based TA-COOD model that are
-//! built so far.
+//! StreamLTS (streamlts.md): the temporal and spatial parts of the fully sparse, query-based
+//! TA-COOD model, in the paper's order.
 //!
 //! - `time_table`: per-query timestamps from an azimuth table of the observing agent's points.
+//! - `frame_map`: affine maps between world, ego and augmented model frames.
+//! - `memory`: the per-agent memory queue, its re-projection and ages (point- or frame-wise).
+//! - `encoding`: the fixed sinusoidal encodings (motion vector, positions, ages).
+//! - `mln`: the motion-aware layer norm.
+//! - `decoder`: the hybrid self-attention / cross-attention / FFN decoder layer.
+//! - `temp_fusion`: TempFusion of one agent's frame (MTA, decoder, LQDet, memory push).
+//! - `config`: TempFusion sizes and the ablation switches.
 
+pub mod config;
+pub mod decoder;
+pub mod encoding;
+pub mod frame_map;
+pub mod memory;
+pub mod mln;
+pub mod temp_fusion;
 pub mod time_table;

@@ -38,6 +38,13 @@ impl Augmentation {
         (self.scale * (c * x - s * y), self.scale * (s * x + c * y))
     }
 
+    /// The whole map as a 3x3 matrix (x/y as `map_xy`, z scaled), for composing it with poses.
+    pub fn linear_map(&self) -> [[f64; 3]; 3] {
+        let (xx, xy) = self.map_xy(1.0, 0.0);
+        let (yx, yy) = self.map_xy(0.0, 1.0);
+        [[xx, yx, 0.0], [xy, yy, 0.0], [0.0, 0.0, self.scale]]
+    }
+
     fn map_yaw(&self, yaw: f64) -> f64 {
         let yaw = if self.flip_x { -yaw } else { yaw };
         let yaw = if self.flip_y { std::f64::consts::PI - yaw } else { yaw };

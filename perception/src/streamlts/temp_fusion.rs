@@ -1,0 +1,259 @@
+//! TempFusion (streamlts.md step 6) of one agent's frame: the current RoI queries and the
+//! memory queries are made motion- and time-aware (MTA: MLN on positions, current targets and
+//! memory content; a time embedding added to the positions), pass the hybrid decoder layer,
+//! get the initial features back as a residual, and LQDet detects on them; the top-K_q are
+//! what the agent pushes into its memory.
+
+use super::config::{Ablations, TempFusionConfig};
+use super::decoder::{Embedded, HybridDecoderLayer};
+use super::encoding::{motion_vector, nerf, nerf_width, sine_position, sine_time, MOTION_LEN};
+use super::frame_map::FrameMap;
+use super::memory::{MemoryFrame, MemoryView};
+use super::mln::MotionLayerNorm;
+use crate::heads::box_coding::{decode, CODE_LEN};
+use crate::heads::center_head::{CenterHead, HeadOutput};
+use crate::nn::{linear, LayerNorm, Linear};
+use candle_core::{Device, Result, Tensor};
+use candle_nn::{Module, VarBuilder};
+
+/// The 3x4 identity: current queries' pose.
+const IDENTITY_POSE: [f64; 12] = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+
+/// The current frame's RoI queries of one agent, in the model frame.
+#[derive(Debug, Clone)]
+pub struct CurrentQueries {
+    /// `[K, C_local]`.
+    pub features: Tensor,
+    /// BEV positions (cell centres, or the RoI head's predicted centres).
+    pub centres: Vec<[f64; 2]>,
+    /// Query timestamps tau (absolute seconds), from the observing agent's azimuth table.
+    pub taus: Vec<f64>,
+}
+
+/// The current frame's global tokens (top-K_g cells of P^g).
+#[derive(Debug, Clone)]
+pub struct GlobalTokens {
+    /// `[G, C_global]`.
+    pub features: Tensor,
+    pub centres: Vec<[f64; 2]>,
+}
+
+/// TempFusion's output rows: the current queries, then (with memory) the t-1 memory queries.
+pub struct TempFusionOutput {
+    /// `[Q, D]`: what LQDet read and what SpatialFusion fuses.
+    pub features: Tensor,
+    /// The query positions LQDet's codes are relative to.
+    pub centres: Vec<[f64; 2]>,
+    /// Each row's query timestamp (a memory row keeps its entry's).
+    pub taus: Vec<f64>,
+    /// LQDet.
+    pub head: HeadOutput,
+}
+
+pub struct TempFusion {
+    cfg: TempFusionConfig,
+    roi_proj: Linear,
+    global_proj: Linear,
+    pos_in: Linear,
+    pos_out: Linear,
+    time_proj: Linear,
+    time_norm: LayerNorm,
+    mln_pos: MotionLayerNorm,
+    mln_target: MotionLayerNorm,
+    mln_memory: MotionLayerNorm,
+    decoder: HybridDecoderLayer,
+    lqdet: CenterHead,
+}
+
+impl TempFusion {
+    /// Parameters under `vb`; `local_channels` / `global_channels` are the backbone's P^l / P^g
+    /// widths.
+    pub fn new(
+        vb: VarBuilder,
+        cfg: &TempFusionConfig,
+        local_channels: usize,
+        global_channels: usize,
+    ) -> Result<Self> {
+        cfg.validate().map_err(candle_core::Error::msg)?;
+        let d = cfg.d_model;
+        let c = nerf_width(MOTION_LEN, cfg.motion_freqs);
+        Ok(TempFusion {
+            roi_proj: linear(local_channels, d, vb.pp("roi_proj"))?,
+            global_proj: linear(global_channels, d, vb.pp("global_proj"))?,
+            pos_in: linear(d, d, vb.pp("pos.0"))?,
+            pos_out: linear(d, d, vb.pp("pos.1"))?,
+            time_proj: linear(d, d, vb.pp("time.proj"))?,
+            time_norm: LayerNorm::new(vb.pp("time.norm"), d, 1e-5)?,
+            mln_pos: MotionLayerNorm::new(vb.pp("mln_pos"), c, d)?,
+            mln_target: MotionLayerNorm::new(vb.pp("mln_target"), c, d)?,
+            mln_memory: MotionLayerNorm::new(vb.pp("mln_memory"), c, d)?,
+            decoder: HybridDecoderLayer::new(vb.pp("decoder"), d, cfg.heads, cfg.ffn)?,
+            lqdet: CenterHead::new(d, &cfg.qdet, vb.pp("lqdet"))?,
+            cfg: cfg.clone(),
+        })
+    }
+
+    pub fn config(&self) -> &TempFusionConfig {
+        &self.cfg
+    }
+
+    /// The sinusoidal position embedding through its MLP, `[N, D]`.
+    fn position_embedding(&self, xy: &[[f64; 2]], device: &Device) -> Result<Tensor> {
+        let s = sine_position(xy, self.cfg.range, self.cfg.d_model / 2, device)?;
+        self.pos_out.forward(&self.pos_in.forward(&s)?.relu()?)
+    }
+
+    /// Motion-time-aware position embedding and the encoded motion of a set of queries.
+    fn mta_positions(
+        &self,
+        xy: &[[f64; 2]],
+        motion: &[[f64; MOTION_LEN]],
+        ages: &[f64],
+        device: &Device,
+    ) -> Result<(Tensor, Tensor)> {
+        let c = nerf(motion, self.cfg.motion_freqs, device)?;
+        let pe = self.mln_pos.forward(&self.position_embedding(xy, device)?, &c)?;
+        let te = self.time_norm.forward(&self.time_proj.forward(&sine_time(
+            ages,
+            self.cfg.d_model,
+            device,
+        )?)?)?;
+        Ok(((pe + te)?, c))
+    }
+
+    /// One frame. `memory` is the agent's memory as `MemoryQueue::view` gives it (newest
+    /// first); `now` the frame's `t_aligned`.
+    pub fn forward(
+        &self,
+        current: &CurrentQueries,
+        global: Option<&GlobalTokens>,
+        memory: &[MemoryView],
+        now: f64,
+        flags: &Ablations,
+    ) -> Result<TempFusionOutput> {
+        let dev = current.features.device().clone();
+        let initial = self.roi_proj.forward(&current.features)?;
+        if !flags.temp_fusion {
+            return Ok(TempFusionOutput {
+                head: self.lqdet.forward(&initial)?,
+                features: initial,
+                centres: current.centres.clone(),
+                taus: current.taus.clone(),
+            });
+        }
+        // Current queries: zero motion, identity pose, their own age (or the frame's: 0).
+        let own_time = flags.current_query_time && flags.time == super::memory::AgeMode::PointWise;
+        let cur_ages: Vec<f64> =
+            current.taus.iter().map(|&t| if own_time { now - t } else { 0.0 }).collect();
+        let cur_motion: Vec<_> =
+            cur_ages.iter().map(|&a| motion_vector([0.0; 2], a, &IDENTITY_POSE)).collect();
+        let (cur_pos, cur_c) =
+            self.mta_positions(&current.centres, &cur_motion, &cur_ages, &dev)?;
+        let cur_target = self.mln_target.forward(&initial, &cur_c)?;
+
+        // Memory frames: re-projected centres, their velocity, age and relative pose.
+        let mut mem = Vec::with_capacity(memory.len());
+        for m in memory.iter().filter(|m| !m.ages.is_empty()) {
+            let xy: Vec<[f64; 2]> = m.centres.iter().map(|c| [c[0], c[1]]).collect();
+            let motion: Vec<_> = m
+                .velocities
+                .iter()
+                .zip(&m.ages)
+                .map(|(v, &a)| motion_vector(*v, a, &m.relative_pose))
+                .collect();
+            let (pos, c) = self.mta_positions(&xy, &motion, &m.ages, &dev)?;
+            let content = self.mln_memory.forward(&m.embeddings, &c)?;
+            mem.push((xy, pos, content, m));
+        }
+        let mut centres = current.centres.clone();
+        let mut taus = current.taus.clone();
+        let (q_feat, q_pos, q_init) = match mem.first() {
+            Some((xy, pos, content, m)) => {
+                centres.extend_from_slice(xy);
+                // A memory row's tau is its entry's: age + tau = now.
+                taus.extend(m.ages.iter().map(|a| now - a));
+                (
+                    Tensor::cat(&[&cur_target, content], 0)?,
+                    Tensor::cat(&[&cur_pos, pos], 0)?,
+                    Tensor::cat(&[&initial, &m.embeddings], 0)?,
+                )
+            }
+            None => (cur_target, cur_pos, initial),
+        };
+        let older: Vec<_> = mem.iter().skip(1).collect();
+        let (e_feat, e_pos) = if older.is_empty() {
+            (None, None)
+        } else {
+            (
+                Some(Tensor::cat(&older.iter().map(|o| &o.2).collect::<Vec<_>>(), 0)?),
+                Some(Tensor::cat(&older.iter().map(|o| &o.1).collect::<Vec<_>>(), 0)?),
+            )
+        };
+        let extra = match (&e_feat, &e_pos) {
+            (Some(features), Some(pos)) => Some(Embedded { features, pos }),
+            _ => None,
+        };
+        let glob = match global.filter(|g| flags.global_attention && !g.centres.is_empty()) {
+            Some(g) => Some((
+                self.global_proj.forward(&g.features)?,
+                self.position_embedding(&g.centres, &dev)?,
+            )),
+            None => None,
+        };
+        let out = self.decoder.forward(
+            Embedded { features: &q_feat, pos: &q_pos },
+            extra,
+            glob.as_ref().map(|(features, pos)| Embedded { features, pos }),
+        )?;
+        // Residual to the initial RoI / memory features.
+        let features = (out + q_init)?;
+        Ok(TempFusionOutput { head: self.lqdet.forward(&features)?, features, centres, taus })
+    }
+}
+
+/// Decoded LQDet boxes of every output row: `(centre xyz, velocity, score)` in the model frame.
+pub fn decode_rows(out: &TempFusionOutput) -> Result<Vec<([f64; 3], [f64; 2], f64)>> {
+    let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
+    let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
+    Ok((0..scores.len())
+        .map(|i| {
+            let (b, v) = decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]);
+            ([b.x, b.y, b.z], v, scores[i] as f64)
+        })
+        .collect())
+}
+
+/// The top-`k_q` rows by LQDet score as the memory frame to push (centres and velocities in
+/// the world via `model_to_world`); `detach` cuts the embeddings from the graph.
+pub fn memory_frame(
+    out: &TempFusionOutput,
+    k_q: usize,
+    now: f64,
+    model_to_world: &FrameMap,
+    detach: bool,
+) -> Result<MemoryFrame> {
+    let rows = decode_rows(out)?;
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by(|&a, &b| rows[b].2.total_cmp(&rows[a].2).then(a.cmp(&b)));
+    order.truncate(k_q);
+    let idx = Tensor::from_vec(
+        order.iter().map(|&i| i as u32).collect::<Vec<_>>(),
+        order.len(),
+        out.features.device(),
+    )?;
+    let emb = out.features.index_select(&idx, 0)?;
+    Ok(MemoryFrame {
+        frame_time: now,
+        model_to_world: *model_to_world,
+        centres: order.iter().map(|&i| model_to_world.apply_point(rows[i].0)).collect(),
+        velocities: order
+            .iter()
+            .map(|&i| {
+                let v = model_to_world.apply_vector([rows[i].1[0], rows[i].1[1], 0.0]);
+                [v[0], v[1]]
+            })
+            .collect(),
+        taus: order.iter().map(|&i| out.taus[i]).collect(),
+        embeddings: if detach { emb.detach() } else { emb },
+    })
+}
