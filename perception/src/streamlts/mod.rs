@@ -8,13 +8,19 @@
 //! - `mln`: the motion-aware layer norm.
 //! - `decoder`: the hybrid self-attention / cross-attention / FFN decoder layer.
 //! - `temp_fusion`: TempFusion of one agent's frame (MTA, decoder, LQDet, memory push).
+//! - `spatial_fusion`: union of the agents' query cells, per-cell attention across agents, GQDet,
+//!   bytes shared.
+//! - `frame_step`: one frame of every agent (TempFusion each, SpatialFusion at the ego) and its
+//!   losses.
 //! - `config`: TempFusion sizes and the ablation switches.
 
 pub mod config;
 pub mod decoder;
 pub mod encoding;
 pub mod frame_map;
+pub mod frame_step;
 pub mod memory;
 pub mod mln;
+pub mod spatial_fusion;
 pub mod temp_fusion;
 pub mod time_table;

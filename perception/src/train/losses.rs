@@ -13,6 +13,13 @@ impl Losses {
         self.parts.push((name.to_string(), value));
     }
 
+    /// Append `other`'s parts, each name prefixed with `prefix` and a dot.
+    pub fn extend_prefixed(&mut self, prefix: &str, other: Losses) {
+        for (n, t) in other.parts {
+            self.parts.push((format!("{prefix}.{n}"), t));
+        }
+    }
+
     /// The sum of all parts (a scalar tensor; an error when there are none).
     pub fn total(&self) -> Result<Tensor> {
         let mut it = self.parts.iter().map(|(_, t)| t);

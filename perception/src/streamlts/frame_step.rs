@@ -1,0 +1,241 @@
+//! One frame of StreamLTS after the front end: TempFusion per agent (each with its own memory,
+//! pushed afterwards), SpatialFusion of all agents' outputs at the ego, and the losses of the
+//! frame against its time-aligned boxes.
+
+use super::config::{Ablations, TempFusionConfig};
+use super::frame_map::FrameMap;
+use super::memory::MemoryState;
+use super::spatial_fusion::{FusedQueries, SharedQueries, SpatialFusion};
+use super::temp_fusion::{
+    decode_rows, memory_frame, CurrentQueries, GlobalTokens, TempFusion, TempFusionOutput,
+};
+use crate::heads::center_head::{CenterHead, CenterLossConfig, HeadOutput};
+use crate::heads::targets::{assign, LabeledBox};
+use crate::train::Losses;
+use candle_core::Result;
+use candle_nn::VarBuilder;
+
+/// One agent's front-end output for the frame, in the ego's model frame.
+pub struct AgentQueries {
+    pub agent: String,
+    pub current: CurrentQueries,
+    pub global: Option<GlobalTokens>,
+    /// The frame's model frame -> world (the ego's pose at `t_aligned`, augmentation undone).
+    pub model_to_world: FrameMap,
+}
+
+/// The frame's outputs: per agent its TempFusion (LQDet) output, then the fused GQDet one.
+pub struct FrameOutput {
+    pub agents: Vec<String>,
+    pub local: Vec<TempFusionOutput>,
+    pub fused: FusedQueries,
+    /// Bytes each agent sends the ego this frame (0 for the ego itself).
+    pub shared_bytes: Vec<usize>,
+}
+
+/// TempFusion (weights shared by the agents) and SpatialFusion.
+pub struct StreamFusion {
+    pub temp: TempFusion,
+    pub spatial: SpatialFusion,
+    pub flags: Ablations,
+    k_q: usize,
+}
+
+impl StreamFusion {
+    /// Parameters under `temp_fusion.*` and `spatial_fusion.*`; `cell` the union's cell side.
+    pub fn new(
+        vb: VarBuilder,
+        cfg: &TempFusionConfig,
+        flags: Ablations,
+        local_channels: usize,
+        global_channels: usize,
+        cell: f64,
+    ) -> Result<Self> {
+        Ok(StreamFusion {
+            temp: TempFusion::new(vb.pp("temp_fusion"), cfg, local_channels, global_channels)?,
+            spatial: SpatialFusion::new(vb.pp("spatial_fusion"), cfg.d_model, &cfg.qdet, cell)?,
+            flags,
+            k_q: cfg.k_q,
+        })
+    }
+
+    /// One frame at `now` (its `t_aligned`); `agents[0]` is the ego. Each agent's memory is
+    /// read, then its top-K_q pushed (`detach`: without their graph). Agents absent from
+    /// `agents` lose their memory.
+    pub fn step(
+        &self,
+        agents: &[AgentQueries],
+        now: f64,
+        memory: &mut MemoryState,
+        detach: bool,
+    ) -> Result<FrameOutput> {
+        let present: Vec<&str> = agents.iter().map(|a| a.agent.as_str()).collect();
+        memory.retain_agents(&present);
+        let mut local = Vec::with_capacity(agents.len());
+        for a in agents {
+            let queue = memory.queue(&a.agent);
+            let view = if self.flags.temp_fusion {
+                queue.view(now, &a.model_to_world, self.flags.time)
+            } else {
+                Vec::new()
+            };
+            let out = self.temp.forward(&a.current, a.global.as_ref(), &view, now, &self.flags)?;
+            if self.flags.temp_fusion {
+                queue.push(memory_frame(&out, self.k_q, now, &a.model_to_world, detach)?);
+            }
+            local.push(out);
+        }
+        let scores: Vec<Vec<f64>> = local
+            .iter()
+            .map(|o| Ok(decode_rows(o)?.into_iter().map(|r| r.2).collect()))
+            .collect::<Result<_>>()?;
+        let shared: Vec<SharedQueries> = local
+            .iter()
+            .zip(&scores)
+            .map(|(o, s)| SharedQueries { features: &o.features, centres: &o.centres, scores: s })
+            .collect();
+        let shared_bytes =
+            shared.iter().enumerate().map(|(i, s)| if i == 0 { 0 } else { s.bytes() }).collect();
+        let fused = self.spatial.forward(&shared)?;
+        Ok(FrameOutput {
+            agents: present.iter().map(|s| s.to_string()).collect(),
+            local,
+            fused,
+            shared_bytes,
+        })
+    }
+}
+
+/// The frame's losses against its time-aligned `boxes` (model frame): LQDet of the first
+/// `local_agents` agents (`lqdet.<i>.*`) and GQDet (`gqdet.*`).
+pub fn frame_losses(
+    out: &FrameOutput,
+    boxes: &[LabeledBox],
+    cfg: &CenterLossConfig,
+    local_agents: usize,
+) -> Result<Losses> {
+    let head_loss = |head: &HeadOutput, centres: &[[f64; 2]]| {
+        let t = assign(centres, boxes, cfg.min_radius, cfg.targets);
+        CenterHead::loss(head, &t, cfg)
+    };
+    let mut losses = Losses::default();
+    for (i, o) in out.local.iter().take(local_agents).enumerate() {
+        losses.extend_prefixed(&format!("lqdet.{i}"), head_loss(&o.head, &o.centres)?);
+    }
+    losses.extend_prefixed("gqdet", head_loss(&out.fused.head, &out.fused.union.centres)?);
+    Ok(losses)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::heads::center_head::CenterHeadConfig;
+    use crate::train::ParamStore;
+    use candle_core::{DType, Device};
+    use sim::geometry::Box3;
+
+    pub(crate) fn tiny_config() -> TempFusionConfig {
+        TempFusionConfig {
+            d_model: 16,
+            heads: 2,
+            ffn: 32,
+            k_roi: 12,
+            k_g: 4,
+            k_q: 6,
+            frames: 3,
+            motion_freqs: 2,
+            range: [-20.0, -20.0, 20.0, 20.0],
+            qdet: CenterHeadConfig { hidden: 16, layers: 1, prior: 0.01 },
+        }
+    }
+
+    /// A 4-frame window of two agents (random features, queries around two boxes, the ego
+    /// driving), loss on the newest frame only, memory detached: every trainable parameter
+    /// of TempFusion and SpatialFusion receives a non-zero gradient.
+    #[test]
+    fn every_parameter_gets_a_gradient_in_one_window() {
+        let store = ParamStore::new(5);
+        let cfg = tiny_config();
+        let fusion = StreamFusion::new(
+            store.var_builder(&Device::Cpu),
+            &cfg,
+            Ablations::default(),
+            8,
+            6,
+            0.8,
+        )
+        .unwrap();
+        let boxes = [
+            LabeledBox {
+                bbox: Box3 { x: 5.0, y: 2.0, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.3 },
+                velocity: [10.0, 2.0],
+            },
+            LabeledBox {
+                bbox: Box3 { x: -6.0, y: 4.0, z: -1.0, l: 4.5, w: 1.9, h: 1.6, yaw: -1.2 },
+                velocity: [0.0, 0.0],
+            },
+        ];
+        let mut memory = MemoryState::new(cfg.frames);
+        memory.reset();
+        let mut last = None;
+        for k in 0..4 {
+            let now = 3.4 + 0.1 * k as f64;
+            let pose = sim::geometry::Pose {
+                x: 1.0 * k as f64,
+                yaw: 0.02 * k as f64,
+                ..Default::default()
+            };
+            let agents: Vec<AgentQueries> = (0..2)
+                .map(|a| {
+                    let seed = 200 + 10 * k as u64 + a as u64;
+                    let centres: Vec<[f64; 2]> = (0..cfg.k_roi)
+                        .map(|i| {
+                            let b = &boxes[i % 2].bbox;
+                            [b.x + 0.8 * (i / 2 % 3) as f64 - 0.8, b.y + 0.4 * (i / 6) as f64]
+                        })
+                        .collect();
+                    AgentQueries {
+                        agent: format!("agent{a}"),
+                        current: CurrentQueries {
+                            features: crate::nn::seeded::randn(
+                                seed,
+                                0.0,
+                                1.0,
+                                (cfg.k_roi, 8),
+                                DType::F32,
+                            ),
+                            taus: (0..cfg.k_roi).map(|i| now - 0.008 * i as f64).collect(),
+                            centres,
+                        },
+                        global: Some(GlobalTokens {
+                            features: crate::nn::seeded::randn(
+                                seed + 1000,
+                                0.0,
+                                1.0,
+                                (cfg.k_g, 6),
+                                DType::F32,
+                            ),
+                            centres: (0..cfg.k_g).map(|i| [3.2 * i as f64 - 6.0, 1.6]).collect(),
+                        }),
+                        model_to_world: FrameMap::from_pose(&pose),
+                    }
+                })
+                .collect();
+            last = Some(fusion.step(&agents, now, &mut memory, true).unwrap());
+        }
+        let out = last.unwrap();
+        // The newest frame's queries: 12 current + 6 memory rows of t-1 per agent.
+        assert_eq!(out.local[0].centres.len(), cfg.k_roi + cfg.k_q);
+        assert_eq!(memory.get("agent0").unwrap().len(), 3);
+        assert_eq!(out.shared_bytes, vec![0, (cfg.k_roi + cfg.k_q) * (16 + 2) * 4]);
+        let losses = frame_losses(&out, &boxes, &CenterLossConfig::default(), 1).unwrap();
+        let grads = losses.total().unwrap().backward().unwrap();
+        let vars = store.vars();
+        assert!(vars.len() > 40, "{} parameters", vars.len());
+        for (name, v) in vars {
+            let g = grads.get(&v).unwrap_or_else(|| panic!("{name} has no gradient"));
+            let n: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
+            assert!(n > 0.0, "{name} has a zero gradient");
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! SpatialFusion at the ego (streamlts.md step 7): the union of every agent's query cells,
+//! each agent's TempFusion features zero-padded onto it, and per cell a parameter-free
+//! attention across agents, `softmax(q k^T / sqrt(d)) v` with q = the ego's feature and
+//! k = v = all agents' features there; GQDet detects on the result.
+
+use crate::heads::center_head::{CenterHead, CenterHeadConfig, HeadOutput};
+use crate::nn::softmax_last_dim;
+use candle_core::{DType, Result, Tensor};
+use candle_nn::VarBuilder;
+use std::collections::BTreeMap;
+
+/// One agent's contribution: TempFusion's output rows in the ego's model frame.
+pub struct SharedQueries<'a> {
+    /// `[K, D]`.
+    pub features: &'a Tensor,
+    pub centres: &'a [[f64; 2]],
+    /// LQDet scores: where several of the agent's queries fall into one cell, the best stays.
+    pub scores: &'a [f64],
+}
+
+impl SharedQueries<'_> {
+    /// What the agent sends the ego per frame: per query its features and BEV position, f32.
+    pub fn bytes(&self) -> usize {
+        self.centres.len() * (self.features.dims()[1] + 2) * std::mem::size_of::<f32>()
+    }
+}
+
+/// The union of the agents' query cells: a cell per location, and per agent which of its rows
+/// sits there (None = zero padding).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueryUnion {
+    pub centres: Vec<[f64; 2]>,
+    pub rows: Vec<Vec<Option<usize>>>,
+}
+
+/// Cells of side `cell` metres (the stride-2 grid, 0.8 m): queries of different agents in one
+/// cell are one location.
+pub fn query_union(agents: &[SharedQueries], cell: f64) -> QueryUnion {
+    let key = |p: [f64; 2]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+    let mut cells: BTreeMap<(i64, i64), Vec<Option<usize>>> = BTreeMap::new();
+    for (a, q) in agents.iter().enumerate() {
+        for (i, &p) in q.centres.iter().enumerate() {
+            let slot = &mut cells.entry(key(p)).or_insert_with(|| vec![None; agents.len()])[a];
+            if slot.is_none_or(|j| q.scores[i] > q.scores[j]) {
+                *slot = Some(i);
+            }
+        }
+    }
+    let centres = cells.keys().map(|&(x, y)| [(x as f64 + 0.5) * cell, (y as f64 + 0.5) * cell]);
+    QueryUnion { centres: centres.collect(), rows: cells.into_values().collect() }
+}
+
+/// The fused queries and GQDet's outputs at the union's cell centres.
+pub struct FusedQueries {
+    pub union: QueryUnion,
+    /// `[U, D]`.
+    pub features: Tensor,
+    pub head: HeadOutput,
+}
+
+pub struct SpatialFusion {
+    cell: f64,
+    gqdet: CenterHead,
+}
+
+impl SpatialFusion {
+    pub fn new(vb: VarBuilder, d_model: usize, qdet: &CenterHeadConfig, cell: f64) -> Result<Self> {
+        Ok(SpatialFusion { cell, gqdet: CenterHead::new(d_model, qdet, vb.pp("gqdet"))? })
+    }
+
+    /// `agents[0]` is the ego.
+    pub fn forward(&self, agents: &[SharedQueries]) -> Result<FusedQueries> {
+        let union = query_union(agents, self.cell);
+        let features = fuse(agents, &union)?;
+        Ok(FusedQueries { head: self.gqdet.forward(&features)?, features, union })
+    }
+}
+
+/// The per-location attention across agents, `[U, D]`.
+pub fn fuse(agents: &[SharedQueries], union: &QueryUnion) -> Result<Tensor> {
+    let first = agents.first().ok_or_else(|| candle_core::Error::msg("no agent to fuse"))?;
+    let (dev, d) = (first.features.device(), first.features.dims()[1]);
+    let u = union.centres.len();
+    // Each agent's rows gathered onto the union, a zero row appended for the padding.
+    let padded = agents
+        .iter()
+        .enumerate()
+        .map(|(a, q)| {
+            let k = q.centres.len();
+            let zero = Tensor::zeros((1, d), q.features.dtype(), dev)?;
+            let table = Tensor::cat(&[q.features, &zero], 0)?;
+            let idx: Vec<u32> = union.rows.iter().map(|r| r[a].unwrap_or(k) as u32).collect();
+            table.index_select(&Tensor::from_vec(idx, u, dev)?, 0)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let kv = Tensor::stack(&padded, 1)?; // [U, N, D]
+    let q = padded[0].unsqueeze(1)?; // [U, 1, D]
+    let scores = (q.matmul(&kv.transpose(1, 2)?.contiguous()?)? / (d as f64).sqrt())?;
+    let w = softmax_last_dim(&scores.to_dtype(DType::F32)?)?;
+    w.matmul(&kv)?.squeeze(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Device;
+
+    fn t(rows: &[[f32; 2]]) -> Tensor {
+        Tensor::from_vec(rows.concat(), (rows.len(), 2), &Device::Cpu).unwrap()
+    }
+
+    #[test]
+    fn union_pads_and_attention_weighs_by_agreement_with_the_ego() {
+        let ego_f = t(&[[4.0, 0.0], [1.0, 1.0]]);
+        let coop_f = t(&[[4.0, 0.0], [-4.0, 0.0], [0.0, 3.0]]);
+        let ego_c = [[0.1, 0.1], [5.0, 5.0]];
+        // The cooperator's first two queries share the ego's first cell (the better stays),
+        // the third is a cell the ego lacks.
+        let coop_c = [[0.3, 0.5], [0.2, 0.2], [9.0, 9.0]];
+        let agents = [
+            SharedQueries { features: &ego_f, centres: &ego_c, scores: &[0.9, 0.8] },
+            SharedQueries { features: &coop_f, centres: &coop_c, scores: &[0.7, 0.2, 0.6] },
+        ];
+        let un = query_union(&agents, 0.8);
+        let want = [[0.4, 0.4], [5.2, 5.2], [9.2, 9.2]];
+        assert!(
+            un.centres.len() == 3
+                && (0..3).all(|i| (0..2).all(|k| (un.centres[i][k] - want[i][k]).abs() < 1e-9))
+        );
+        assert_eq!(un.rows, vec![vec![Some(0), Some(0)], vec![Some(1), None], vec![None, Some(2)]]);
+        let f: Vec<Vec<f32>> = fuse(&agents, &un).unwrap().to_vec2().unwrap();
+        // Cell 0: both agents agree: the same feature.
+        assert!((f[0][0] - 4.0).abs() < 1e-5 && f[0][1].abs() < 1e-5);
+        // Cell 1: the ego's feature against a zero pad: softmax([2, 0]/sqrt 2) weights.
+        let w = 1.0 / (1.0 + (-(2.0f32) / 2f32.sqrt()).exp());
+        assert!((f[1][0] - w).abs() < 1e-5 && (f[1][1] - w).abs() < 1e-5, "{:?}", f[1]);
+        // Cell 2: only the cooperator sees it; the ego's zero query weighs both equally.
+        assert!((f[2][1] - 1.5).abs() < 1e-5 && f[2][0].abs() < 1e-5);
+        assert_eq!(agents[1].bytes(), 3 * (2 + 2) * 4);
+    }
+}
