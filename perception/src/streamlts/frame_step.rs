@@ -87,7 +87,7 @@ impl StreamFusion {
         }
         let scores: Vec<Vec<f64>> = local
             .iter()
-            .map(|o| Ok(decode_rows(o)?.into_iter().map(|r| r.2).collect()))
+            .map(|o| Ok(decode_rows(o)?.into_iter().map(|r| r.score).collect()))
             .collect::<Result<_>>()?;
         let shared: Vec<SharedQueries> = local
             .iter()

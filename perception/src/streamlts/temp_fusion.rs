@@ -211,14 +211,28 @@ impl TempFusion {
     }
 }
 
-/// Decoded LQDet boxes of every output row: `(centre xyz, velocity, score)` in the model frame.
-pub fn decode_rows(out: &TempFusionOutput) -> Result<Vec<([f64; 3], [f64; 2], f64)>> {
-    let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
-    let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
+/// One output row's LQDet detection, model frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowDetection {
+    pub centre: [f64; 3],
+    pub velocity: [f64; 2],
+    pub score: f64,
+    pub bbox: sim::geometry::Box3,
+}
+
+/// Decoded LQDet boxes of every output row.
+pub fn decode_rows(out: &TempFusionOutput) -> Result<Vec<RowDetection>> {
+    decode_head(&out.head, &out.centres)
+}
+
+/// Decoded boxes of a QDet head's rows relative to their query `centres`.
+pub fn decode_head(head: &HeadOutput, centres: &[[f64; 2]]) -> Result<Vec<RowDetection>> {
+    let scores: Vec<f32> = candle_nn::ops::sigmoid(&head.cls)?.to_vec1()?;
+    let codes: Vec<f32> = head.reg.flatten_all()?.to_vec1()?;
     Ok((0..scores.len())
         .map(|i| {
-            let (b, v) = decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]);
-            ([b.x, b.y, b.z], v, scores[i] as f64)
+            let (b, v) = decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], centres[i]);
+            RowDetection { centre: [b.x, b.y, b.z], velocity: v, score: scores[i] as f64, bbox: b }
         })
         .collect())
 }
@@ -234,7 +248,7 @@ pub fn memory_frame(
 ) -> Result<MemoryFrame> {
     let rows = decode_rows(out)?;
     let mut order: Vec<usize> = (0..rows.len()).collect();
-    order.sort_by(|&a, &b| rows[b].2.total_cmp(&rows[a].2).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| rows[b].score.total_cmp(&rows[a].score).then(a.cmp(&b)));
     order.truncate(k_q);
     let idx = Tensor::from_vec(
         order.iter().map(|&i| i as u32).collect::<Vec<_>>(),
@@ -245,11 +259,12 @@ pub fn memory_frame(
     Ok(MemoryFrame {
         frame_time: now,
         model_to_world: *model_to_world,
-        centres: order.iter().map(|&i| model_to_world.apply_point(rows[i].0)).collect(),
+        centres: order.iter().map(|&i| model_to_world.apply_point(rows[i].centre)).collect(),
         velocities: order
             .iter()
             .map(|&i| {
-                let v = model_to_world.apply_vector([rows[i].1[0], rows[i].1[1], 0.0]);
+                let v =
+                    model_to_world.apply_vector([rows[i].velocity[0], rows[i].velocity[1], 0.0]);
                 [v[0], v[1]]
             })
             .collect(),
