@@ -1,5 +1,6 @@
 //! TempFusion's transformer decoder layer (post-norm): hybrid self-attention of the queries
-//! (current + memory t-1) over themselves and the older memory, cross-attention to the global
+//! (current + memory t-1) over themselves and the older memory (keys and values position-
+//! embedded), cross-attention to the global
 //! tokens, feed-forward block; each followed by a residual and a layer norm.
 
 use crate::nn::{linear, LayerNorm, Linear, MultiHeadAttention};
@@ -53,10 +54,11 @@ impl HybridDecoderLayer {
             None => (queries.features.clone(), queries.pos.clone()),
         };
         let q = (queries.features + queries.pos)?;
-        let sa = self
-            .self_attn
-            .forward(&b(&q)?, &b(&(&keys + &kpos)?)?, &b(&keys)?, None)?
-            .squeeze(0)?;
+        // Keys and values both carry the position embedding: with values of content only, no
+        // query could read where its match in the memory lies, and the displacement that
+        // reveals an object's velocity would never enter the features.
+        let kv = b(&(&keys + &kpos)?)?;
+        let sa = self.self_attn.forward(&b(&q)?, &kv, &kv, None)?.squeeze(0)?;
         let mut x = self.norm_self.forward(&(queries.features + sa)?)?;
         if let Some(g) = global {
             let q = (&x + queries.pos)?;

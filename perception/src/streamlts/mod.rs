@@ -22,5 +22,7 @@ pub mod frame_step;
 pub mod memory;
 pub mod mln;
 pub mod spatial_fusion;
+pub mod synthetic_sequences;
 pub mod temp_fusion;
+pub mod time_experiment;
 pub mod time_table;

@@ -1,0 +1,318 @@
+//! The experiment that proves TempFusion uses time (issue 13): a tiny TempFusion + LQDet
+//! trained on synthetic moving boxes (`synthetic_sequences`), scored by the centre error of
+//! its newest-frame detections at `t_aligned`, and probed by shifting every point time.
+//!
+//! Its front end is deliberately trivial so that only time can explain the results: one query
+//! per box, at the centroid of the box's points (the simulator's per-point object id groups
+//! them), with features of the point cloud's shape only (count, spread, height: no time). The
+//! query's tau comes from the azimuth table of the sweep, as in the full model.
+
+use super::config::{Ablations, TempFusionConfig};
+use super::frame_map::FrameMap;
+use super::memory::MemoryQueue;
+use super::synthetic_sequences::{sequence, SeqFrame, Sequence, SequenceConfig};
+use super::temp_fusion::{decode_rows, memory_frame, CurrentQueries, TempFusion, TempFusionOutput};
+use super::time_table::AzimuthTimeTable;
+use crate::heads::center_head::{CenterHead, CenterLossConfig};
+use crate::heads::targets::assign;
+use crate::nn::{linear, Linear};
+use crate::train::adamw::{clip_factor, AdamW, AdamWConfig};
+use crate::train::{Losses, ParamStore};
+use candle_core::{Device, Result, Tensor};
+use candle_nn::{Module, VarBuilder};
+
+/// Shape features per box query.
+const FEATURES: usize = 5;
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeExperimentConfig {
+    pub sequences: SequenceConfig,
+    /// Sequences `0..train` train, the next `val` are held out.
+    pub train: usize,
+    pub val: usize,
+    pub fusion: TempFusionConfig,
+    pub flags: Ablations,
+    pub steps: usize,
+    pub lr: f64,
+    pub seed: u64,
+}
+
+/// The tiny model: a linear front end on the shape features, then TempFusion with LQDet.
+pub struct TimeModel {
+    pub store: ParamStore,
+    front: Linear,
+    temp: TempFusion,
+    flags: Ablations,
+    k_q: usize,
+    frames: usize,
+}
+
+/// Newest-frame predictions of one held-out sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Per box (in the sequence's order): predicted centre, true aligned centre, speed.
+    pub centres: Vec<[f64; 2]>,
+    pub truth: Vec<[f64; 2]>,
+    pub speeds: Vec<f64>,
+    /// Velocity of each box, m/s (for the time-shift probe).
+    pub velocities: Vec<[f64; 2]>,
+    /// Age `t_aligned - tau` of each box's current query, seconds.
+    pub ages: Vec<f64>,
+}
+
+impl TimeModel {
+    pub fn new(cfg: &TimeExperimentConfig) -> Result<Self> {
+        let store = ParamStore::new(cfg.seed);
+        let vb: VarBuilder = store.var_builder(&Device::Cpu);
+        let c = cfg.fusion.d_model;
+        Ok(TimeModel {
+            front: linear(FEATURES, c, vb.pp("front"))?,
+            temp: TempFusion::new(vb.pp("temp_fusion"), &cfg.fusion, c, c)?,
+            flags: cfg.flags,
+            k_q: cfg.fusion.k_q,
+            frames: cfg.fusion.frames,
+            store,
+        })
+    }
+
+    /// One query per box of `frame`, its point times shifted by `shift` seconds.
+    fn queries(&self, frame: &SeqFrame, shift: f64) -> Result<CurrentQueries> {
+        let table = AzimuthTimeTable::from_points(
+            frame.points.iter().map(|p| (p.xyz[0], p.xyz[1], p.t + shift)),
+            360,
+        )
+        .ok_or_else(|| candle_core::Error::msg("a synthetic frame without points"))?;
+        let (mut feats, mut centres, mut taus) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..frame.aligned.len() {
+            let pts: Vec<[f64; 3]> =
+                frame.points.iter().filter(|p| p.object == i).map(|p| p.xyz).collect();
+            let n = pts.len().max(1) as f64;
+            let mean = |k: usize| pts.iter().map(|p| p[k]).sum::<f64>() / n;
+            let (mx, my, mz) = (mean(0), mean(1), mean(2));
+            let cov = |a: usize, ma: f64, b: usize, mb: f64| {
+                pts.iter().map(|p| (p[a] - ma) * (p[b] - mb)).sum::<f64>() / n
+            };
+            feats.extend([
+                (n / 40.0) as f32,
+                (cov(0, mx, 0, mx) / 4.0) as f32,
+                (cov(1, my, 1, my) / 4.0) as f32,
+                (cov(0, mx, 1, my) / 4.0) as f32,
+                mz as f32,
+            ]);
+            centres.push([mx, my]);
+            taus.push(table.time_at_sensor_xy(mx, my));
+        }
+        let k = centres.len();
+        Ok(CurrentQueries {
+            features: self.front.forward(&Tensor::from_vec(feats, (k, FEATURES), &Device::Cpu)?)?,
+            centres,
+            taus,
+        })
+    }
+
+    /// Every frame of `seq` in order, memory reset at the window start and detached.
+    fn window(&self, seq: &Sequence, shift: f64) -> Result<Vec<(TempFusionOutput, usize)>> {
+        let mut memory = MemoryQueue::new(self.frames);
+        let ego = FrameMap::IDENTITY;
+        let mut outs = Vec::new();
+        for f in &seq.frames {
+            let q = self.queries(f, shift)?;
+            let k = q.centres.len();
+            let view = if self.flags.temp_fusion {
+                memory.view(f.t_aligned, &ego, self.flags.time)
+            } else {
+                Vec::new()
+            };
+            let out = self.temp.forward(&q, None, &view, f.t_aligned, &self.flags)?;
+            if self.flags.temp_fusion {
+                memory.push(memory_frame(&out, self.k_q, f.t_aligned, &ego, true)?);
+            }
+            outs.push((out, k));
+        }
+        Ok(outs)
+    }
+
+    /// LQDet losses of every frame that has memory (all but the first), averaged.
+    pub fn loss(&self, seq: &Sequence) -> Result<Losses> {
+        let cfg = CenterLossConfig::default();
+        let outs = self.window(seq, 0.0)?;
+        let per_frame = outs
+            .iter()
+            .zip(&seq.frames)
+            .skip(1)
+            .map(|((o, _), f)| {
+                CenterHead::loss(
+                    &o.head,
+                    &assign(&o.centres, &f.aligned, cfg.min_radius, cfg.targets),
+                    &cfg,
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Losses::mean(&per_frame)
+    }
+
+    /// Newest-frame centres of each box's current query, point times shifted by `shift`.
+    pub fn predict(&self, seq: &Sequence, shift: f64) -> Result<Prediction> {
+        let outs = self.window(seq, shift)?;
+        let (out, k) = outs.last().ok_or_else(|| candle_core::Error::msg("empty sequence"))?;
+        let rows = decode_rows(out)?;
+        let f = seq.frames.last().expect("a sequence has frames");
+        Ok(Prediction {
+            centres: rows[..*k].iter().map(|r| [r.centre[0], r.centre[1]]).collect(),
+            truth: f.aligned.iter().map(|g| [g.bbox.x, g.bbox.y]).collect(),
+            speeds: f.aligned.iter().map(|g| g.velocity[0].hypot(g.velocity[1])).collect(),
+            velocities: f.aligned.iter().map(|g| g.velocity).collect(),
+            ages: out.taus[..*k].iter().map(|t| f.t_aligned - t - shift).collect(),
+        })
+    }
+}
+
+/// Trains a model on `cfg` (AdamW, constant rate after a short warm-up, clip 35); returns it
+/// with the losses of the steps.
+pub fn train(cfg: &TimeExperimentConfig) -> Result<(TimeModel, Vec<f32>)> {
+    let model = TimeModel::new(cfg)?;
+    let vars = model.store.vars();
+    let mut opt =
+        AdamW::new(vars.clone(), AdamWConfig { weight_decay: 0.0, ..AdamWConfig::default() })?;
+    let mut losses = Vec::with_capacity(cfg.steps);
+    for step in 0..cfg.steps {
+        let seq = sequence(&cfg.sequences, step % cfg.train);
+        let total = model.loss(&seq)?.total()?;
+        let grads = total.backward()?;
+        let (_, scale) = clip_factor(&grads, &vars, 35.0)?;
+        let lr = cfg.lr * ((step + 1) as f64 / 50.0).min(1.0);
+        opt.step(&grads, lr, scale)?;
+        losses.push(total.to_scalar::<f32>()?);
+    }
+    Ok((model, losses))
+}
+
+/// Held-out figures of a trained model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TimeReport {
+    /// Median centre error at `t_aligned` over every held-out box, metres; moving and static.
+    pub median_error_m: f64,
+    pub median_error_moving_m: f64,
+    pub median_error_static_m: f64,
+    /// Predicted centres moved by adding `shift_s` to every point time, along each box's
+    /// velocity (metres; `v * shift` expected), medians over moving boxes whose shifted age
+    /// stays within the trained range, and over static boxes (any direction).
+    pub shift_s: f64,
+    pub shift_along_velocity_moving_m: f64,
+    pub shift_expected_moving_m: f64,
+    pub shift_moving_within_range: usize,
+    pub shift_static_m: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn evaluate(model: &TimeModel, cfg: &TimeExperimentConfig, shift: f64) -> Result<TimeReport> {
+    let (mut all, mut moving, mut stat) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut along, mut expected, mut still) = (Vec::new(), Vec::new(), Vec::new());
+    for i in cfg.train..cfg.train + cfg.val {
+        let seq = sequence(&cfg.sequences, i);
+        let p = model.predict(&seq, 0.0)?;
+        let s = model.predict(&seq, shift)?;
+        for b in 0..p.centres.len() {
+            let e = (p.centres[b][0] - p.truth[b][0]).hypot(p.centres[b][1] - p.truth[b][1]);
+            all.push(e);
+            let d = [s.centres[b][0] - p.centres[b][0], s.centres[b][1] - p.centres[b][1]];
+            if p.speeds[b] > 0.0 {
+                moving.push(e);
+                // Adding `shift` to tau makes the box look `shift` younger: it should be
+                // placed `v * shift` back along its velocity. Only ages that stay >= 0.
+                if p.ages[b] >= shift {
+                    let u = [p.velocities[b][0] / p.speeds[b], p.velocities[b][1] / p.speeds[b]];
+                    along.push(-(d[0] * u[0] + d[1] * u[1]));
+                    expected.push(p.speeds[b] * shift);
+                }
+            } else {
+                stat.push(e);
+                still.push(d[0].hypot(d[1]));
+            }
+        }
+    }
+    Ok(TimeReport {
+        median_error_m: median(all),
+        median_error_moving_m: median(moving),
+        median_error_static_m: median(stat),
+        shift_s: shift,
+        shift_moving_within_range: along.len(),
+        shift_along_velocity_moving_m: median(along),
+        shift_expected_moving_m: median(expected),
+        shift_static_m: median(still),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::heads::center_head::CenterHeadConfig;
+
+    pub(crate) fn small(flags: Ablations, steps: usize) -> TimeExperimentConfig {
+        TimeExperimentConfig {
+            sequences: SequenceConfig {
+                seed: 21,
+                frames: 4,
+                rate_hz: 10.0,
+                moving: [1, 2],
+                stationary: [1, 1],
+                speed: [10.0, 20.0],
+                radius: [8.0, 18.0],
+                points_per_box: 40,
+            },
+            train: 400,
+            val: 60,
+            fusion: TempFusionConfig {
+                d_model: 32,
+                heads: 4,
+                ffn: 64,
+                k_roi: 4,
+                k_g: 0,
+                k_q: 8,
+                frames: 3,
+                motion_freqs: 3,
+                range: [-24.0, -24.0, 24.0, 24.0],
+                qdet: CenterHeadConfig { hidden: 32, layers: 1, prior: 0.01 },
+            },
+            flags,
+            steps,
+            lr: 3e-3,
+            seed: 4,
+        }
+    }
+
+    #[test]
+    #[ignore = "experiment probe"]
+    fn probe() {
+        let steps: usize = std::env::var("STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+        for (name, flags) in [
+            ("full", Ablations::default()),
+            (
+                "frame_wise",
+                Ablations {
+                    time: super::super::memory::AgeMode::FrameWise,
+                    ..Ablations::default()
+                },
+            ),
+            ("no_temp_fusion", Ablations { temp_fusion: false, ..Ablations::default() }),
+        ] {
+            let cfg = small(flags, steps);
+            let t = std::time::Instant::now();
+            let (m, l) = train(&cfg).unwrap();
+            let secs = t.elapsed().as_secs_f64();
+            let r = evaluate(&m, &cfg, 0.05).unwrap();
+            let n = l.len();
+            let head: f32 = l[..20.min(n)].iter().sum::<f32>() / 20f32.min(n as f32);
+            let tail: f32 = l[n.saturating_sub(50)..].iter().sum::<f32>() / 50f32.min(n as f32);
+            println!("{name}: {secs:.1}s loss {head:.3} -> {tail:.3} {r:?}");
+        }
+    }
+}
