@@ -51,15 +51,6 @@ impl Detector {
         Ok(Detector { backbone, head, grid: cfg.backbone.grid, device: vb.device().clone() })
     }
 
-    /// BEV centre of a stride-`stride` cell `(x, y)` of the grid.
-    fn cell_centre(&self, x: i32, y: i32, stride: u32) -> [f64; 2] {
-        let (g, s) = (&self.grid, stride as f64);
-        [
-            g.range[0] as f64 + (x as f64 + 0.5) * s * g.voxel_size[0] as f64,
-            g.range[1] as f64 + (y as f64 + 0.5) * s * g.voxel_size[1] as f64,
-        ]
-    }
-
     /// One point cloud (`[x, y, z, intensity]`, sensor frame) through backbone and head.
     pub fn forward(&self, points: &[[f32; 4]], train: bool) -> Result<DetectorOutput> {
         self.forward_voxels(&voxelize(&self.grid, &[points]), train)
@@ -78,8 +69,12 @@ impl Detector {
         }
         let local = self.backbone.forward(voxels, &self.device, train)?.local;
         let stride = local.key().stride;
-        let centres =
-            local.coords().coords().iter().map(|c| self.cell_centre(c[1], c[2], stride)).collect();
+        let centres = local
+            .coords()
+            .coords()
+            .iter()
+            .map(|c| self.grid.bev_centre(c[1], c[2], stride))
+            .collect();
         Ok(DetectorOutput { head: self.head.forward(local.features())?, centres })
     }
 

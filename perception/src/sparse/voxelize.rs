@@ -29,6 +29,15 @@ impl VoxelGrid {
     }
 
     /// Cell of `p`, if inside the range.
+    /// BEV centre (metres) of the stride-`stride` cell `(x, y)`.
+    pub fn bev_centre(&self, x: i32, y: i32, stride: u32) -> [f64; 2] {
+        let s = stride as f64;
+        [
+            self.range[0] as f64 + (x as f64 + 0.5) * s * self.voxel_size[0] as f64,
+            self.range[1] as f64 + (y as f64 + 0.5) * s * self.voxel_size[1] as f64,
+        ]
+    }
+
     pub fn cell(&self, p: [f32; 3]) -> Option<[i32; 3]> {
         let dims = self.dims();
         let mut c = [0; 3];

@@ -24,9 +24,8 @@ pub struct TempFusionConfig {
     /// Frequencies of the NeRF-style motion encoding.
     #[serde(default = "default_freqs")]
     pub motion_freqs: usize,
-    /// BEV range `[x_min, y_min, x_max, y_max]` (metres, model frame) the position embedding
-    /// normalises by.
-    pub range: [f64; 4],
+    /// Shortest period of the sine position embedding, metres (its longest is 10000 times).
+    pub position_period: f64,
     /// The query detection heads (LQDet and GQDet share the RoI head's structure).
     pub qdet: CenterHeadConfig,
 }
@@ -81,9 +80,125 @@ impl TempFusionConfig {
         if [self.k_roi, self.k_q, self.frames, self.ffn].contains(&0) {
             return Err("k_roi, k_q, frames and ffn must be positive".into());
         }
-        if self.range[2] <= self.range[0] || self.range[3] <= self.range[1] {
-            return Err("range must be [x_min, y_min, x_max, y_max] with max above min".into());
+        if self.position_period.is_nan() || self.position_period <= 0.0 {
+            return Err("position_period must be positive".into());
         }
         Ok(())
+    }
+}
+
+/// The `streamlts:` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StreamSection {
+    pub temp_fusion: TempFusionConfig,
+    #[serde(default)]
+    pub ablations: Ablations,
+    /// Memory embeddings pushed without their graph (streamlts.md "Training": the default).
+    #[serde(default = "yes")]
+    pub detach_memory: bool,
+    /// Side of the SpatialFusion union's cells, metres (the P^l stride: 2 voxels).
+    #[serde(default = "default_cell")]
+    pub union_cell: f64,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_cell() -> f64 {
+    0.8
+}
+
+/// A StreamLTS model file: the single-frame detector's `backbone:` and `head:` (the RoI head,
+/// same names, so its weights load), the `streamlts:` section and `inference:`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamLtsConfig {
+    pub backbone: crate::backbone::Config,
+    pub head: CenterHeadConfig,
+    pub streamlts: StreamSection,
+    pub inference: crate::detector::config::InferenceConfig,
+}
+
+#[derive(Deserialize)]
+struct Sections {
+    #[serde(rename = "backbone")]
+    _backbone: serde_norway::Value,
+    head: CenterHeadConfig,
+    streamlts: StreamSection,
+    #[serde(default)]
+    inference: crate::detector::config::InferenceConfig,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StreamLtsConfigError {
+    #[error(transparent)]
+    Backbone(#[from] crate::backbone::config::ConfigError),
+    #[error("StreamLTS config {path}: {message}")]
+    Section { path: std::path::PathBuf, message: String },
+}
+
+impl StreamLtsConfig {
+    /// Unknown sections (`train:`, `data:`, ... of other tools) are ignored; the ones read are
+    /// checked field by field.
+    pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, StreamLtsConfigError> {
+        let mut backbone = crate::backbone::Config::from_yaml_file(path)?;
+        let err = |message: String| StreamLtsConfigError::Section { path: path.into(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let doc: serde_norway::Value =
+            serde_norway::from_str(&text).map_err(|e| err(e.to_string()))?;
+        let pick = |k: &str| doc.get(k).cloned().unwrap_or(serde_norway::Value::Null);
+        let mut map = serde_norway::Mapping::new();
+        for k in ["backbone", "head", "streamlts", "inference"] {
+            if doc.get(k).is_some() {
+                map.insert(k.into(), pick(k));
+            }
+        }
+        let s: Sections = serde_path_to_error::deserialize(serde_norway::Value::Mapping(map))
+            .map_err(|e| err(format!("{}: {}", e.path(), e.inner())))?;
+        s.streamlts
+            .temp_fusion
+            .validate()
+            .map_err(|m| err(format!("streamlts.temp_fusion: {m}")))?;
+        if !s.streamlts.ablations.dilation_conv {
+            backbone.dilation_convs = 0;
+        }
+        Ok(StreamLtsConfig {
+            backbone,
+            head: s.head,
+            streamlts: s.streamlts,
+            inference: s.inference,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_configs_read_and_switch_dilation_off() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let cpu = StreamLtsConfig::from_yaml_file(&dir.join("streamlts_cpu.yaml")).unwrap();
+        let paper = StreamLtsConfig::from_yaml_file(&dir.join("streamlts_paper.yaml")).unwrap();
+        assert_eq!(paper.streamlts.temp_fusion.d_model, 256);
+        assert_eq!(
+            (paper.streamlts.temp_fusion.k_roi, paper.streamlts.temp_fusion.k_q),
+            (1024, 256)
+        );
+        assert!(cpu.streamlts.temp_fusion.d_model < 256 && cpu.backbone.dilation_convs == 3);
+        let text = std::fs::read_to_string(dir.join("streamlts_cpu.yaml"))
+            .unwrap()
+            .replace("dilation_conv: true", "dilation_conv: false");
+        let t = tempfile::tempdir().unwrap();
+        std::fs::write(t.path().join("x.yaml"), text).unwrap();
+        let off = StreamLtsConfig::from_yaml_file(&t.path().join("x.yaml")).unwrap();
+        assert_eq!(off.backbone.dilation_convs, 0);
+        let bad = std::fs::read_to_string(dir.join("streamlts_cpu.yaml"))
+            .unwrap()
+            .replace("heads: 4", "heads: 5");
+        std::fs::write(t.path().join("bad.yaml"), bad).unwrap();
+        let e =
+            StreamLtsConfig::from_yaml_file(&t.path().join("bad.yaml")).unwrap_err().to_string();
+        assert!(e.contains("heads"), "{e}");
     }
 }

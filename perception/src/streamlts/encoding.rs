@@ -55,19 +55,20 @@ fn sine(x: f64, dim: usize, out: &mut Vec<f32>) {
     }
 }
 
-/// Sine embedding `[n, 2 * per_axis]` of BEV positions normalised by `range`
-/// `[x_min, y_min, x_max, y_max]` to `[0, 2 pi]`.
+/// Sine embedding `[n, 2 * per_axis]` of BEV positions in metres: the DETR frequency ladder
+/// from a shortest period of `period` metres up (10000 times longer), so that objects a metre
+/// apart differ clearly and the whole range stays unambiguous.
 pub fn sine_position(
     xy: &[[f64; 2]],
-    range: [f64; 4],
+    period: f64,
     per_axis: usize,
     device: &Device,
 ) -> Result<Tensor> {
     let mut out = Vec::with_capacity(xy.len() * 2 * per_axis);
-    let tau = std::f64::consts::TAU;
+    let k = std::f64::consts::TAU / period;
     for p in xy {
-        sine(tau * (p[0] - range[0]) / (range[2] - range[0]), per_axis, &mut out);
-        sine(tau * (p[1] - range[1]) / (range[3] - range[1]), per_axis, &mut out);
+        sine(k * p[0], per_axis, &mut out);
+        sine(k * p[1], per_axis, &mut out);
     }
     Tensor::from_vec(out, (xy.len(), 2 * (per_axis / 2) * 2), device)
 }
@@ -104,8 +105,7 @@ mod tests {
             .to_scalar()
             .unwrap();
         assert!(d > 0.1, "10 ms apart, the encodings differ by {d}");
-        let p =
-            sine_position(&[[0.0, 0.0], [0.8, 0.0]], [-40.0, -40.0, 40.0, 40.0], 32, &dev).unwrap();
+        let p = sine_position(&[[0.0, 0.0], [0.8, 0.0]], 4.0, 32, &dev).unwrap();
         assert_eq!(p.dims(), &[2, 64]);
         let t = sine_time(&[0.1, 0.101], 32, &dev).unwrap();
         let d: f32 = (t.get(0).unwrap() - t.get(1).unwrap())

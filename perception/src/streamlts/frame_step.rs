@@ -144,7 +144,7 @@ mod tests {
             k_q: 6,
             frames: 3,
             motion_freqs: 2,
-            range: [-20.0, -20.0, 20.0, 20.0],
+            position_period: 4.0,
             qdet: CenterHeadConfig { hidden: 16, layers: 1, prior: 0.01 },
         }
     }

@@ -12,7 +12,10 @@
 //!   bytes shared.
 //! - `frame_step`: one frame of every agent (TempFusion each, SpatialFusion at the ego) and its
 //!   losses.
-//! - `config`: TempFusion sizes and the ablation switches.
+//! - `config`: TempFusion sizes, the ablation switches and the model YAML.
+//! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
+//! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
+//!   experiment that proves TempFusion uses them.
 
 pub mod config;
 pub mod decoder;
@@ -21,6 +24,7 @@ pub mod frame_map;
 pub mod frame_step;
 pub mod memory;
 pub mod mln;
+pub mod model;
 pub mod spatial_fusion;
 pub mod synthetic_sequences;
 pub mod temp_fusion;

@@ -204,8 +204,6 @@ mod tests {
         }
         let speeds: Vec<f64> =
             s.frames[0].aligned.iter().map(|g| g.velocity[0].hypot(g.velocity[1])).collect();
-        assert!(
-            speeds.iter().any(|&v| v == 0.0) && speeds.iter().any(|&v| (10.0..20.0).contains(&v))
-        );
+        assert!(speeds.contains(&0.0) && speeds.iter().any(|&v| (10.0..20.0).contains(&v)));
     }
 }

@@ -99,7 +99,7 @@ impl TempFusion {
 
     /// The sinusoidal position embedding through its MLP, `[N, D]`.
     fn position_embedding(&self, xy: &[[f64; 2]], device: &Device) -> Result<Tensor> {
-        let s = sine_position(xy, self.cfg.range, self.cfg.d_model / 2, device)?;
+        let s = sine_position(xy, self.cfg.position_period, self.cfg.d_model / 2, device)?;
         self.pos_out.forward(&self.pos_in.forward(&s)?.relu()?)
     }
 

@@ -93,6 +93,18 @@ impl TimeModel {
             let cov = |a: usize, ma: f64, b: usize, mb: f64| {
                 pts.iter().map(|p| (p[a] - ma) * (p[b] - mb)).sum::<f64>() / n
             };
+            // The centre of the points' extent along their principal axes (a rectangle fit:
+            // far less noisy than the centroid).
+            let (sxx, syy, sxy) = (cov(0, mx, 0, mx), cov(1, my, 1, my), cov(0, mx, 1, my));
+            let axis = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+            let (s, c) = axis.sin_cos();
+            let extent = |u: [f64; 2]| {
+                let proj = pts.iter().map(|p| u[0] * (p[0] - mx) + u[1] * (p[1] - my));
+                let (lo, hi) = proj.fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v), h.max(v)));
+                0.5 * (lo + hi)
+            };
+            let (a, b) = (extent([c, s]), extent([-s, c]));
+            let (cx, cy) = (mx + a * c - b * s, my + a * s + b * c);
             feats.extend([
                 (n / 40.0) as f32,
                 (cov(0, mx, 0, mx) / 4.0) as f32,
@@ -100,8 +112,8 @@ impl TimeModel {
                 (cov(0, mx, 1, my) / 4.0) as f32,
                 mz as f32,
             ]);
-            centres.push([mx, my]);
-            taus.push(table.time_at_sensor_xy(mx, my));
+            centres.push([cx, cy]);
+            taus.push(table.time_at_sensor_xy(cx, cy));
         }
         let k = centres.len();
         Ok(CurrentQueries {
@@ -142,11 +154,11 @@ impl TimeModel {
             .zip(&seq.frames)
             .skip(1)
             .map(|((o, _), f)| {
-                CenterHead::loss(
-                    &o.head,
-                    &assign(&o.centres, &f.aligned, cfg.min_radius, cfg.targets),
-                    &cfg,
-                )
+                let t = assign(&o.centres, &f.aligned, cfg.min_radius, cfg.targets);
+                let mut l = CenterHead::loss(&o.head, &t, &cfg)?;
+                // Only what the experiment scores: score, centre and velocity.
+                l.retain(|n| matches!(n, "cls" | "center" | "velocity"));
+                Ok(l)
             })
             .collect::<Result<Vec<_>>>()?;
         Losses::mean(&per_frame)
@@ -279,7 +291,7 @@ mod tests {
                 k_q: 8,
                 frames: 3,
                 motion_freqs: 3,
-                range: [-24.0, -24.0, 24.0, 24.0],
+                position_period: 4.0,
                 qdet: CenterHeadConfig { hidden: 32, layers: 1, prior: 0.01 },
             },
             flags,
@@ -293,6 +305,7 @@ mod tests {
     #[ignore = "experiment probe"]
     fn probe() {
         let steps: usize = std::env::var("STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
+        let only = std::env::var("ONLY").unwrap_or_default();
         for (name, flags) in [
             ("full", Ablations::default()),
             (
@@ -304,7 +317,13 @@ mod tests {
             ),
             ("no_temp_fusion", Ablations { temp_fusion: false, ..Ablations::default() }),
         ] {
-            let cfg = small(flags, steps);
+            if !only.is_empty() && only != name {
+                continue;
+            }
+            let mut cfg = small(flags, steps);
+            if let Ok(lr) = std::env::var("LR") {
+                cfg.lr = lr.parse().unwrap();
+            }
             let t = std::time::Instant::now();
             let (m, l) = train(&cfg).unwrap();
             let secs = t.elapsed().as_secs_f64();

@@ -20,6 +20,11 @@ impl Losses {
         }
     }
 
+    /// Keep only the parts whose name `keep` accepts.
+    pub fn retain(&mut self, keep: impl Fn(&str) -> bool) {
+        self.parts.retain(|(n, _)| keep(n));
+    }
+
     /// The sum of all parts (a scalar tensor; an error when there are none).
     pub fn total(&self) -> Result<Tensor> {
         let mut it = self.parts.iter().map(|(_, t)| t);

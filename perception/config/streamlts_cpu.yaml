@@ -1,0 +1,45 @@
+# StreamLTS sized for 2 CPU cores (streamlts.md "Sizes"). `backbone:` and `head:` (the RoI
+# head) are those of the single-frame detector, so `StreamLts::from_single_frame` loads
+# perception/weights/single_frame_cpu.safetensors into them; TempFusion and SpatialFusion
+# start from their seeded initialisation. Every ablation flag is a switch of the code path.
+backbone:
+  grid:
+    range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
+    voxel_size: [0.4, 0.4, 0.4]
+  point_channels: 16
+  enc_channels: 16
+  blocks_per_stage: 1
+  down_kernel: 2
+  local_channels: 64
+  global_channels: 16          # P~g: the global tokens (its to_global conv is untrained in the single-frame weights)
+  dilation_convs: 3
+  leaky_slope: 0.1
+head:
+  hidden: 64
+  layers: 2
+  prior: 0.01
+streamlts:
+  temp_fusion:
+    d_model: 64
+    heads: 4
+    ffn: 128
+    k_roi: 256        # current queries per agent and frame
+    k_g: 128          # global tokens (top cells of P~g by feature norm)
+    k_q: 64           # queries pushed into the memory per frame
+    frames: 3         # memory frames T
+    motion_freqs: 4   # NeRF frequencies of [vx, vy, age, E(3x4)]
+    position_period: 4.0   # shortest period of the sine position embedding, m
+    qdet: { hidden: 64, layers: 2, prior: 0.01 }   # LQDet and GQDet
+  ablations:
+    time: point_wise           # frame_wise: the "no point time" ablation
+    current_query_time: true   # current queries get their own tau (the reference code: frame time)
+    temp_fusion: true          # false: LQDet on the RoI features, no memory
+    global_attention: true     # false: no cross-attention to the global tokens
+    roi_regression: true       # false: queries at their cell centres
+    dilation_conv: true        # false: the backbone without DilationConv
+  detach_memory: true
+  union_cell: 0.8
+inference:
+  score_threshold: 0.5
+  iou_threshold: 0.1
+  max_boxes: 500
