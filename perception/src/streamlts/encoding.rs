@@ -55,22 +55,32 @@ fn sine(x: f64, dim: usize, out: &mut Vec<f32>) {
     }
 }
 
-/// Sine embedding `[n, 2 * per_axis]` of BEV positions in metres: the DETR frequency ladder
-/// from a shortest period of `period` metres up (10000 times longer), so that objects a metre
-/// apart differ clearly and the whole range stays unambiguous.
+/// Width of `sine_position` for `per_axis` sine channels per axis.
+pub fn position_width(per_axis: usize) -> usize {
+    2 * (per_axis / 2) * 2 + 2
+}
+
+/// Embedding of BEV positions in metres: per axis the DETR sine ladder from a shortest period
+/// of `period` metres up (10000 times longer), so that objects a metre apart differ clearly and
+/// the whole range stays unambiguous; then x and y themselves (per 10 m), so that the
+/// displacement between two embedded positions is linear in them (the sines alone would need a
+/// product to turn a difference into metres).
 pub fn sine_position(
     xy: &[[f64; 2]],
     period: f64,
     per_axis: usize,
     device: &Device,
 ) -> Result<Tensor> {
-    let mut out = Vec::with_capacity(xy.len() * 2 * per_axis);
+    let w = position_width(per_axis);
+    let mut out = Vec::with_capacity(xy.len() * w);
     let k = std::f64::consts::TAU / period;
     for p in xy {
         sine(k * p[0], per_axis, &mut out);
         sine(k * p[1], per_axis, &mut out);
+        out.push((p[0] / 10.0) as f32);
+        out.push((p[1] / 10.0) as f32);
     }
-    Tensor::from_vec(out, (xy.len(), 2 * (per_axis / 2) * 2), device)
+    Tensor::from_vec(out, (xy.len(), w), device)
 }
 
 /// Sine embedding `[n, dim]` of ages in revolutions (0.1 s), scaled so that 1 ms apart stays
@@ -106,7 +116,7 @@ mod tests {
             .unwrap();
         assert!(d > 0.1, "10 ms apart, the encodings differ by {d}");
         let p = sine_position(&[[0.0, 0.0], [0.8, 0.0]], 4.0, 32, &dev).unwrap();
-        assert_eq!(p.dims(), &[2, 64]);
+        assert_eq!(p.dims(), &[2, position_width(32)]);
         let t = sine_time(&[0.1, 0.101], 32, &dev).unwrap();
         let d: f32 = (t.get(0).unwrap() - t.get(1).unwrap())
             .unwrap()

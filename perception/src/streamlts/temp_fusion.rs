@@ -6,7 +6,9 @@
 
 use super::config::{Ablations, TempFusionConfig};
 use super::decoder::{Embedded, HybridDecoderLayer};
-use super::encoding::{motion_vector, nerf, nerf_width, sine_position, sine_time, MOTION_LEN};
+use super::encoding::{
+    motion_vector, nerf, nerf_width, position_width, sine_position, sine_time, MOTION_LEN,
+};
 use super::frame_map::FrameMap;
 use super::memory::{MemoryFrame, MemoryView};
 use super::mln::MotionLayerNorm;
@@ -80,7 +82,7 @@ impl TempFusion {
         Ok(TempFusion {
             roi_proj: linear(local_channels, d, vb.pp("roi_proj"))?,
             global_proj: linear(global_channels, d, vb.pp("global_proj"))?,
-            pos_in: linear(d, d, vb.pp("pos.0"))?,
+            pos_in: linear(position_width(d / 2), d, vb.pp("pos.0"))?,
             pos_out: linear(d, d, vb.pp("pos.1"))?,
             time_proj: linear(d, d, vb.pp("time.proj"))?,
             time_norm: LayerNorm::new(vb.pp("time.norm"), d, 1e-5)?,

@@ -13,7 +13,7 @@ use super::memory::MemoryQueue;
 use super::synthetic_sequences::{sequence, SeqFrame, Sequence, SequenceConfig};
 use super::temp_fusion::{decode_rows, memory_frame, CurrentQueries, TempFusion, TempFusionOutput};
 use super::time_table::AzimuthTimeTable;
-use crate::heads::center_head::{CenterHead, CenterLossConfig};
+use crate::heads::center_head::{CenterHead, CenterHeadConfig, CenterLossConfig};
 use crate::heads::targets::assign;
 use crate::nn::{linear, Linear};
 use crate::train::adamw::{clip_factor, AdamW, AdamWConfig};
@@ -263,75 +263,230 @@ pub fn evaluate(model: &TimeModel, cfg: &TimeExperimentConfig, shift: f64) -> Re
     })
 }
 
+/// The experiment's default sizes: a 32-wide TempFusion on sequences of 1-2 moving boxes
+/// (10-20 m/s) and one static box, 400 training and 60 held-out sequences.
+pub fn small_config(flags: Ablations, steps: usize) -> TimeExperimentConfig {
+    TimeExperimentConfig {
+        sequences: SequenceConfig {
+            seed: 21,
+            frames: 4,
+            rate_hz: 10.0,
+            moving: [1, 2],
+            stationary: [1, 1],
+            speed: [10.0, 20.0],
+            radius: [8.0, 18.0],
+            points_per_box: 40,
+        },
+        train: 400,
+        val: 60,
+        fusion: TempFusionConfig {
+            d_model: 32,
+            heads: 4,
+            ffn: 64,
+            k_roi: 4,
+            k_g: 0,
+            k_q: 8,
+            frames: 3,
+            motion_freqs: 3,
+            position_period: 4.0,
+            qdet: CenterHeadConfig { hidden: 32, layers: 1, prior: 0.01 },
+        },
+        flags,
+        steps,
+        lr: 3e-3,
+        seed: 4,
+    }
+}
+
+/// One trained variant of the experiment.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AblationRun {
+    pub name: &'static str,
+    pub seconds: f64,
+    /// Mean loss of the first and the last 50 steps.
+    pub first_loss: f32,
+    pub last_loss: f32,
+    pub report: TimeReport,
+}
+
+/// The paper's time ablations on the synthetic sequences, each trained `steps` steps: full,
+/// frame-wise time, no TempFusion.
+pub fn ablation_runs(steps: usize) -> Result<Vec<AblationRun>> {
+    use super::memory::AgeMode;
+    let variants = [
+        ("full", Ablations::default()),
+        ("frame_wise_time", Ablations { time: AgeMode::FrameWise, ..Ablations::default() }),
+        ("no_temp_fusion", Ablations { temp_fusion: false, ..Ablations::default() }),
+    ];
+    variants
+        .into_iter()
+        .map(|(name, flags)| {
+            let cfg = small_config(flags, steps);
+            let t = std::time::Instant::now();
+            let (model, losses) = train(&cfg)?;
+            let seconds = t.elapsed().as_secs_f64();
+            let mean = |l: &[f32]| l.iter().sum::<f32>() / l.len().max(1) as f32;
+            let n = losses.len();
+            Ok(AblationRun {
+                name,
+                seconds,
+                first_loss: mean(&losses[..n.min(50)]),
+                last_loss: mean(&losses[n.saturating_sub(50)..]),
+                report: evaluate(&model, &cfg, 0.05)?,
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
+    use super::super::memory::AgeMode;
     use super::*;
-    use crate::heads::center_head::CenterHeadConfig;
 
-    pub(crate) fn small(flags: Ablations, steps: usize) -> TimeExperimentConfig {
-        TimeExperimentConfig {
-            sequences: SequenceConfig {
-                seed: 21,
-                frames: 4,
-                rate_hz: 10.0,
-                moving: [1, 2],
-                stationary: [1, 1],
-                speed: [10.0, 20.0],
-                radius: [8.0, 18.0],
-                points_per_box: 40,
-            },
-            train: 400,
-            val: 60,
-            fusion: TempFusionConfig {
-                d_model: 32,
-                heads: 4,
-                ffn: 64,
-                k_roi: 4,
-                k_g: 0,
-                k_q: 8,
-                frames: 3,
-                motion_freqs: 3,
-                position_period: 4.0,
-                qdet: CenterHeadConfig { hidden: 32, layers: 1, prior: 0.01 },
-            },
-            flags,
-            steps,
-            lr: 3e-3,
-            seed: 4,
-        }
+    /// Untrained models: adding 50 ms to every point time changes nothing for the frame-wise
+    /// and no-TempFusion models (they must never read tau), and changes the full model's
+    /// predictions (it must).
+    #[test]
+    fn only_the_point_wise_model_reads_point_times() {
+        let seq = sequence(&small_config(Ablations::default(), 1).sequences, 7);
+        let moved = |flags: Ablations| {
+            let m = TimeModel::new(&small_config(flags, 1)).unwrap();
+            let (a, b) = (m.predict(&seq, 0.0).unwrap(), m.predict(&seq, 0.05).unwrap());
+            a.centres
+                .iter()
+                .zip(&b.centres)
+                .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+                .fold(0.0, f64::max)
+        };
+        assert_eq!(moved(Ablations { time: AgeMode::FrameWise, ..Ablations::default() }), 0.0);
+        assert_eq!(moved(Ablations { temp_fusion: false, ..Ablations::default() }), 0.0);
+        assert!(moved(Ablations::default()) > 1e-4);
+        // The reference code's constant time for current queries: only the memory's ages move.
+        let own = moved(Ablations { current_query_time: false, ..Ablations::default() });
+        assert!(own > 0.0);
     }
 
+    /// A short training run (~20 s): the loss falls, static boxes are placed within 0.15 m,
+    /// and a 50 ms time shift does not move them (no velocity, nothing to extrapolate).
     #[test]
-    #[ignore = "experiment probe"]
-    fn probe() {
-        let steps: usize = std::env::var("STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(300);
-        let only = std::env::var("ONLY").unwrap_or_default();
-        for (name, flags) in [
-            ("full", Ablations::default()),
-            (
-                "frame_wise",
-                Ablations {
-                    time: super::super::memory::AgeMode::FrameWise,
-                    ..Ablations::default()
-                },
-            ),
-            ("no_temp_fusion", Ablations { temp_fusion: false, ..Ablations::default() }),
-        ] {
-            if !only.is_empty() && only != name {
-                continue;
-            }
-            let mut cfg = small(flags, steps);
-            if let Ok(lr) = std::env::var("LR") {
-                cfg.lr = lr.parse().unwrap();
-            }
-            let t = std::time::Instant::now();
-            let (m, l) = train(&cfg).unwrap();
-            let secs = t.elapsed().as_secs_f64();
-            let r = evaluate(&m, &cfg, 0.05).unwrap();
-            let n = l.len();
-            let head: f32 = l[..20.min(n)].iter().sum::<f32>() / 20f32.min(n as f32);
-            let tail: f32 = l[n.saturating_sub(50)..].iter().sum::<f32>() / 50f32.min(n as f32);
-            println!("{name}: {secs:.1}s loss {head:.3} -> {tail:.3} {r:?}");
+    fn briefly_trained_static_boxes_are_placed_and_stay_under_a_time_shift() {
+        let cfg = small_config(Ablations::default(), 1000);
+        let (model, losses) = train(&cfg).unwrap();
+        let mean = |l: &[f32]| l.iter().sum::<f32>() / l.len() as f32;
+        assert!(mean(&losses[950..]) < 0.3 * mean(&losses[..50]), "{losses:?}");
+        let r = evaluate(&model, &cfg, 0.05).unwrap();
+        assert!(r.median_error_static_m < 0.15, "{r:?}");
+        assert!(r.shift_static_m < 0.05, "{r:?}");
+    }
+
+    /// The issue's goals on the synthetic sequences (about 5 minutes on 2 cores): median centre
+    /// error at `t_aligned` < 0.25 m; the full model beats frame-wise time and no TempFusion on
+    /// moving boxes; a 50 ms point-time shift moves moving boxes by about `v * 50 ms`.
+    /// NOT MET YET (results/streamlts_synthetic/README.md): within 5000 steps the model does
+    /// not learn velocities from its memory, so it cannot use the ages it is given.
+    #[test]
+    #[ignore = "issue 13 goal, not met yet; minutes long (results/streamlts_synthetic)"]
+    fn issue_goals_on_synthetic_moving_boxes() {
+        let steps =
+            std::env::var("STREAMLTS_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000);
+        let runs = ablation_runs(steps).unwrap();
+        println!("{}", serde_json::to_string_pretty(&runs).unwrap());
+        let (full, fw, none) = (&runs[0].report, &runs[1].report, &runs[2].report);
+        assert!(full.median_error_m < 0.25, "{full:?}");
+        assert!(
+            full.median_error_moving_m + 0.1
+                < fw.median_error_moving_m.min(none.median_error_moving_m)
+        );
+        let ratio = full.shift_along_velocity_moving_m / full.shift_expected_moving_m;
+        assert!((0.6..1.4).contains(&ratio), "shift ratio {ratio}");
+        assert!(full.shift_static_m < 0.05 && fw.shift_along_velocity_moving_m == 0.0);
+    }
+}
+
+#[cfg(test)]
+mod age_path {
+    use super::*;
+    use crate::heads::targets::LabeledBox;
+    use rand::{Rng, SeedableRng};
+
+    /// One frame of three boxes whose velocity the front end is told (features 3 and 4), each
+    /// scanned `age` before `now`; `shift` is added to every tau.
+    fn frame(
+        model: &TimeModel,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        shift: f64,
+    ) -> (TempFusionOutput, Vec<LabeledBox>, Vec<f64>) {
+        let now = 3.0;
+        let (mut feats, mut centres, mut taus, mut boxes, mut ages) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for i in 0..3 {
+            let yaw: f64 = rng.random_range(-3.1..3.1);
+            let speed: f64 = rng.random_range(10.0..20.0);
+            let v = [speed * yaw.cos(), speed * yaw.sin()];
+            let age: f64 = rng.random_range(0.0..0.1);
+            let c = [10.0 * i as f64 - 10.0, 5.0];
+            feats.extend([1.0f32, 0.1, 0.05, (v[1] / 10.0) as f32, (v[0] / 10.0) as f32]);
+            centres.push(c);
+            taus.push(now - age + shift);
+            ages.push(age);
+            let bbox = sim::geometry::Box3 {
+                x: c[0] + v[0] * age,
+                y: c[1] + v[1] * age,
+                z: -1.0,
+                l: 4.5,
+                w: 1.9,
+                h: 1.5,
+                yaw,
+            };
+            boxes.push(LabeledBox { bbox, velocity: v });
         }
+        let x = Tensor::from_vec(feats, (3, FEATURES), &Device::Cpu).unwrap();
+        let q = CurrentQueries { features: model.front.forward(&x).unwrap(), centres, taus };
+        (model.temp.forward(&q, None, &[], now, &model.flags).unwrap(), boxes, ages)
+    }
+
+    /// The MTA age path on its own: told each box's velocity, TempFusion learns to place it at
+    /// `t_aligned` from its tau alone (`v * age` ahead of where it was scanned): the median
+    /// error falls well below that of the best age-blind guess (`v * 0.05 s` ahead), and
+    /// adding 50 ms to tau moves the prediction back by about `v * 50 ms`. Fails when the ages
+    /// do not reach the model (constant, absolute or frame-wise times).
+    #[test]
+    fn told_the_velocity_tempfusion_learns_to_extrapolate_by_the_age() {
+        let model = TimeModel::new(&small_config(Ablations::default(), 1)).unwrap();
+        let vars = model.store.vars();
+        let cfg = AdamWConfig { weight_decay: 0.0, ..AdamWConfig::default() };
+        let mut opt = AdamW::new(vars, cfg).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let loss_cfg = CenterLossConfig::default();
+        for _ in 0..3000 {
+            let (out, boxes, _) = frame(&model, &mut rng, 0.0);
+            let t = assign(&out.centres, &boxes, loss_cfg.min_radius, loss_cfg.targets);
+            let mut l = CenterHead::loss(&out.head, &t, &loss_cfg).unwrap();
+            l.retain(|n| n == "center");
+            opt.step(&l.total().unwrap().backward().unwrap(), 3e-3, 1.0).unwrap();
+        }
+        let (mut err, mut blind, mut moved, mut want) = (vec![], vec![], vec![], vec![]);
+        for k in 0..100u64 {
+            let mut a = rand_chacha::ChaCha8Rng::seed_from_u64(1000 + k);
+            let mut b = a.clone();
+            let (out, boxes, ages) = frame(&model, &mut a, 0.0);
+            let (shifted, _, _) = frame(&model, &mut b, 0.05);
+            let (p, s) = (decode_rows(&out).unwrap(), decode_rows(&shifted).unwrap());
+            for (i, g) in boxes.iter().enumerate() {
+                let speed = g.velocity[0].hypot(g.velocity[1]);
+                err.push((p[i].centre[0] - g.bbox.x).hypot(p[i].centre[1] - g.bbox.y));
+                blind.push(speed * (ages[i] - 0.05).abs());
+                if ages[i] >= 0.05 {
+                    let u = [g.velocity[0] / speed, g.velocity[1] / speed];
+                    let d = [s[i].centre[0] - p[i].centre[0], s[i].centre[1] - p[i].centre[1]];
+                    moved.push(-(d[0] * u[0] + d[1] * u[1]));
+                    want.push(speed * 0.05);
+                }
+            }
+        }
+        let (e, bl) = (median(err), median(blind));
+        let ratio = median(moved) / median(want);
+        assert!(e < 0.5 * bl, "median error {e:.3} m vs the age-blind {bl:.3} m");
+        assert!((0.6..1.4).contains(&ratio), "a 50 ms shift moved boxes {ratio:.2} x v * 50 ms");
     }
 }
