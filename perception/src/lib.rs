@@ -21,7 +21,8 @@ pub mod nn;
 pub mod oracle;
 /// Sparse tensors, kernel maps and the fused sparse convolution (with backward) on candle.
 pub mod sparse;
-/// StreamLTS's temporal parts: per-query timestamps (the memory queue and fusion to come).
+/// StreamLTS: per-query timestamps, the memory queue, TempFusion (MTA, hybrid decoder, LQDet),
+/// SpatialFusion (GQDet), the `StreamLts` model, and the synthetic time experiment.
 pub mod streamlts;
 /// Training machinery: parameters, AdamW, schedules, checkpoints, logs, synthetic scenes.
 pub mod train;

@@ -156,7 +156,7 @@ mod tests {
     fn every_parameter_gets_a_gradient_in_one_window() {
         let store = ParamStore::new(5);
         let cfg = tiny_config();
-        let fusion = StreamFusion::new(
+        let mut fusion = StreamFusion::new(
             store.var_builder(&Device::Cpu),
             &cfg,
             Ablations::default(),
@@ -228,6 +228,30 @@ mod tests {
         assert_eq!(out.local[0].centres.len(), cfg.k_roi + cfg.k_q);
         assert_eq!(memory.get("agent0").unwrap().len(), 3);
         assert_eq!(out.shared_bytes, vec![0, (cfg.k_roi + cfg.k_q) * (16 + 2) * 4]);
+        // The global-attention switch: with it off, the global tokens do not matter.
+        let probe = |f: &StreamFusion, scale: f64| {
+            let mut m = MemoryState::new(cfg.frames);
+            let a = AgentQueries {
+                agent: "a".into(),
+                current: CurrentQueries {
+                    features: crate::nn::seeded::randn(7, 0.0, 1.0, (cfg.k_roi, 8), DType::F32),
+                    centres: (0..cfg.k_roi).map(|i| [i as f64, 0.0]).collect(),
+                    taus: vec![2.95; cfg.k_roi],
+                },
+                global: Some(GlobalTokens {
+                    features: (crate::nn::seeded::randn(8, 0.0, 1.0, (cfg.k_g, 6), DType::F32)
+                        * scale)
+                        .unwrap(),
+                    centres: (0..cfg.k_g).map(|i| [0.0, i as f64]).collect(),
+                }),
+                model_to_world: FrameMap::IDENTITY,
+            };
+            let o = f.step(&[a], 3.0, &mut m, true).unwrap();
+            o.local[0].features.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        };
+        assert_ne!(probe(&fusion, 1.0), probe(&fusion, 3.0));
+        fusion.flags.global_attention = false;
+        assert_eq!(probe(&fusion, 1.0), probe(&fusion, 3.0));
         let losses = frame_losses(&out, &boxes, &CenterLossConfig::default(), 1).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();
         let vars = store.vars();

@@ -309,6 +309,30 @@ mod tests {
             let dets = model.detect(&frame, &mut model.new_memory()).unwrap();
             assert!(dets.iter().all(|(b, s)| b.l.is_finite() && *s > 0.5));
         }
+        // The RoI-regression switch: off, every query sits at its P^l cell's centre.
+        let mut model = model;
+        let table = AzimuthTimeTable::from_points(
+            points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)),
+            360,
+        )
+        .unwrap();
+        let a = AgentInput {
+            agent: "ego",
+            points: &points,
+            times: &table,
+            model_to_sensor: FrameMap::IDENTITY,
+        };
+        let on_grid = |c: &[f64; 2]| {
+            let g = model.config.backbone.grid.range;
+            (0..2).all(|k| {
+                let u = (c[k] - g[k] as f64) / 0.8 - 0.5;
+                (u - u.round()).abs() < 1e-4
+            })
+        };
+        let regressed = model.front_end(&a, false).unwrap().0.centres;
+        assert!(!regressed.iter().all(on_grid));
+        model.fusion.flags.roi_regression = false;
+        assert!(model.front_end(&a, false).unwrap().0.centres.iter().all(on_grid));
         let tf = &model.config.streamlts.temp_fusion;
         // No memory in the first frame; then the t-1 memory queries join the current ones.
         assert_eq!(sizes[1], sizes[0] + tf.k_q.min(sizes[0]));

@@ -310,8 +310,8 @@ pub struct AblationRun {
 }
 
 /// The paper's time ablations on the synthetic sequences, each trained `steps` steps: full,
-/// frame-wise time, no TempFusion.
-pub fn ablation_runs(steps: usize) -> Result<Vec<AblationRun>> {
+/// frame-wise time, no TempFusion (those of them named in `only`, all when it is empty).
+pub fn ablation_runs(steps: usize, only: &[&str]) -> Result<Vec<AblationRun>> {
     use super::memory::AgeMode;
     let variants = [
         ("full", Ablations::default()),
@@ -320,6 +320,7 @@ pub fn ablation_runs(steps: usize) -> Result<Vec<AblationRun>> {
     ];
     variants
         .into_iter()
+        .filter(|(name, _)| only.is_empty() || only.contains(name))
         .map(|(name, flags)| {
             let cfg = small_config(flags, steps);
             let t = std::time::Instant::now();
@@ -389,8 +390,11 @@ mod tests {
     fn issue_goals_on_synthetic_moving_boxes() {
         let steps =
             std::env::var("STREAMLTS_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000);
-        let runs = ablation_runs(steps).unwrap();
+        let only = std::env::var("STREAMLTS_ONLY").unwrap_or_default();
+        let only: Vec<&str> = only.split(',').filter(|s| !s.is_empty()).collect();
+        let runs = ablation_runs(steps, &only).unwrap();
         println!("{}", serde_json::to_string_pretty(&runs).unwrap());
+        assert_eq!(runs.len(), 3, "the goals compare all three variants");
         let (full, fw, none) = (&runs[0].report, &runs[1].report, &runs[2].report);
         assert!(full.median_error_m < 0.25, "{full:?}");
         assert!(
