@@ -66,6 +66,8 @@ pub struct MemoryView {
     pub velocities: Vec<[f64; 2]>,
     /// Ages, seconds.
     pub ages: Vec<f64>,
+    /// The entries' query timestamps (absolute seconds), whatever the age mode.
+    pub taus: Vec<f64>,
     /// The relative pose `P_now^-1 P_then` (3x4, row-major), the same for every entry.
     pub relative_pose: [f64; 12],
     pub embeddings: Tensor,
@@ -121,6 +123,7 @@ impl MemoryQueue {
                         })
                         .collect(),
                     ages: f.taus.iter().map(|&tau| mode.age(now, tau, f.frame_time)).collect(),
+                    taus: f.taus.clone(),
                     relative_pose: rel.rows_3x4(),
                     embeddings: f.embeddings.clone(),
                 }
@@ -206,6 +209,8 @@ mod tests {
         for (j, want) in [0.1, 0.2, 0.3].into_iter().enumerate() {
             assert!(fw[j].ages.iter().all(|a| (a - want).abs() < 1e-9), "{:?}", fw[j].ages);
             assert!(pw[j].ages.iter().all(|a| *a >= want - 1e-9 && *a < want + 0.1));
+            // Either way the entries keep their own query timestamps.
+            assert_eq!(fw[j].taus, pw[j].taus);
             // Point-wise ages differ inside a frame; frame-wise ones do not.
             assert!(pw[j].ages.iter().any(|a| (a - pw[j].ages[0]).abs() > 1e-4));
         }

@@ -172,8 +172,8 @@ impl TempFusion {
         let (q_feat, q_pos, q_init) = match mem.first() {
             Some((xy, pos, content, m)) => {
                 centres.extend_from_slice(xy);
-                // A memory row's tau is its entry's: age + tau = now.
-                taus.extend(m.ages.iter().map(|a| now - a));
+                // A memory row keeps its entry's tau (in either age mode).
+                taus.extend_from_slice(&m.taus);
                 (
                     Tensor::cat(&[&cur_target, content], 0)?,
                     Tensor::cat(&[&cur_pos, pos], 0)?,
