@@ -15,7 +15,7 @@
 //! - `config`: TempFusion sizes, the ablation switches and the model YAML.
 //! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
 //! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
-//!   experiment that proves TempFusion uses them.
+//!   experiment testing whether TempFusion uses them (results/streamlts_synthetic).
 
 pub mod config;
 pub mod decoder;

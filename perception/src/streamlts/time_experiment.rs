@@ -1,4 +1,4 @@
-//! The experiment that proves TempFusion uses time (issue 13): a tiny TempFusion + LQDet
+//! The experiment testing whether TempFusion uses time (issue 13): a tiny TempFusion + LQDet
 //! trained on synthetic moving boxes (`synthetic_sequences`), scored by the centre error of
 //! its newest-frame detections at `t_aligned`, and probed by shifting every point time.
 //!
