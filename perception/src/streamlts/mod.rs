@@ -1,6 +1,32 @@
-//! StreamLTS (streamlts.md): the parts of the fully sparse, query-based TA-COOD model that are
-//! built so far.
+//! StreamLTS (streamlts.md): the temporal and spatial parts of the fully sparse, query-based
+//! TA-COOD model, in the paper's order.
 //!
 //! - `time_table`: per-query timestamps from an azimuth table of the observing agent's points.
+//! - `frame_map`: affine maps between world, ego and augmented model frames.
+//! - `memory`: the per-agent memory queue, its re-projection and ages (point- or frame-wise).
+//! - `encoding`: the fixed sinusoidal encodings (motion vector, positions, ages).
+//! - `mln`: the motion-aware layer norm.
+//! - `decoder`: the hybrid self-attention / cross-attention / FFN decoder layer.
+//! - `temp_fusion`: TempFusion of one agent's frame (MTA, decoder, LQDet, memory push).
+//! - `spatial_fusion`: union of the agents' query cells, per-cell attention across agents, GQDet,
+//!   bytes shared.
+//! - `frame_step`: one frame of every agent (TempFusion each, SpatialFusion at the ego) and its
+//!   losses.
+//! - `config`: TempFusion sizes, the ablation switches and the model YAML.
+//! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
+//! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
+//!   experiment testing whether TempFusion uses them (results/streamlts_synthetic).
 
+pub mod config;
+pub mod decoder;
+pub mod encoding;
+pub mod frame_map;
+pub mod frame_step;
+pub mod memory;
+pub mod mln;
+pub mod model;
+pub mod spatial_fusion;
+pub mod synthetic_sequences;
+pub mod temp_fusion;
+pub mod time_experiment;
 pub mod time_table;

@@ -13,6 +13,18 @@ impl Losses {
         self.parts.push((name.to_string(), value));
     }
 
+    /// Append `other`'s parts, each name prefixed with `prefix` and a dot.
+    pub fn extend_prefixed(&mut self, prefix: &str, other: Losses) {
+        for (n, t) in other.parts {
+            self.parts.push((format!("{prefix}.{n}"), t));
+        }
+    }
+
+    /// Keep only the parts whose name `keep` accepts.
+    pub fn retain(&mut self, keep: impl Fn(&str) -> bool) {
+        self.parts.retain(|(n, _)| keep(n));
+    }
+
     /// The sum of all parts (a scalar tensor; an error when there are none).
     pub fn total(&self) -> Result<Tensor> {
         let mut it = self.parts.iter().map(|(_, t)| t);

@@ -1,0 +1,204 @@
+//! The sizes and ablation switches of StreamLTS's temporal and spatial parts (the `streamlts:`
+//! section of `perception/config/streamlts_*.yaml`).
+
+use super::memory::AgeMode;
+use crate::heads::center_head::CenterHeadConfig;
+use serde::{Deserialize, Serialize};
+
+/// TempFusion sizes (streamlts.md "Sizes").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TempFusionConfig {
+    pub d_model: usize,
+    pub heads: usize,
+    /// Hidden width of the decoder's feed-forward block.
+    pub ffn: usize,
+    /// Current queries per frame (top-K_roi of the RoI head).
+    pub k_roi: usize,
+    /// Global tokens per frame (top-K_g cells of P^g).
+    pub k_g: usize,
+    /// Queries pushed into the memory per frame.
+    pub k_q: usize,
+    /// Memory frames T.
+    pub frames: usize,
+    /// Frequencies of the NeRF-style motion encoding.
+    #[serde(default = "default_freqs")]
+    pub motion_freqs: usize,
+    /// Shortest period of the sine position embedding, metres (its longest is 10000 times).
+    pub position_period: f64,
+    /// The query detection heads (LQDet and GQDet share the RoI head's structure).
+    pub qdet: CenterHeadConfig,
+}
+
+fn default_freqs() -> usize {
+    4
+}
+
+/// The paper's Table 2 ablations, each a real switch of the code path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ablations {
+    /// Point-wise (default) or frame-wise ages ("no point time").
+    pub time: AgeMode,
+    /// Current queries get their own tau (ours) instead of the frame time (the reference
+    /// code's constant); only meaningful with point-wise time.
+    pub current_query_time: bool,
+    /// false: LQDet reads the RoI features directly (no memory, no decoder).
+    pub temp_fusion: bool,
+    /// false: the decoder skips the cross-attention to the global tokens.
+    pub global_attention: bool,
+    /// false: queries sit at their cell centres instead of the RoI head's predicted centres.
+    pub roi_regression: bool,
+    /// false: the backbone runs without its DilationConv blocks.
+    pub dilation_conv: bool,
+}
+
+impl Default for Ablations {
+    fn default() -> Self {
+        Ablations {
+            time: AgeMode::PointWise,
+            current_query_time: true,
+            temp_fusion: true,
+            global_attention: true,
+            roi_regression: true,
+            dilation_conv: true,
+        }
+    }
+}
+
+impl TempFusionConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.heads == 0 || !self.d_model.is_multiple_of(self.heads) {
+            return Err(format!(
+                "d_model {} is not divisible by {} heads",
+                self.d_model, self.heads
+            ));
+        }
+        if !self.d_model.is_multiple_of(4) {
+            return Err("d_model must be a multiple of 4 (sine embeddings)".into());
+        }
+        if [self.k_roi, self.k_q, self.frames, self.ffn].contains(&0) {
+            return Err("k_roi, k_q, frames and ffn must be positive".into());
+        }
+        if self.position_period.is_nan() || self.position_period <= 0.0 {
+            return Err("position_period must be positive".into());
+        }
+        Ok(())
+    }
+}
+
+/// The `streamlts:` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StreamSection {
+    pub temp_fusion: TempFusionConfig,
+    #[serde(default)]
+    pub ablations: Ablations,
+    /// Memory embeddings pushed without their graph (streamlts.md "Training": the default).
+    #[serde(default = "yes")]
+    pub detach_memory: bool,
+    /// Side of the SpatialFusion union's cells, metres (the P^l stride: 2 voxels).
+    #[serde(default = "default_cell")]
+    pub union_cell: f64,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_cell() -> f64 {
+    0.8
+}
+
+/// A StreamLTS model file: the single-frame detector's `backbone:` and `head:` (the RoI head,
+/// same names, so its weights load), the `streamlts:` section and `inference:`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamLtsConfig {
+    pub backbone: crate::backbone::Config,
+    pub head: CenterHeadConfig,
+    pub streamlts: StreamSection,
+    pub inference: crate::detector::config::InferenceConfig,
+}
+
+#[derive(Deserialize)]
+struct Sections {
+    #[serde(rename = "backbone")]
+    _backbone: serde_norway::Value,
+    head: CenterHeadConfig,
+    streamlts: StreamSection,
+    #[serde(default)]
+    inference: crate::detector::config::InferenceConfig,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum StreamLtsConfigError {
+    #[error(transparent)]
+    Backbone(#[from] crate::backbone::config::ConfigError),
+    #[error("StreamLTS config {path}: {message}")]
+    Section { path: std::path::PathBuf, message: String },
+}
+
+impl StreamLtsConfig {
+    /// Unknown sections (`train:`, `data:`, ... of other tools) are ignored; the ones read are
+    /// checked field by field.
+    pub fn from_yaml_file(path: &std::path::Path) -> Result<Self, StreamLtsConfigError> {
+        let mut backbone = crate::backbone::Config::from_yaml_file(path)?;
+        let err = |message: String| StreamLtsConfigError::Section { path: path.into(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let doc: serde_norway::Value =
+            serde_norway::from_str(&text).map_err(|e| err(e.to_string()))?;
+        let pick = |k: &str| doc.get(k).cloned().unwrap_or(serde_norway::Value::Null);
+        let mut map = serde_norway::Mapping::new();
+        for k in ["backbone", "head", "streamlts", "inference"] {
+            if doc.get(k).is_some() {
+                map.insert(k.into(), pick(k));
+            }
+        }
+        let s: Sections = serde_path_to_error::deserialize(serde_norway::Value::Mapping(map))
+            .map_err(|e| err(format!("{}: {}", e.path(), e.inner())))?;
+        s.streamlts
+            .temp_fusion
+            .validate()
+            .map_err(|m| err(format!("streamlts.temp_fusion: {m}")))?;
+        if !s.streamlts.ablations.dilation_conv {
+            backbone.dilation_convs = 0;
+        }
+        Ok(StreamLtsConfig {
+            backbone,
+            head: s.head,
+            streamlts: s.streamlts,
+            inference: s.inference,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_configs_read_and_switch_dilation_off() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let cpu = StreamLtsConfig::from_yaml_file(&dir.join("streamlts_cpu.yaml")).unwrap();
+        let paper = StreamLtsConfig::from_yaml_file(&dir.join("streamlts_paper.yaml")).unwrap();
+        assert_eq!(paper.streamlts.temp_fusion.d_model, 256);
+        assert_eq!(
+            (paper.streamlts.temp_fusion.k_roi, paper.streamlts.temp_fusion.k_q),
+            (1024, 256)
+        );
+        assert!(cpu.streamlts.temp_fusion.d_model < 256 && cpu.backbone.dilation_convs == 3);
+        let text = std::fs::read_to_string(dir.join("streamlts_cpu.yaml"))
+            .unwrap()
+            .replace("dilation_conv: true", "dilation_conv: false");
+        let t = tempfile::tempdir().unwrap();
+        std::fs::write(t.path().join("x.yaml"), text).unwrap();
+        let off = StreamLtsConfig::from_yaml_file(&t.path().join("x.yaml")).unwrap();
+        assert_eq!(off.backbone.dilation_convs, 0);
+        let bad = std::fs::read_to_string(dir.join("streamlts_cpu.yaml"))
+            .unwrap()
+            .replace("heads: 4", "heads: 5");
+        std::fs::write(t.path().join("bad.yaml"), bad).unwrap();
+        let e =
+            StreamLtsConfig::from_yaml_file(&t.path().join("bad.yaml")).unwrap_err().to_string();
+        assert!(e.contains("heads"), "{e}");
+    }
+}
