@@ -55,7 +55,12 @@ fn box_row(id: u32, class: u32, b: &Box3) -> Value {
 /// The cloud of an agent's frame, relative to the meta file's folder: a PCD, or where the agent
 /// did not contribute an empty `.bin` (their PCD reader refuses a cloud of zero points; their
 /// `.bin` branch reads an empty file as no points).
-pub fn cloud_name(scenario: &str, agent: &str, frame: i64, contributes: bool) -> String {
+pub fn cloud_name(
+    scenario: &str,
+    agent: &str,
+    frame: crate::frames::FrameId,
+    contributes: bool,
+) -> String {
     let ext = if contributes { "pcd" } else { "bin" };
     format!("{scenario}/{agent}/{frame:06}.{ext}")
 }

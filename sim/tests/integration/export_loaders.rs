@@ -18,7 +18,7 @@ fn generate(name: &str, overrides: &[&str], out: &Path) -> (PathBuf, PathBuf, Pa
     let (store, _) = sim::traffic::simulate(&sc, None, false).unwrap();
     let env = sim::python_env::PythonEnv::ensure().unwrap();
     let world = sim::world::World::build(&sc, Some(&env.mesh_dir())).unwrap();
-    let opts = dataset::Options { split: "train".into(), progress: false, render: false };
+    let opts = dataset::Options::split("train", false);
     let s = dataset::write(&sc, &store, &world, out, &opts).unwrap();
     let o = opv2v::export(&s.dir, &out.join("opv2v/train")).unwrap();
     let c = cosense3d::export(&s.dir, &out.join("cosense3d/train")).unwrap();
