@@ -43,8 +43,8 @@ impl Scorer {
     }
 }
 
-/// The frame with the most objects (the last of equals), its clouds and detections, for
-/// `bev.png`.
+/// The frame with the most objects (the first of equals: its clouds are copied only when the
+/// count grows), its clouds and detections, for `bev.png`.
 #[derive(Default)]
 pub struct Busiest {
     kept: Option<(FrameRecord, Vec<Vec<Point>>, FrameDetections)>,
@@ -53,7 +53,7 @@ pub struct Busiest {
 impl Busiest {
     pub fn frame(&mut self, f: &Frame<'_>, dets: &FrameDetections) {
         let n = f.record.objects.len();
-        if self.kept.as_ref().is_none_or(|(r, _, _)| n >= r.objects.len()) {
+        if self.kept.as_ref().is_none_or(|(r, _, _)| n > r.objects.len()) {
             self.kept = Some((f.record.clone(), f.scans.clouds.clone(), dets.clone()));
         }
     }

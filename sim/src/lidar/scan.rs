@@ -34,13 +34,23 @@ pub struct Observation {
 
 /// Per object hit: number of points and their mean time (the observation time).
 pub fn observations(points: &[Point]) -> BTreeMap<ObjectId, Observation> {
-    let mut acc: BTreeMap<ObjectId, (usize, f64)> = BTreeMap::new();
+    // Ids are dense (1, 2, ... in order of appearance): a table indexed by id, summed in point
+    // order as before (the same bits), without a map lookup per point.
+    let mut acc: Vec<(usize, f64)> = Vec::new();
     for p in points.iter().filter(|p| p.object != 0) {
-        let e = acc.entry(p.object).or_default();
+        let i = p.object as usize;
+        if i >= acc.len() {
+            acc.resize(i + 1, (0, 0.0));
+        }
+        let e = &mut acc[i];
         e.0 += 1;
         e.1 += p.t;
     }
     acc.into_iter()
-        .map(|(id, (n, s))| (id, Observation { num_points: n, mean_time: s / n as f64 }))
+        .enumerate()
+        .filter(|(_, (n, _))| *n > 0)
+        .map(|(id, (n, s))| {
+            (id as ObjectId, Observation { num_points: n, mean_time: s / n as f64 })
+        })
         .collect()
 }
