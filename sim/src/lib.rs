@@ -1,6 +1,7 @@
 //! `sim`: everything before perception, in data-flow order.
 //!
 //! - `scenario`: YAML scenarios (typed, validated, `--set` overrides).
+//! - `process`: child processes that die with tacood.
 //! - `python_env`: the project-local Python environment that holds libsumo.
 //! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
 //! - `trajectory`: the trajectory store and the one pose interpolation rule.
@@ -23,6 +24,7 @@ pub mod geometry;
 pub mod isa;
 pub mod jsonl;
 pub mod lidar;
+pub mod process;
 pub mod python_env;
 pub mod render;
 pub mod scenario;

@@ -45,7 +45,7 @@ impl External {
             PathBuf::from(program)
         };
         let shown = command.join(" ");
-        let mut child = std::process::Command::new(&program)
+        let mut child = sim::process::die_with_parent(&mut std::process::Command::new(&program))
             .args(args)
             .current_dir(base)
             .stdin(Stdio::piped())

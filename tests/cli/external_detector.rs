@@ -98,3 +98,54 @@ fn a_crash_a_hang_or_garbage_names_the_frame_and_keeps_the_frames_before() {
         assert_eq!(m["complete"], false, "{name}");
     }
 }
+
+/// Whether process `pid` still runs (a zombie waiting for its reaper does not).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .is_ok_and(|s| !s.lines().any(|l| l.starts_with("State:") && l.contains('Z')))
+}
+
+/// `kill -9` of tacood takes its child along (no orphan keeps running).
+#[test]
+fn the_child_dies_with_tacood_even_on_kill_9() {
+    let dir = tempfile::tempdir().unwrap();
+    let pid_file = dir.path().join("child.pid");
+    let script = dir.path().join("sleeper.py");
+    std::fs::write(
+        &script,
+        format!(
+            "import os, sys, time\nopen({:?}, 'w').write(str(os.getpid()))\nfor line in sys.stdin:\n    time.sleep(600)\n",
+            pid_file.display().to_string()
+        ),
+    )
+    .unwrap();
+    let sc = repo().join("scenarios/t-junction.yaml");
+    let out = dir.path().join("run");
+    let mut tacood = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
+        .args(["--set", "warmup=8", "--set", "duration=10", "--set", "perception.model=external"])
+        .args(["--set", &format!("perception.command=[python3, {}]", script.display())])
+        .args(["--set", "perception.timeout=600"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let child = loop {
+        if let Some(pid) =
+            std::fs::read_to_string(&pid_file).ok().and_then(|s| s.trim().parse().ok())
+        {
+            break pid;
+        }
+        assert!(started.elapsed().as_secs() < 120, "the child never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    assert!(alive(child));
+    tacood.kill().unwrap(); // SIGKILL
+    tacood.wait().unwrap();
+    let killed = std::time::Instant::now();
+    while alive(child) {
+        assert!(killed.elapsed().as_secs() < 10, "the child {child} outlived tacood");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}

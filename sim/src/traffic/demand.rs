@@ -65,7 +65,7 @@ fn common_args(sc: &Scenario, net: &Path, out: &Path, prefix: &str, period: f64)
 fn run(env: &PythonEnv, args: &[String], dir: &Path, what: &str) -> Result<(), TrafficError> {
     let script = env.sumo_tool("randomTrips.py");
     // randomTrips and duarouter leave side files in their working folder: keep them in `dir`.
-    let out = Command::new(&env.python)
+    let out = crate::process::die_with_parent(&mut Command::new(&env.python))
         .arg(&script)
         .args(args)
         .current_dir(dir)
