@@ -44,6 +44,7 @@ pub enum Format {
 fn user_error(e: DatasetError) -> anyhow::Error {
     match e {
         DatasetError::AlreadyComplete(_)
+        | DatasetError::Locked { .. }
         | DatasetError::Mismatch { .. }
         | DatasetError::BadName(_)
         | DatasetError::Rig(_) => BadInput(e.to_string()).into(),

@@ -33,7 +33,10 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let report = tacood::pipeline::run::run(&sc, &out, !a.quiet)
         .map_err(|e| match e {
-            LoopError::Output { .. } => BadInput(e.to_string()).into(),
+            LoopError::Output { .. }
+            | LoopError::Dataset(sim::dataset::DatasetError::Locked { .. }) => {
+                BadInput(e.to_string()).into()
+            }
             other => anyhow::Error::from(other),
         })
         .with_context(|| format!("running {}", a.scenario.scenario.display()))?;

@@ -23,6 +23,8 @@ pub enum DatasetError {
     AlreadyComplete(PathBuf),
     #[error("{dir} holds a partial dataset of a different scenario (its scenario.yaml differs); remove it or choose another --out")]
     Mismatch { dir: PathBuf },
+    #[error("{dir} is being written by another tacood (it holds {dir}/.lock); wait for it or choose another --out")]
+    Locked { dir: PathBuf },
     #[error("scenario name `{0}` cannot name a folder (use letters, digits, `-`, `_`, `.`)")]
     BadName(String),
     #[error("{path}: {source}")]
@@ -152,6 +154,8 @@ pub fn scan_frame(
 #[derive(Debug)]
 pub struct DiskWriter {
     opts: Options,
+    /// Held while writing: a second writer into the folder is refused.
+    _lock: std::fs::File,
     lines: String,
     summary: Summary,
 }
@@ -162,6 +166,21 @@ impl DiskWriter {
         if dir.join("frames.jsonl").exists() {
             return Err(DatasetError::AlreadyComplete(dir));
         }
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        let lock_path = dir.join(".lock");
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(io(&lock_path))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => return Err(DatasetError::Locked { dir }),
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(&lock_path)(e)),
+        }
+        // An interrupted writer's temporaries (`.<name>.tmp<pid>-<n>`) are never reused.
+        remove_stale_temporaries(&dir).map_err(io(&dir))?;
         let yaml = sc.resolved_yaml();
         let yaml_path = dir.join("scenario.yaml");
         if yaml_path.exists() {
@@ -172,6 +191,7 @@ impl DiskWriter {
         }
         atomic_write(&yaml_path, yaml.as_bytes()).map_err(io(&yaml_path))?;
         Ok(DiskWriter {
+            _lock: lock,
             opts: opts.clone(),
             lines: String::new(),
             summary: Summary {
@@ -249,8 +269,31 @@ impl DiskWriter {
         crate::export::write_trajectories_csv(store, &csv).map_err(io(&csv))?;
         let fj = dir.join("frames.jsonl");
         atomic_write(&fj, self.lines.as_bytes()).map_err(io(&fj))?;
+        // Complete: a later writer is refused by frames.jsonl itself.
+        let _ = std::fs::remove_file(dir.join(".lock"));
         Ok(self.summary)
     }
+}
+
+/// Remove the temporaries of `export::atomic_write` (`.<name>.tmp<pid>-<n>`) that an interrupted
+/// run left in `dir` and its agent folders (the caller holds the folder's lock).
+fn remove_stale_temporaries(dir: &Path) -> std::io::Result<()> {
+    let is_temp = |n: &str| n.starts_with('.') && n.contains(".tmp");
+    for e in std::fs::read_dir(dir)? {
+        let e = e?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if e.file_type()?.is_dir() {
+            for f in std::fs::read_dir(e.path())? {
+                let f = f?;
+                if is_temp(&f.file_name().to_string_lossy()) {
+                    std::fs::remove_file(f.path())?;
+                }
+            }
+        } else if is_temp(&name) {
+            std::fs::remove_file(e.path())?;
+        }
+    }
+    Ok(())
 }
 
 /// The PCDs of `plan` that the scenario folder `dir` already holds, by contribution.
@@ -336,4 +379,41 @@ fn render_frame(
         atomic_write(&path, &png).map_err(io(&path))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(dir: &Path) -> Scenario {
+        let net = dir.join("n.net.xml");
+        std::fs::write(&net, "<net/>").unwrap();
+        let yaml = "name: s\nduration: 2\nwarmup: 1\ntraffic: {engine: sumo, net: n.net.xml}\n";
+        Scenario::from_str(yaml, &dir.join("s.yaml"), &[]).unwrap()
+    }
+
+    /// A second writer into a folder being written is refused; once the first is gone (its
+    /// process ended, here its writer dropped) the folder opens again, without the first one's
+    /// temporaries.
+    #[test]
+    fn one_writer_at_a_time_and_no_stale_temporaries() {
+        let tmp = tempfile::tempdir().unwrap();
+        let sc = scenario(tmp.path());
+        let out = tmp.path().join("out");
+        let opts = Options::split("train", false);
+        let first = DiskWriter::open(&sc, &out, &opts).unwrap();
+        let stale = first.dir().join("cav1/.000007.pcd.tmp4242-0");
+        std::fs::create_dir_all(stale.parent().unwrap()).unwrap();
+        std::fs::write(&stale, b"half").unwrap();
+        let err = DiskWriter::open(&sc, &out, &opts).unwrap_err();
+        assert!(matches!(err, DatasetError::Locked { .. }), "{err}");
+        assert!(err.to_string().contains(".lock"), "{err}");
+        drop(first);
+        let again = DiskWriter::open(&sc, &out, &opts).unwrap();
+        assert!(!stale.exists(), "a stale temporary survived the resume");
+        let store = TrajectoryStore::new(0.05);
+        let dir = again.dir().to_path_buf();
+        again.finish(&store).unwrap();
+        assert!(dir.join("frames.jsonl").is_file() && !dir.join(".lock").exists());
+    }
 }
