@@ -10,7 +10,7 @@ out=${1:-$repo/out/closed_loop}
 cargo build --release --manifest-path "$repo/Cargo.toml" -q
 bin=$repo/target/release/tacood
 seeds=${SEEDS:-"1 2 3"}
-for scenario in intersection t-junction; do
+for scenario in intersection t-junction t-junction-brake; do
   for seed in $seeds; do
     for model in none oracle-aligned oracle-observed oracle-extrapolated; do
       for latency in 0.0 0.1 0.2; do
