@@ -8,5 +8,7 @@
 //! - `pipeline::acc`: the ego's adaptive cruise control acting on its own detections.
 //! - `pipeline::safety`: safety metrics of the ego from exact ground truth, `loop.csv`.
 //! - `pipeline::run`: `tacood run`, the closed loop with every output it writes.
+//! - `sweep`: sweeps from YAML: the run list, its table.
 
 pub mod pipeline;
+pub mod sweep;

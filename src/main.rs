@@ -29,6 +29,7 @@ enum Command {
     Eval(commands::eval::Args),
     Generate(commands::generate::Args),
     Render(commands::render::Args),
+    Sweep(commands::sweep::Args),
     Train(commands::train::Args),
 }
 
@@ -47,6 +48,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => commands::eval::main(a),
         Command::Generate(a) => commands::generate::main(a),
         Command::Render(a) => commands::render::main(a),
+        Command::Sweep(a) => commands::sweep::main(a),
         Command::Train(a) => commands::train::main(a),
     };
     match result {

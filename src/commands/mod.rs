@@ -7,6 +7,7 @@ pub mod eval;
 pub mod generate;
 pub mod render;
 pub mod run;
+pub mod sweep;
 pub mod train;
 
 use std::path::PathBuf;

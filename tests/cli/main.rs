@@ -11,4 +11,5 @@ mod external_detector;
 mod lidar_generate;
 mod render;
 mod scenario_errors;
+mod sweep_cli;
 mod train_cli;
