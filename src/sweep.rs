@@ -24,9 +24,22 @@ pub enum SweepError {
     Invalid { file: PathBuf, message: String },
 }
 
+/// A plot of a sweep: `metric` (a metrics.json scalar, nested keys dotted) against axis `x`,
+/// one line per value of axis `group`, each point the mean over seeds with its spread.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    pub metric: String,
+    pub x: String,
+    #[serde(default)]
+    pub group: Option<String>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SweepFile {
+    #[serde(default)]
+    plots: Vec<PlotSpec>,
     base: PathBuf,
     #[serde(default)]
     set: serde_norway::Mapping,
@@ -82,6 +95,7 @@ pub struct Sweep {
     pub common: Vec<String>,
     pub axes: Vec<String>,
     pub runs: Vec<Run>,
+    pub plots: Vec<PlotSpec>,
 }
 
 fn scalar(v: &Value) -> String {
@@ -180,7 +194,17 @@ impl Sweep {
                 runs.push(Run { index: runs.len(), values: c.clone(), seed: *s });
             }
         }
-        let sweep = Sweep { file: file.to_path_buf(), base, common, axes, runs };
+        for (i, p) in f.plots.iter().enumerate() {
+            for a in std::iter::once(&p.x).chain(&p.group) {
+                if !axes.contains(a) {
+                    return Err(invalid(format!(
+                        "plots[{i}]: `{a}` is not an axis of the sweep (axes: {})",
+                        axes.join(", ")
+                    )));
+                }
+            }
+        }
+        let sweep = Sweep { file: file.to_path_buf(), base, common, axes, runs, plots: f.plots };
         for r in &sweep.runs {
             sim::scenario::Scenario::load(&sweep.base, &r.overrides(&sweep.common))
                 .map_err(|e| invalid(format!("run {} ({}): {e}", r.index, r.folder())))?;
@@ -266,6 +290,180 @@ pub fn tables(sweep: &Sweep, out: &Path) -> (String, String) {
         md += &format!("| {} |\n", cells.join(" | "));
     }
     (csv, md)
+}
+
+/// Every run's metrics (flattened scalars), None for a run without metrics.json.
+pub fn run_metrics(sweep: &Sweep, out: &Path) -> Vec<Option<BTreeMap<String, String>>> {
+    sweep
+        .runs
+        .iter()
+        .map(|r| {
+            let text =
+                std::fs::read_to_string(out.join("runs").join(r.folder()).join("metrics.json"))
+                    .ok()?;
+            let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+            let mut m = BTreeMap::new();
+            scalars(&v, "", &mut m);
+            Some(m)
+        })
+        .collect()
+}
+
+/// The metrics summarised over seeds: per combination of axis values, mean and sample standard
+/// deviation of each of `metrics` (Markdown).
+pub fn summary(sweep: &Sweep, out: &Path, metrics: &[&str]) -> String {
+    let all = run_metrics(sweep, out);
+    let mut groups: BTreeMap<Vec<String>, Vec<&BTreeMap<String, String>>> = BTreeMap::new();
+    let mut order = Vec::new();
+    for (r, m) in sweep.runs.iter().zip(&all) {
+        let key: Vec<String> = r.values.iter().map(|(_, v)| v.clone()).collect();
+        if !groups.contains_key(&key) {
+            order.push(key.clone());
+        }
+        let g = groups.entry(key).or_default();
+        if let Some(m) = m {
+            g.push(m);
+        }
+    }
+    let mut md = format!("| {} | runs | {} |\n", sweep.axes.join(" | "), metrics.join(" | "));
+    md += &format!("|{}\n", "---|".repeat(sweep.axes.len() + 1 + metrics.len()));
+    for key in order {
+        let ms = &groups[&key];
+        let cells: Vec<String> = metrics
+            .iter()
+            .map(|k| match mean_sd(ms.iter().filter_map(|m| m.get(*k)?.parse::<f64>().ok())) {
+                Some((mean, Some(sd))) => format!("{mean:.3} ± {sd:.3}"),
+                Some((mean, None)) => format!("{mean:.3}"),
+                None => "-".into(),
+            })
+            .collect();
+        md += &format!("| {} | {} | {} |\n", key.join(" | "), ms.len(), cells.join(" | "));
+    }
+    md
+}
+
+/// Mean and (with two values or more) sample standard deviation.
+fn mean_sd(v: impl Iterator<Item = f64>) -> Option<(f64, Option<f64>)> {
+    let v: Vec<f64> = v.collect();
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = (v.len() > 1)
+        .then(|| (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+    Some((mean, sd))
+}
+
+/// The PNG of `plot`: the mean over seeds (and runs of other axes) of its metric against its
+/// x axis, one line per group value, error bars of one standard deviation.
+pub fn plot_png(sweep: &Sweep, out: &Path, plot: &PlotSpec) -> Result<Vec<u8>, String> {
+    use plotters::prelude::*;
+    let all = run_metrics(sweep, out);
+    let value_of =
+        |r: &Run, axis: &str| r.values.iter().find(|(k, _)| k == axis).map(|(_, v)| v.clone());
+    let mut xs: Vec<String> = Vec::new();
+    let mut lines: BTreeMap<String, BTreeMap<usize, Vec<f64>>> = BTreeMap::new();
+    for (r, m) in sweep.runs.iter().zip(&all) {
+        let Some(x) = value_of(r, &plot.x) else { continue };
+        let xi = xs.iter().position(|v| *v == x).unwrap_or_else(|| {
+            xs.push(x.clone());
+            xs.len() - 1
+        });
+        let group = plot.group.as_ref().and_then(|g| value_of(r, g)).unwrap_or_default();
+        if let Some(v) = m.as_ref().and_then(|m| m.get(&plot.metric)?.parse::<f64>().ok()) {
+            lines.entry(group).or_default().entry(xi).or_default().push(v);
+        }
+    }
+    let numeric: Option<Vec<f64>> = xs.iter().map(|x| x.parse().ok()).collect();
+    let xpos = |i: usize| numeric.as_ref().map_or(i as f64, |n| n[i]);
+    let (x0, x1) = (0..xs.len())
+        .map(xpos)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (x0, x1) =
+        if x1 > x0 { (x0 - 0.05 * (x1 - x0), x1 + 0.05 * (x1 - x0)) } else { (x0 - 1.0, x0 + 1.0) };
+    let stats: Vec<(String, Vec<(f64, f64, f64)>)> = lines
+        .iter()
+        .map(|(g, pts)| {
+            let p = pts
+                .iter()
+                .filter_map(|(xi, v)| {
+                    let (m, sd) = mean_sd(v.iter().copied())?;
+                    Some((xpos(*xi), m, sd.unwrap_or(0.0)))
+                })
+                .collect();
+            (g.clone(), p)
+        })
+        .collect();
+    let ymax = stats
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.1 + q.2))
+        .fold(0.0f64, f64::max)
+        .max(1e-9)
+        * 1.1;
+    let ymin = stats.iter().flat_map(|(_, p)| p.iter().map(|q| q.1 - q.2)).fold(0.0f64, f64::min);
+    const SIZE: (u32, u32) = (800, 560);
+    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let err = |e: &dyn std::fmt::Display| e.to_string();
+        let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{} against {}", plot.metric, plot.x), ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, ymin..ymax)
+            .map_err(|e| err(&e))?;
+        // A categorical axis is labelled with its values at 0, 1, 2, ...
+        let label = |v: &f64| {
+            let i = v.round();
+            match &numeric {
+                Some(_) => format!("{v}"),
+                None if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < xs.len() => {
+                    xs[i as usize].clone()
+                }
+                None => String::new(),
+            }
+        };
+        let mut mesh = chart.configure_mesh();
+        if numeric.is_none() {
+            mesh.x_labels(xs.len().max(2) * 4 - 3);
+        }
+        mesh.x_label_formatter(&label)
+            .x_desc(plot.x.as_str())
+            .y_desc(plot.metric.as_str())
+            .draw()
+            .map_err(|e| err(&e))?;
+        let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+        for ((g, pts), color) in stats.iter().zip(colors.iter().cycle()) {
+            let color = *color;
+            let label = if g.is_empty() { plot.metric.clone() } else { g.clone() };
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
+                .map_err(|e| err(&e))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|p| {
+                    ErrorBar::new_vertical(p.0, p.1 - p.2, p.1, p.1 + p.2, color.filled(), 8)
+                }))
+                .map_err(|e| err(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
+    }
+    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).expect("buffer sized");
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    Ok(png.into_inner())
 }
 
 #[cfg(test)]

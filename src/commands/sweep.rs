@@ -10,7 +10,8 @@ use tacood::sweep::{RunResult, Sweep};
 /// Run every run of a sweep (a base scenario, `set` overrides, `grid` / `zip` axes over dotted
 /// keys, `seeds`) as its own `tacood run` into `DIR/runs/<index>-<values>/`, `--jobs` at a
 /// time, then write `DIR/table.csv` and `DIR/table.md` (index, axes, seed, status, every scalar
-/// of each run's metrics.json). A run is complete when its `result.json` is written (last,
+/// of each run's metrics.json), `DIR/summary.md` (per combination of axis values: mean and
+/// spread over seeds) and the sweep file's `plots` (`plot-<metric>-<x>.png`). A run is complete when its `result.json` is written (last,
 /// atomically): a re-run skips complete runs with status `ok` and retries the others; a run
 /// that fails or exceeds `--timeout` is recorded with its status and log (`log.txt`) and does
 /// not stop the sweep.
@@ -115,6 +116,17 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     let (csv, md) = tacood::sweep::tables(&sweep, &out);
     sim::export::atomic_write(&out.join("table.csv"), csv.as_bytes())?;
     sim::export::atomic_write(&out.join("table.md"), md.as_bytes())?;
+    let summary = tacood::sweep::summary(
+        &sweep,
+        &out,
+        &["AP@0.5", "AP@0.7", "safety.collisions", "safety.min_ttc", "realtime_factor"],
+    );
+    sim::export::atomic_write(&out.join("summary.md"), summary.as_bytes())?;
+    for p in &sweep.plots {
+        let png = tacood::sweep::plot_png(&sweep, &out, p).map_err(anyhow::Error::msg)?;
+        let name = format!("plot-{}-{}.png", p.metric, p.x).replace(['/', '@'], "_");
+        sim::export::atomic_write(&out.join(name), &png)?;
+    }
     let failures = failures.into_inner().expect("failures");
     for f in &failures {
         eprintln!("run not ok: {f}");

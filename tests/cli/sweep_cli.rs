@@ -16,7 +16,7 @@ fn a_sweep_lists_runs_tabulates_and_resumes() {
     std::fs::write(
         &file,
         format!(
-            "base: {}\nset: {{warmup: 8, duration: 10}}\ngrid: {{perception.model: [oracle-aligned, oracle-observed]}}\nseeds: [1, 2]\n",
+            "base: {}\nset: {{warmup: 8, duration: 10}}\ngrid: {{perception.model: [oracle-aligned, oracle-observed]}}\nseeds: [1, 2]\nplots: [{{metric: mean_center_error, x: perception.model}}]\n",
             base.display()
         ),
     )
@@ -60,6 +60,11 @@ fn a_sweep_lists_runs_tabulates_and_resumes() {
     assert_eq!(rows[1][seed], "1");
     assert_eq!(rows[2][seed], "2");
     assert!(std::fs::read_to_string(out.join("table.md")).unwrap().contains("| oracle-observed |"));
+    // Over seeds: one summary row per model, two runs each; the plot is a PNG.
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("| oracle-aligned | 2 | 100.000 ± 0.000 |"), "{summary}");
+    let png = std::fs::read(out.join("plot-mean_center_error-perception.model.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
     // Again: every run is complete, nothing runs.
     let again = tacood(&["sweep", f, "--out", o, "--quiet"]);
     assert!(String::from_utf8_lossy(&again.stdout).contains("(0 to do, 4 complete)"));
