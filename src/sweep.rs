@@ -342,6 +342,9 @@ pub fn summary(sweep: &Sweep, out: &Path, metrics: &[&str]) -> String {
     md
 }
 
+/// A plotted point: x, mean, standard deviation.
+type MeanPoint = (f64, f64, f64);
+
 /// Mean and (with two values or more) sample standard deviation.
 fn mean_sd(v: impl Iterator<Item = f64>) -> Option<(f64, Option<f64>)> {
     let v: Vec<f64> = v.collect();
@@ -382,7 +385,7 @@ pub fn plot_png(sweep: &Sweep, out: &Path, plot: &PlotSpec) -> Result<Vec<u8>, S
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let (x0, x1) =
         if x1 > x0 { (x0 - 0.05 * (x1 - x0), x1 + 0.05 * (x1 - x0)) } else { (x0 - 1.0, x0 + 1.0) };
-    let stats: Vec<(String, Vec<(f64, f64, f64)>)> = lines
+    let stats: Vec<(String, Vec<MeanPoint>)> = lines
         .iter()
         .map(|(g, pts)| {
             let p = pts
