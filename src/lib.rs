@@ -9,6 +9,8 @@
 //! - `pipeline::safety`: safety metrics of the ego from exact ground truth, `loop.csv`.
 //! - `pipeline::run`: `tacood run`, the closed loop with every output it writes.
 //! - `sweep`: sweeps from YAML: the run list, its table.
+//! - `suite`: regression suites: cases, expectations, verdicts, JUnit XML.
 
 pub mod pipeline;
+pub mod suite;
 pub mod sweep;

@@ -30,6 +30,7 @@ enum Command {
     Generate(commands::generate::Args),
     Render(commands::render::Args),
     Sweep(commands::sweep::Args),
+    Test(commands::test::Args),
     Train(commands::train::Args),
 }
 
@@ -49,6 +50,7 @@ fn main() -> ExitCode {
         Command::Generate(a) => commands::generate::main(a),
         Command::Render(a) => commands::render::main(a),
         Command::Sweep(a) => commands::sweep::main(a),
+        Command::Test(a) => commands::test::main(a),
         Command::Train(a) => commands::train::main(a),
     };
     match result {

@@ -469,6 +469,47 @@ pub fn plot_png(sweep: &Sweep, out: &Path, plot: &PlotSpec) -> Result<Vec<u8>, S
     Ok(png.into_inner())
 }
 
+/// `exe run BASE --out DIR --set ...` as its own process (it dies with this one), its log in
+/// `DIR/log.txt`, killed past `timeout` seconds; `DIR/result.json` written last, atomically.
+pub fn run_process(
+    exe: &Path,
+    base: &Path,
+    overrides: &[String],
+    dir: &Path,
+    timeout: f64,
+) -> std::io::Result<RunResult> {
+    std::fs::create_dir_all(dir)?;
+    let _ = std::fs::remove_file(dir.join("result.json"));
+    let log = std::fs::File::create(dir.join("log.txt"))?;
+    let mut cmd = std::process::Command::new(exe);
+    cmd.arg("run").arg(base).arg("--out").arg(dir).arg("--quiet");
+    for o in overrides {
+        cmd.arg("--set").arg(o);
+    }
+    let started = std::time::Instant::now();
+    let mut child = sim::process::die_with_parent(&mut cmd)
+        .stdin(std::process::Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()?;
+    let (status, exit_code) = loop {
+        if let Some(st) = child.try_wait()? {
+            break (if st.success() { "ok" } else { "failed" }, st.code());
+        }
+        if started.elapsed().as_secs_f64() > timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            break ("timeout", None);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let result =
+        RunResult { status: status.into(), exit_code, seconds: started.elapsed().as_secs_f64() };
+    let json = serde_json::to_string_pretty(&result).expect("result serialises") + "\n";
+    sim::export::atomic_write(&dir.join("result.json"), json.as_bytes())?;
+    Ok(result)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,7 @@ pub mod generate;
 pub mod render;
 pub mod run;
 pub mod sweep;
+pub mod test;
 pub mod train;
 
 use std::path::PathBuf;

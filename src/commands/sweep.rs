@@ -2,9 +2,7 @@
 
 use super::BadInput;
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
 use tacood::sweep::{RunResult, Sweep};
 
 /// Run every run of a sweep (a base scenario, `set` overrides, `grid` / `zip` axes over dotted
@@ -34,6 +32,10 @@ pub struct Args {
     /// `K/N`: only the runs whose index is K mod N (for a scheduler's job array).
     #[arg(long)]
     pub shard: Option<String>,
+    /// Only write the tables and plots from the runs already in `--out` (e.g. after the
+    /// shards of a job array have finished).
+    #[arg(long)]
+    pub collect: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -76,8 +78,11 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             .ok()
             .and_then(|t| serde_json::from_str::<RunResult>(&t).ok())
     };
-    let todo: Vec<&tacood::sweep::Run> =
-        mine.iter().copied().filter(|r| result_of(r).is_none_or(|x| x.status != "ok")).collect();
+    let todo: Vec<&tacood::sweep::Run> = if a.collect {
+        Vec::new()
+    } else {
+        mine.iter().copied().filter(|r| result_of(r).is_none_or(|x| x.status != "ok")).collect()
+    };
     println!(
         "{}: {} runs ({} to do, {} complete)",
         a.sweep.display(),
@@ -103,7 +108,9 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             s.spawn(|| loop {
                 let Some(r) = queue.lock().expect("queue").next() else { break };
                 let dir = out.join("runs").join(r.folder());
-                let result = run_one(&exe, &sweep, r, &dir, a.timeout);
+                let overrides = r.overrides(&sweep.common);
+                let result =
+                    tacood::sweep::run_process(&exe, &sweep.base, &overrides, &dir, a.timeout);
                 let status = result.as_ref().map_or("failed".to_string(), |x| x.status.clone());
                 if status != "ok" {
                     failures.lock().expect("failures").push(format!("{} ({status})", r.folder()));
@@ -133,44 +140,4 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     println!("-> {} ({} runs not ok)", out.join("table.csv").display(), failures.len());
     Ok(())
-}
-
-/// One run as its own process, its log in `log.txt`, its `result.json` written last.
-fn run_one(
-    exe: &std::path::Path,
-    sweep: &Sweep,
-    r: &tacood::sweep::Run,
-    dir: &std::path::Path,
-    timeout: f64,
-) -> anyhow::Result<RunResult> {
-    std::fs::create_dir_all(dir)?;
-    let _ = std::fs::remove_file(dir.join("result.json"));
-    let log = std::fs::File::create(dir.join("log.txt"))?;
-    let mut cmd = Command::new(exe);
-    cmd.arg("run").arg(&sweep.base).arg("--out").arg(dir).arg("--quiet");
-    for o in r.overrides(&sweep.common) {
-        cmd.arg("--set").arg(o);
-    }
-    let started = Instant::now();
-    let mut child = sim::process::die_with_parent(&mut cmd)
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .spawn()?;
-    let (status, exit_code) = loop {
-        if let Some(st) = child.try_wait()? {
-            break (if st.success() { "ok" } else { "failed" }, st.code());
-        }
-        if started.elapsed().as_secs_f64() > timeout {
-            let _ = child.kill();
-            let _ = child.wait();
-            break ("timeout", None);
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let result =
-        RunResult { status: status.into(), exit_code, seconds: started.elapsed().as_secs_f64() };
-    let json = serde_json::to_string_pretty(&result)? + "\n";
-    sim::export::atomic_write(&dir.join("result.json"), json.as_bytes())?;
-    Ok(result)
 }

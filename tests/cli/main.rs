@@ -11,5 +11,6 @@ mod external_detector;
 mod lidar_generate;
 mod render;
 mod scenario_errors;
+mod suite_cli;
 mod sweep_cli;
 mod train_cli;

@@ -65,6 +65,35 @@ fn a_sweep_lists_runs_tabulates_and_resumes() {
     assert!(summary.contains("| oracle-aligned | 2 | 100.000 ± 0.000 |"), "{summary}");
     let png = std::fs::read(out.join("plot-mean_center_error-perception.model.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG"));
+    // The same sweep as two shards (separate processes) collected into one table: the same
+    // runs and results as the unsharded table.
+    let sharded = dir.path().join("sharded");
+    let so = sharded.to_str().unwrap();
+    for k in ["0/2", "1/2"] {
+        let r = tacood(&["sweep", f, "--out", so, "--shard", k, "--quiet"]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let r = tacood(&["sweep", f, "--out", so, "--collect", "--quiet"]);
+    assert!(r.status.success());
+    let merged = std::fs::read_to_string(sharded.join("table.csv")).unwrap();
+    let keep = |table: &str| -> Vec<Vec<String>> {
+        let rows: Vec<Vec<&str>> = table.lines().map(|l| l.split(',').collect()).collect();
+        let cols: Vec<usize> = [
+            "index",
+            "perception.model",
+            "seed",
+            "status",
+            "AP@0.5",
+            "AP@0.7",
+            "mean_center_error",
+            "num_gt",
+        ]
+        .iter()
+        .map(|c| rows[0].iter().position(|h| h == c).unwrap())
+        .collect();
+        rows.iter().map(|r| cols.iter().map(|&i| r[i].to_string()).collect()).collect()
+    };
+    assert_eq!(keep(&merged), keep(&csv));
     // Again: every run is complete, nothing runs.
     let again = tacood(&["sweep", f, "--out", o, "--quiet"]);
     assert!(String::from_utf8_lossy(&again.stdout).contains("(0 to do, 4 complete)"));
