@@ -10,17 +10,10 @@
 //!     expect: ["AP@0.7 == 100", "safety.collisions == 0", "realtime_factor >= 1"]
 //! ```
 
+use crate::sweep::FileError;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-#[derive(Debug, thiserror::Error)]
-pub enum SuiteError {
-    #[error("cannot read suite {file}: {source}")]
-    Io { file: PathBuf, source: std::io::Error },
-    #[error("{file}: {message}")]
-    Invalid { file: PathBuf, message: String },
-}
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -102,15 +95,9 @@ pub struct Case {
 
 /// Read and validate a suite: names unique and usable as folders, every scenario loads with
 /// its overrides, every expectation parses; before anything runs.
-pub fn load(file: &Path) -> Result<Vec<Case>, SuiteError> {
-    let invalid = |message: String| SuiteError::Invalid { file: file.to_path_buf(), message };
-    let text = std::fs::read_to_string(file)
-        .map_err(|source| SuiteError::Io { file: file.to_path_buf(), source })?;
-    let f: SuiteFile = serde_norway::from_str(&text).map_err(|e| match e.location() {
-        Some(l) => invalid(format!("line {}, column {}: {e}", l.line(), l.column())),
-        None => invalid(e.to_string()),
-    })?;
-    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+pub fn load(file: &Path) -> Result<Vec<Case>, FileError> {
+    let invalid = |message: String| FileError::Invalid { file: file.to_path_buf(), message };
+    let (f, dir): (SuiteFile, PathBuf) = crate::sweep::read_yaml(file)?;
     let mut seen = std::collections::HashSet::new();
     let mut cases = Vec::new();
     for (i, c) in f.cases.into_iter().enumerate() {
@@ -131,13 +118,9 @@ pub fn load(file: &Path) -> Result<Vec<Case>, SuiteError> {
             .map(|(k, v)| {
                 let k =
                     k.as_str().ok_or_else(|| at(format!("set: key {k:?} is not a dotted key")))?;
-                let v = match v {
-                    serde_norway::Value::String(s) => s.clone(),
-                    other => serde_norway::to_string(other).unwrap_or_default().trim().to_string(),
-                };
-                Ok(format!("{k}={v}"))
+                Ok(format!("{k}={}", crate::sweep::scalar(v)))
             })
-            .collect::<Result<_, SuiteError>>()?;
+            .collect::<Result<_, FileError>>()?;
         sim::scenario::Scenario::load(&scenario, &overrides).map_err(|e| at(e.to_string()))?;
         if c.expect.is_empty() {
             return Err(at("expect: a case needs at least one expectation".into()));

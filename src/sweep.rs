@@ -16,12 +16,26 @@ use serde_norway::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A sweep or suite file that cannot be used (the user's input: exit code 2).
 #[derive(Debug, thiserror::Error)]
-pub enum SweepError {
-    #[error("cannot read sweep {file}: {source}")]
+pub enum FileError {
+    #[error("cannot read {file}: {source}")]
     Io { file: PathBuf, source: std::io::Error },
     #[error("{file}: {message}")]
     Invalid { file: PathBuf, message: String },
+}
+
+/// A YAML file parsed into `T` (unknown keys refused where `T` says so), and its folder.
+pub fn read_yaml<T: serde::de::DeserializeOwned>(file: &Path) -> Result<(T, PathBuf), FileError> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|source| FileError::Io { file: file.to_path_buf(), source })?;
+    let invalid = |message: String| FileError::Invalid { file: file.to_path_buf(), message };
+    let parsed = serde_norway::from_str(&text).map_err(|e| match e.location() {
+        Some(l) => invalid(format!("line {}, column {}: {e}", l.line(), l.column())),
+        None => invalid(e.to_string()),
+    })?;
+    let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    Ok((parsed, dir.to_path_buf()))
 }
 
 /// A plot of a sweep: `metric` (a metrics.json scalar, nested keys dotted) against axis `x`,
@@ -98,7 +112,8 @@ pub struct Sweep {
     pub plots: Vec<PlotSpec>,
 }
 
-fn scalar(v: &Value) -> String {
+/// A YAML value as `--set` takes it.
+pub fn scalar(v: &Value) -> String {
     match v {
         Value::String(s) => s.clone(),
         other => serde_norway::to_string(other).unwrap_or_default().trim().to_string(),
@@ -109,15 +124,9 @@ impl Sweep {
     /// Read, expand and validate: every run's scenario is loaded (base + set + its values) and
     /// the first that the scenario layer refuses is an error naming the sweep file, the run and
     /// its values, before anything runs.
-    pub fn load(file: &Path) -> Result<Sweep, SweepError> {
-        let invalid = |message: String| SweepError::Invalid { file: file.to_path_buf(), message };
-        let text = std::fs::read_to_string(file)
-            .map_err(|source| SweepError::Io { file: file.to_path_buf(), source })?;
-        let f: SweepFile = serde_norway::from_str(&text).map_err(|e| match e.location() {
-            Some(l) => invalid(format!("line {}, column {}: {e}", l.line(), l.column())),
-            None => invalid(e.to_string()),
-        })?;
-        let dir = file.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    pub fn load(file: &Path) -> Result<Sweep, FileError> {
+        let invalid = |message: String| FileError::Invalid { file: file.to_path_buf(), message };
+        let (f, dir): (SweepFile, PathBuf) = read_yaml(file)?;
         let base = if f.base.is_absolute() { f.base.clone() } else { dir.join(&f.base) };
         let key = |k: &Value, section: &str| match k {
             Value::String(s) => Ok(s.clone()),
@@ -131,7 +140,7 @@ impl Sweep {
             .set
             .iter()
             .map(|(k, v)| Ok(format!("{}={}", key(k, "set")?, scalar(v))))
-            .collect::<Result<_, SweepError>>()?;
+            .collect::<Result<_, FileError>>()?;
         // Grid: the cartesian product, the first axis slowest.
         let mut axes = Vec::new();
         let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
@@ -463,10 +472,7 @@ pub fn plot_png(sweep: &Sweep, out: &Path, plot: &PlotSpec) -> Result<Vec<u8>, S
             .map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
-    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).expect("buffer sized");
-    let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| e.to_string())?;
-    Ok(png.into_inner())
+    perception::eval::plot::encode_png(rgb, SIZE).map_err(|e| e.to_string())
 }
 
 /// `exe run BASE --out DIR --set ...` as its own process (it dies with this one), its log in

@@ -297,10 +297,7 @@ impl Monitor {
             }
             root.present().map_err(|e| err(&e))?;
         }
-        let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).expect("buffer sized");
-        let mut png = std::io::Cursor::new(Vec::new());
-        img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| err(&e))?;
-        Ok(png.into_inner())
+        perception::eval::plot::encode_png(rgb, SIZE).map_err(|e| err(&e))
     }
 }
 

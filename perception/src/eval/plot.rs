@@ -56,9 +56,14 @@ pub fn pr_plot_png(metrics: &Metrics) -> Result<Vec<u8>, PlotError> {
             .map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
-    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, rgb).expect("buffer sized for the image");
+    encode_png(rgb, SIZE).map_err(|e| err(&e))
+}
+
+/// PNG bytes of an RGB buffer of `size` (every plot of the project is drawn into one).
+pub fn encode_png(rgb: Vec<u8>, size: (u32, u32)) -> Result<Vec<u8>, image::ImageError> {
+    let img = image::RgbImage::from_raw(size.0, size.1, rgb).expect("buffer sized for the image");
     let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png).map_err(|e| err(&e))?;
+    img.write_to(&mut png, image::ImageFormat::Png)?;
     Ok(png.into_inner())
 }
 

@@ -29,6 +29,23 @@ pub struct SequenceConfig {
     pub points_per_box: usize,
 }
 
+impl SequenceConfig {
+    /// The time experiment's sequences: 4 frames at 10 Hz, 1-2 boxes moving at 10-20 m/s and
+    /// one static box, 8-18 m from the sensor, 40 points a box.
+    pub fn small(seed: u64) -> SequenceConfig {
+        SequenceConfig {
+            seed,
+            frames: 4,
+            rate_hz: 10.0,
+            moving: [1, 2],
+            stationary: [1, 1],
+            speed: [10.0, 20.0],
+            radius: [8.0, 18.0],
+            points_per_box: 40,
+        }
+    }
+}
+
 /// One point: sensor-frame position, absolute firing time, index of its box.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeqPoint {
@@ -164,16 +181,7 @@ mod tests {
     use super::*;
 
     pub(crate) fn cfg() -> SequenceConfig {
-        SequenceConfig {
-            seed: 3,
-            frames: 4,
-            rate_hz: 10.0,
-            moving: [1, 2],
-            stationary: [1, 1],
-            speed: [10.0, 20.0],
-            radius: [8.0, 18.0],
-            points_per_box: 40,
-        }
+        SequenceConfig::small(3)
     }
 
     #[test]

@@ -267,16 +267,7 @@ pub fn evaluate(model: &TimeModel, cfg: &TimeExperimentConfig, shift: f64) -> Re
 /// (10-20 m/s) and one static box, 400 training and 60 held-out sequences.
 pub fn small_config(flags: Ablations, steps: usize) -> TimeExperimentConfig {
     TimeExperimentConfig {
-        sequences: SequenceConfig {
-            seed: 21,
-            frames: 4,
-            rate_hz: 10.0,
-            moving: [1, 2],
-            stationary: [1, 1],
-            speed: [10.0, 20.0],
-            radius: [8.0, 18.0],
-            points_per_box: 40,
-        },
+        sequences: SequenceConfig::small(21),
         train: 400,
         val: 60,
         fusion: TempFusionConfig {
