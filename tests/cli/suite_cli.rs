@@ -58,7 +58,16 @@ fn the_shipped_suite_passes_and_a_failed_expectation_is_named() {
     assert!(stdout.contains("| too-much | ok | AP@0.7 >= 101 | 100.0 | FAIL |"), "{stdout}");
     assert!(stdout.contains("| too-much | ok | safety.collisions == 0 | 0 | pass |"), "{stdout}");
     let x = std::fs::read_to_string(&junit).unwrap();
-    assert!(x.contains("failures=\"1\"") && x.contains("AP@0.7 &gt;= 101 (measured 100.0)"), "{x}");
+    // Read as a JUnit consumer reads it: an XML document, testsuite > testcase > failure.
+    let doc = roxmltree::Document::parse(&x).unwrap_or_else(|e| panic!("not XML ({e}): {x}"));
+    let suite = doc.root_element();
+    assert_eq!(suite.tag_name().name(), "testsuite");
+    assert_eq!((suite.attribute("tests"), suite.attribute("failures")), (Some("1"), Some("1")));
+    let case = suite.children().find(|n| n.has_tag_name("testcase")).unwrap();
+    assert_eq!(case.attribute("name"), Some("too-much"));
+    let failures: Vec<_> = case.children().filter(|n| n.has_tag_name("failure")).collect();
+    assert_eq!(failures.len(), 1, "{x}");
+    assert_eq!(failures[0].attribute("message"), Some("AP@0.7 >= 101 (measured 100.0)"));
 
     // An invalid suite: exit 2, nothing run.
     std::fs::write(
