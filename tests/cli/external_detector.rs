@@ -114,7 +114,8 @@ fn the_child_dies_with_tacood_even_on_kill_9() {
     std::fs::write(
         &script,
         format!(
-            "import os, sys, time\nopen({:?}, 'w').write(str(os.getpid()))\nfor line in sys.stdin:\n    time.sleep(600)\n",
+            // It never reads its input: the end of its stdin cannot stop it, only its parent's death.
+            "import os, time\nopen({:?}, 'w').write(str(os.getpid()))\ntime.sleep(600)\n",
             pid_file.display().to_string()
         ),
     )
