@@ -37,6 +37,7 @@ streamlts:
     global_attention: true     # false: no cross-attention to the global tokens
     roi_regression: true       # false: queries at their cell centres
     dilation_conv: true        # false: the backbone without DilationConv
+    relative_motion: true      # false: TempFusion without its relative-motion attention (ours)
   detach_memory: true
   union_cell: 0.8
 inference:

@@ -36,6 +36,7 @@ streamlts:
     global_attention: true
     roi_regression: true
     dilation_conv: true
+    relative_motion: true
   detach_memory: true
   union_cell: 0.8
 inference:

@@ -55,7 +55,7 @@ pub struct Oracle(pub ModelKind);
 impl FrameDetector for Oracle {
     type State = ();
     fn detect(&self, frame: &LoopFrame<'_>, _: &mut ()) -> Result<FrameDetections, DetectError> {
-        if matches!(self.0, ModelKind::SingleFrame | ModelKind::External) {
+        if matches!(self.0, ModelKind::SingleFrame | ModelKind::StreamLts | ModelKind::External) {
             return Err(DetectError::Frame {
                 frame: frame.record.frame,
                 message: format!("{:?} is not a reference detector", self.0),
@@ -68,12 +68,16 @@ impl FrameDetector for Oracle {
 /// The ego's points ego-motion compensated into its sensor frame at `t_aligned`, as
 /// `[x, y, z, intensity]` (what `train::dataset::FrameDataset::load` gives the ego's sample).
 pub fn ego_points(frame: &LoopFrame<'_>) -> Result<Vec<[f32; 4]>, DetectError> {
+    agent_points(frame, 0)
+}
+
+/// Agent `index`'s points (in `record.agents` order), each moved by its own sensor pose into
+/// the ego sensor frame at `t_aligned`, as `[x, y, z, intensity]`.
+pub fn agent_points(frame: &LoopFrame<'_>, index: usize) -> Result<Vec<[f32; 4]>, DetectError> {
     let rec = frame.record;
-    let (agent, pts) = rec
-        .agents
-        .first()
-        .zip(frame.clouds.first())
-        .ok_or_else(|| DetectError::Frame { frame: rec.frame, message: "no ego points".into() })?;
+    let (agent, pts) = rec.agents.get(index).zip(frame.clouds.get(index)).ok_or_else(|| {
+        DetectError::Frame { frame: rec.frame, message: format!("no points of agent {index}") }
+    })?;
     let xyz = sim::lidar::undistort::points_in_frame(
         pts,
         |t| agent.sensor_pose_at(frame.store, t),

@@ -17,7 +17,8 @@ use sim::scenario::ModelKind;
 /// labelled with its object's class.
 ///
 /// # Panics
-/// For `ModelKind::SingleFrame`, which is a learned model (`detector::inference`), and
+/// For `ModelKind::SingleFrame` and `StreamLts`, learned models (`detector::inference`,
+/// `streamlts::online`), and
 /// `ModelKind::External` (a user's program): not reference detectors.
 pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
     let (mut boxes, mut classes) = (Vec::new(), Vec::new());
@@ -31,8 +32,8 @@ pub fn detect(model: ModelKind, frame: &FrameRecord) -> FrameDetections {
                 .map(|ob| extrapolate(ob, frame.t_aligned).in_frame(&frame.ego_pose_aligned)),
             ModelKind::None => None,
             ModelKind::External => panic!("an external detector is not a reference detector"),
-            ModelKind::SingleFrame => {
-                panic!("the single-frame detector is not a reference detector")
+            ModelKind::SingleFrame | ModelKind::StreamLts => {
+                panic!("a learned model is not a reference detector")
             }
         };
         if let Some(b) = b {

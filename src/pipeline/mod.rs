@@ -41,6 +41,8 @@ pub enum LoopError {
     #[error(transparent)]
     Detector(#[from] perception::detector::training::DetectorError),
     #[error(transparent)]
+    StreamLts(#[from] perception::streamlts::model::StreamLtsError),
+    #[error(transparent)]
     Render(#[from] sim::dataset::render::RenderError),
     #[error("{path}: {message}")]
     Output { path: PathBuf, message: String },

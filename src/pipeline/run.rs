@@ -13,6 +13,7 @@ use super::{Frame, LoopError, Pipeline};
 use perception::detector::inference::TrainedDetector;
 use perception::eval::{self, EvalConfig, EvalRange, FrameDetections, Metrics};
 use perception::frame_detector::{FrameDetector, Oracle};
+use perception::streamlts::online::StreamLtsDetector;
 use serde_json::json;
 use sim::dataset::Options;
 use sim::scenario::{EgoControl, ModelKind, Scenario};
@@ -49,6 +50,10 @@ pub fn run(sc: &Scenario, out: &Path, progress: bool) -> Result<LoopReport, Loop
     match sc.perception.model {
         ModelKind::SingleFrame => {
             let detector = TrainedDetector::load(&sc.perception.weights_file(sc))?;
+            run_with(sc, out, progress, &detector)
+        }
+        ModelKind::StreamLts => {
+            let detector = StreamLtsDetector::load(&sc.perception.weights_file(sc))?;
             run_with(sc, out, progress, &detector)
         }
         ModelKind::External => {

@@ -51,6 +51,9 @@ pub struct Ablations {
     pub roi_regression: bool,
     /// false: the backbone runs without its DilationConv blocks.
     pub dilation_conv: bool,
+    /// false: TempFusion without its relative-motion attention (`motion_match`; ours, not the
+    /// paper's).
+    pub relative_motion: bool,
 }
 
 impl Default for Ablations {
@@ -62,6 +65,7 @@ impl Default for Ablations {
             global_attention: true,
             roi_regression: true,
             dilation_conv: true,
+            relative_motion: true,
         }
     }
 }

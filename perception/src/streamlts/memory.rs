@@ -39,6 +39,8 @@ pub struct MemoryFrame {
     pub model_to_world: FrameMap,
     /// Predicted centres, world frame.
     pub centres: Vec<[f64; 3]>,
+    /// Where each entry's query was observed (at its tau), world frame.
+    pub observed: Vec<[f64; 3]>,
     /// Predicted velocities, world frame, m/s.
     pub velocities: Vec<[f64; 2]>,
     /// Query timestamps, absolute seconds.
@@ -62,6 +64,8 @@ impl MemoryFrame {
 pub struct MemoryView {
     /// Centres in the current model frame.
     pub centres: Vec<[f64; 3]>,
+    /// Observed query positions in the current model frame.
+    pub observed: Vec<[f64; 3]>,
     /// Velocities in the current model frame.
     pub velocities: Vec<[f64; 2]>,
     /// Ages, seconds.
@@ -114,6 +118,7 @@ impl MemoryQueue {
                 let rel = world_to_now.then_after(&f.model_to_world);
                 MemoryView {
                     centres: f.centres.iter().map(|&c| world_to_now.apply_point(c)).collect(),
+                    observed: f.observed.iter().map(|&c| world_to_now.apply_point(c)).collect(),
                     velocities: f
                         .velocities
                         .iter()
@@ -185,6 +190,7 @@ mod tests {
             frame_time: t,
             model_to_world: map,
             velocities: vec![[10.0, 0.0]; k],
+            observed: centres.clone(),
             centres,
             taus,
             embeddings: Tensor::zeros((k, 4), DType::F32, &Device::Cpu).unwrap(),

@@ -6,6 +6,7 @@
 //! - `memory`: the per-agent memory queue, its re-projection and ages (point- or frame-wise).
 //! - `encoding`: the fixed sinusoidal encodings (motion vector, positions, ages).
 //! - `mln`: the motion-aware layer norm.
+//! - `motion_match`: relative-motion attention of current queries over the memory (ours).
 //! - `decoder`: the hybrid self-attention / cross-attention / FFN decoder layer.
 //! - `temp_fusion`: TempFusion of one agent's frame (MTA, decoder, LQDet, memory push).
 //! - `spatial_fusion`: union of the agents' query cells, per-cell attention across agents, GQDet,
@@ -14,6 +15,7 @@
 //!   losses.
 //! - `config`: TempFusion sizes, the ablation switches and the model YAML.
 //! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
+//! - `online`: the model in the loop (`perception.model: streamlts`), memory carried by it.
 //! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
 //!   experiment testing whether TempFusion uses them (results/streamlts_synthetic).
 
@@ -25,6 +27,8 @@ pub mod frame_step;
 pub mod memory;
 pub mod mln;
 pub mod model;
+pub mod motion_match;
+pub mod online;
 pub mod spatial_fusion;
 pub mod synthetic_sequences;
 pub mod temp_fusion;

@@ -12,6 +12,7 @@ use super::encoding::{
 use super::frame_map::FrameMap;
 use super::memory::{MemoryFrame, MemoryView};
 use super::mln::MotionLayerNorm;
+use super::motion_match::{MotionMatch, MotionSet};
 use crate::heads::box_coding::{decode, CODE_LEN};
 use crate::heads::center_head::{CenterHead, HeadOutput};
 use crate::nn::{linear, LayerNorm, Linear};
@@ -48,6 +49,8 @@ pub struct TempFusionOutput {
     pub centres: Vec<[f64; 2]>,
     /// Each row's query timestamp (a memory row keeps its entry's).
     pub taus: Vec<f64>,
+    /// Where each row's query was observed at its tau (a memory row keeps its entry's).
+    pub observed: Vec<[f64; 2]>,
     /// LQDet.
     pub head: HeadOutput,
 }
@@ -64,6 +67,7 @@ pub struct TempFusion {
     mln_target: MotionLayerNorm,
     mln_memory: MotionLayerNorm,
     decoder: HybridDecoderLayer,
+    motion: MotionMatch,
     lqdet: CenterHead,
 }
 
@@ -90,6 +94,7 @@ impl TempFusion {
             mln_target: MotionLayerNorm::new(vb.pp("mln_target"), c, d)?,
             mln_memory: MotionLayerNorm::new(vb.pp("mln_memory"), c, d)?,
             decoder: HybridDecoderLayer::new(vb.pp("decoder"), d, cfg.heads, cfg.ffn)?,
+            motion: MotionMatch::new(vb.pp("motion"), d, d)?,
             lqdet: CenterHead::new(d, &cfg.qdet, vb.pp("lqdet"))?,
             cfg: cfg.clone(),
         })
@@ -141,6 +146,7 @@ impl TempFusion {
                 features: initial,
                 centres: current.centres.clone(),
                 taus: current.taus.clone(),
+                observed: current.centres.clone(),
             });
         }
         // Current queries: zero motion, identity pose, their own age (or the frame's: 0).
@@ -169,18 +175,20 @@ impl TempFusion {
         }
         let mut centres = current.centres.clone();
         let mut taus = current.taus.clone();
+        let mut observed = current.centres.clone();
         let (q_feat, q_pos, q_init) = match mem.first() {
             Some((xy, pos, content, m)) => {
                 centres.extend_from_slice(xy);
                 // A memory row keeps its entry's tau (in either age mode).
                 taus.extend_from_slice(&m.taus);
+                observed.extend(m.observed.iter().map(|c| [c[0], c[1]]));
                 (
                     Tensor::cat(&[&cur_target, content], 0)?,
                     Tensor::cat(&[&cur_pos, pos], 0)?,
                     Tensor::cat(&[&initial, &m.embeddings], 0)?,
                 )
             }
-            None => (cur_target, cur_pos, initial),
+            None => (cur_target.clone(), cur_pos, initial),
         };
         let older: Vec<_> = mem.iter().skip(1).collect();
         let (e_feat, e_pos) = if older.is_empty() {
@@ -208,8 +216,36 @@ impl TempFusion {
             glob.as_ref().map(|(features, pos)| Embedded { features, pos }),
         )?;
         // Residual to the initial RoI / memory features.
-        let features = (out + q_init)?;
-        Ok(TempFusionOutput { head: self.lqdet.forward(&features)?, features, centres, taus })
+        let mut features = (out + q_init)?;
+        if flags.relative_motion && !mem.is_empty() {
+            // What each current query reads of its motion from every memory entry.
+            let (mut xy, mut ages, mut vel) = (Vec::new(), Vec::new(), Vec::new());
+            for (_, _, _, m) in &mem {
+                xy.extend(m.observed.iter().map(|c| [c[0], c[1]]));
+                ages.extend_from_slice(&m.ages);
+                vel.extend_from_slice(&m.velocities);
+            }
+            let content = Tensor::cat(&mem.iter().map(|o| &o.2).collect::<Vec<_>>(), 0)?;
+            let zero_v = vec![[0.0; 2]; current.centres.len()];
+            let read = self.motion.forward(
+                &MotionSet {
+                    features: &cur_target,
+                    centres: &current.centres,
+                    ages: &cur_ages,
+                    velocities: &zero_v,
+                },
+                &MotionSet { features: &content, centres: &xy, ages: &ages, velocities: &vel },
+            )?;
+            let rows = features.dim(0)?;
+            let pad_rows = |t: &Tensor| -> Result<Tensor> {
+                let rest = rows - t.dim(0)?;
+                let pad = Tensor::zeros((rest, t.dim(1)?), t.dtype(), &dev)?;
+                Tensor::cat(&[t, &pad], 0)
+            };
+            features = (&features + pad_rows(&read)?)?;
+        }
+        let head = self.lqdet.forward(&features)?;
+        Ok(TempFusionOutput { head, features, centres, taus, observed })
     }
 }
 
@@ -271,6 +307,10 @@ pub fn memory_frame(
             })
             .collect(),
         taus: order.iter().map(|&i| out.taus[i]).collect(),
+        observed: order
+            .iter()
+            .map(|&i| model_to_world.apply_point([out.observed[i][0], out.observed[i][1], 0.0]))
+            .collect(),
         embeddings: if detach { emb.detach() } else { emb },
     })
 }

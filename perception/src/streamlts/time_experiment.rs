@@ -308,6 +308,7 @@ pub fn ablation_runs(steps: usize, only: &[&str]) -> Result<Vec<AblationRun>> {
         ("full", Ablations::default()),
         ("frame_wise_time", Ablations { time: AgeMode::FrameWise, ..Ablations::default() }),
         ("no_temp_fusion", Ablations { temp_fusion: false, ..Ablations::default() }),
+        ("no_relative_motion", Ablations { relative_motion: false, ..Ablations::default() }),
     ];
     variants
         .into_iter()
@@ -374,8 +375,9 @@ mod tests {
     /// The issue's goals on the synthetic sequences (about 5 minutes on 2 cores): median centre
     /// error at `t_aligned` < 0.25 m; the full model beats frame-wise time and no TempFusion on
     /// moving boxes; a 50 ms point-time shift moves moving boxes by about `v * 50 ms`.
-    /// NOT MET YET (results/streamlts_synthetic/README.md): within 5000 steps the model does
-    /// not learn velocities from its memory, so it cannot use the ages it is given.
+    /// NOT MET YET (results/streamlts_synthetic/README.md): with the relative-motion attention
+    /// the moving boxes' error falls from 0.78 to 0.49 m and a 50 ms shift moves them 0.13 m
+    /// (of 0.76 expected); the goals need better matching of queries to their memory entries.
     #[test]
     #[ignore = "issue 13 goal, not met yet; minutes long (results/streamlts_synthetic)"]
     fn issue_goals_on_synthetic_moving_boxes() {
@@ -385,8 +387,10 @@ mod tests {
         let only: Vec<&str> = only.split(',').filter(|s| !s.is_empty()).collect();
         let runs = ablation_runs(steps, &only).unwrap();
         println!("{}", serde_json::to_string_pretty(&runs).unwrap());
-        assert_eq!(runs.len(), 3, "the goals compare all three variants");
+        assert_eq!(runs.len(), 4, "the goals compare all four variants");
         let (full, fw, none) = (&runs[0].report, &runs[1].report, &runs[2].report);
+        let no_rel = &runs[3].report;
+        assert!(full.median_error_moving_m < no_rel.median_error_moving_m);
         assert!(full.median_error_m < 0.25, "{full:?}");
         assert!(
             full.median_error_moving_m + 0.1

@@ -293,6 +293,10 @@ pub enum ModelKind {
     OracleExtrapolated,
     /// The trained single-frame detector on the ego's frames (`perception.weights`).
     SingleFrame,
+    /// StreamLTS (`perception.weights`: a model file with its `streamlts_*.yaml` config beside
+    /// it) on the ego and its cooperators, memory carried from frame to frame.
+    #[serde(rename = "streamlts")]
+    StreamLts,
     /// No detections at all: the blind lower bound of a closed-loop study.
     None,
     /// A user's program (`perception.command`) speaking the JSON-lines protocol of the README
@@ -306,6 +310,10 @@ pub const MAX_DURATION: f64 = 3600.0;
 /// The shipped weights of the single-frame detector (its config is the `.yaml` beside them).
 pub const SHIPPED_SINGLE_FRAME_WEIGHTS: &str =
     concat!(env!("CARGO_MANIFEST_DIR"), "/../perception/weights/single_frame_cpu.safetensors");
+
+/// Where StreamLTS's CPU-config weights are looked for when `perception.weights` is not given.
+pub const SHIPPED_STREAMLTS_WEIGHTS: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../perception/weights/streamlts_cpu.safetensors");
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -338,9 +346,11 @@ fn is_default_timeout(t: &f64) -> bool {
 impl PerceptionSection {
     /// The weights file `model` reads, resolved against the scenario's folder.
     pub fn weights_file(&self, sc: &Scenario) -> PathBuf {
-        self.weights
-            .as_deref()
-            .map_or_else(|| PathBuf::from(SHIPPED_SINGLE_FRAME_WEIGHTS), |w| sc.resolve(w))
+        let shipped = match self.model {
+            ModelKind::StreamLts => SHIPPED_STREAMLTS_WEIGHTS,
+            _ => SHIPPED_SINGLE_FRAME_WEIGHTS,
+        };
+        self.weights.as_deref().map_or_else(|| PathBuf::from(shipped), |w| sc.resolve(w))
     }
 }
 
@@ -492,7 +502,7 @@ impl Scenario {
                 format!("expected seconds > 0, got {}", self.perception.timeout),
             ));
         }
-        if self.perception.model == ModelKind::SingleFrame {
+        if matches!(self.perception.model, ModelKind::SingleFrame | ModelKind::StreamLts) {
             let w = self.perception.weights_file(self);
             let field = "perception.weights";
             for f in [w.clone(), w.with_extension("yaml")] {
@@ -500,7 +510,7 @@ impl Scenario {
                     return Err(self.invalid(
                         field,
                         format!(
-                            "file not found: {} (the single-frame detector needs its weights, \
+                            "file not found: {} (a learned model needs its weights, \
                              .safetensors, and its config, .yaml, side by side)",
                             f.display()
                         ),
