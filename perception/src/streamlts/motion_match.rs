@@ -13,7 +13,7 @@
 
 use crate::nn::{linear, linear_no_bias, Linear};
 use candle_core::{Device, Result, Tensor};
-use candle_nn::{Module, VarBuilder};
+use candle_nn::{Init, Module, VarBuilder};
 
 /// Features of one (query, entry) pair.
 const PAIR_FEATURES: usize = 11;
@@ -23,6 +23,8 @@ const MAX_SPEED: f64 = 60.0;
 const MIN_DT: f64 = 0.02;
 /// Logit of an excluded pair.
 const EXCLUDED: f32 = -1e4;
+/// Spread of the match prior on `|u - v|`, m/s.
+const PRIOR_SIGMA: f32 = 5.0;
 
 /// The queries or memory entries taking part, in the current model frame.
 pub struct MotionSet<'a> {
@@ -44,7 +46,6 @@ pub struct MotionMatch {
     bias_out: Linear,
     value_in: Linear,
     value_out: Linear,
-    content_value: Linear,
     out: Linear,
     hidden: usize,
 }
@@ -91,8 +92,17 @@ impl MotionMatch {
             bias_out: linear(hidden, 1, vb.pp("bias.1"))?,
             value_in: linear(PAIR_FEATURES, hidden, vb.pp("value.0"))?,
             value_out: linear(hidden, hidden, vb.pp("value.1"))?,
-            content_value: linear_no_bias(d, hidden, vb.pp("content_value"))?,
-            out: linear(hidden, d, vb.pp("out"))?,
+            // Starts near zero, so an untrained read does not disturb the features it joins
+            // (with the default initialisation the first loss doubled and static boxes were
+            // placed 0.5 m off after 5000 steps; measured), yet every parameter learns.
+            out: Linear::new(
+                vb.pp("out").get_with_hints(
+                    (d, hidden),
+                    "weight",
+                    Init::Randn { mean: 0.0, stdev: 1e-3 },
+                )?,
+                Some(vb.pp("out").get_with_hints(d, "bias", Init::Const(0.0))?),
+            ),
             hidden,
         })
     }
@@ -113,7 +123,13 @@ impl MotionMatch {
                     entries.velocities[j],
                 );
                 feats.extend(f.unwrap_or([0.0; PAIR_FEATURES]));
-                mask.push(if f.is_some() { 0.0f32 } else { EXCLUDED });
+                // A fixed prior: an entry whose own velocity explains the displacement is the
+                // likelier match (sigma 5 m/s); early on, with velocities still near zero, it
+                // favours the slow explanation, so static queries keep their own entries.
+                mask.push(f.map_or(EXCLUDED, |f| {
+                    let r = 10.0 * f[8];
+                    -(r * r) / (2.0 * PRIOR_SIGMA * PRIOR_SIGMA)
+                }));
             }
         }
         let pairs = Tensor::from_vec(feats, (nq * ne, PAIR_FEATURES), &dev)?;
@@ -129,16 +145,17 @@ impl MotionMatch {
         // Weights over the possible pairs only (an excluded pair's weight is zeroed, so a query
         // with none reads nothing). No "attend to nothing" slot: with one, training learned to
         // send every weight there before the pairs' motion became useful (measured).
-        let open: Vec<f32> = mask.iter().map(|&m| if m == 0.0 { 1.0 } else { 0.0 }).collect();
+        let open: Vec<f32> = mask.iter().map(|&m| if m > EXCLUDED { 1.0 } else { 0.0 }).collect();
         let open = Tensor::from_vec(open, (nq, ne), &dev)?;
-        let weights = (candle_nn::ops::softmax_last_dim(&((content + bias)? + mask_t)?)? * open)?;
-        // Values: the pair's motion plus the entry's content; the null slot reads zeros.
+        let weights = (crate::nn::softmax_last_dim(&((content + bias)? + mask_t)?)? * open)?;
+        // Values: the pair's motion.
         let motion = self
             .value_out
             .forward(&self.value_in.forward(&pairs)?.relu()?)?
             .reshape((nq, ne, h))?;
-        let content_v = self.content_value.forward(entries.features)?.unsqueeze(0)?;
-        let values = motion.broadcast_add(&content_v)?;
+        // Values carry the pair's motion only (the entries' content already reaches the
+        // queries through the decoder's attention).
+        let values = motion;
         let read = weights.unsqueeze(1)?.matmul(&values)?.squeeze(1)?;
         self.out.forward(&read)
     }
