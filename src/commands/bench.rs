@@ -60,6 +60,9 @@ pub enum Target {
     /// The single-frame detector's inference on one 64-beam, 2048-column scan at +-51.2 m:
     /// voxelisation, network, decoding, NMS (also part of `perception`).
     SingleFrame,
+    /// StreamLTS (CPU config) frames of an ego and two cooperators on the bench's street
+    /// scans, memory carried (also part of `perception`).
+    Streamlts,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
@@ -81,7 +84,58 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             println!("{line}");
             Ok(())
         }
+        Target::Streamlts => {
+            set_threads(a.threads)?;
+            let (line, report) = streamlts(&a)?;
+            let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_streamlts.md"));
+            write_report(&path, &report)?;
+            println!("results: {}", path.display());
+            println!("{line}");
+            Ok(())
+        }
     }
+}
+
+/// StreamLTS's CPU config, its backbone and RoI head from the shipped single-frame weights and
+/// its fusion as initialised (the time does not depend on the values), loaded as constants as
+/// `tacood run` loads a model; frames of an ego and two cooperators: the last line
+/// (`streamlts_frames_per_second=`) and a Markdown report.
+fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
+    use perception::streamlts::{bench, model::StreamLts, online};
+    let config = PathBuf::from("perception/config/streamlts_cpu.yaml");
+    let sf = PathBuf::from(sim::scenario::SHIPPED_SINGLE_FRAME_WEIGHTS);
+    let (_, store) = StreamLts::from_single_frame(&config, &sf, 1)?;
+    let dir = tempfile::tempdir().context("creating a temporary folder for the weights")?;
+    let weights = dir.path().join("streamlts.safetensors");
+    online::save(&store, &config, &weights)?;
+    let det = online::StreamLtsDetector::load(&weights)?;
+    let agents = 3;
+    eprintln!("timing StreamLTS: {agents} agents, {} frames after 3 warm-up frames ...", a.reps);
+    let mut t = bench::time_frames(&det.model, agents, 3, a.reps)?;
+    t.sort_by(f64::total_cmp);
+    let median = t[t.len() / 2];
+    let fps = 1.0 / median;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let tf = &det.model.config.streamlts.temp_fusion;
+    let report = format!(
+        "# StreamLTS inference\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {}\n- model: {} (K_roi {}, K_q {}, T {}, d_model {}), backbone and RoI head from {}\n- input: an ego and {} cooperators, each a 64-beam, 2048-column scan of the bench's street scene, memory carried (full from the 4th frame)\n- timing: the median of {} frames after 3 warm-up frames; range {:.1}-{:.1} ms\n\n| per frame (all agents: front ends, TempFusion, SpatialFusion, NMS) | ms |\n|---|---|\n| median | {:.1} |\n\nstreamlts_frames_per_second={:.2}\n",
+        machine(),
+        date(),
+        a.threads,
+        config.display(),
+        tf.k_roi,
+        tf.k_q,
+        tf.frames,
+        tf.d_model,
+        sf.display(),
+        agents - 1,
+        a.reps,
+        t[0] * 1e3,
+        t[t.len() - 1] * 1e3,
+        median * 1e3,
+        fps,
+    );
+    Ok((format!("streamlts_frames_per_second={fps:.2}"), report))
 }
 
 fn set_threads(threads: usize) -> anyhow::Result<()> {
@@ -141,6 +195,7 @@ fn perception(a: &Args) -> anyhow::Result<()> {
     // Same thread count for our kernels (rayon), candle's matmul (reads RAYON_NUM_THREADS) and torch.
     set_threads(a.threads)?;
     let (single_frame_line, single_frame_report) = single_frame(a)?;
+    let (streamlts_line, streamlts_report) = streamlts(a)?;
     let cfg = perception::backbone::Config::from_yaml_file(&a.config)
         .map_err(|e| super::BadInput(e.to_string()))?;
     let python = ensure_torch(&a.venv)?;
@@ -264,10 +319,15 @@ fn perception(a: &Args) -> anyhow::Result<()> {
         a.rounds,
     );
     let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_perception.md"));
-    let report = format!("{report}\n{}", single_frame_report.replacen("# ", "## ", 1));
+    let report = format!(
+        "{report}\n{}\n{}",
+        single_frame_report.replacen("# ", "## ", 1),
+        streamlts_report.replacen("# ", "## ", 1)
+    );
     write_report(&path, &report)?;
     print!("{table}");
     println!("{single_frame_line}");
+    println!("{streamlts_line}");
     println!("attention_vs_sdpa={att_ratio:.3}");
     println!("results: {}", path.display());
     println!("sparse_conv_vs_pytorch={ratio:.3}");

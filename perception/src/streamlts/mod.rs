@@ -15,10 +15,12 @@
 //!   losses.
 //! - `config`: TempFusion sizes, the ablation switches and the model YAML.
 //! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
+//! - `bench`: frames of an ego and cooperators timed (`tacood bench streamlts`).
 //! - `online`: the model in the loop (`perception.model: streamlts`), memory carried by it.
 //! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
 //!   experiment testing whether TempFusion uses them (results/streamlts_synthetic).
 
+pub mod bench;
 pub mod config;
 pub mod decoder;
 pub mod encoding;

@@ -12,7 +12,7 @@
 //! between" is the frame ages' difference, so that ablation never reads point times here either.
 
 use crate::nn::{linear, linear_no_bias, Linear};
-use candle_core::{Device, Result, Tensor};
+use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{Init, Module, VarBuilder};
 
 /// Features of one (query, entry) pair.
@@ -23,6 +23,8 @@ const MAX_SPEED: f64 = 60.0;
 const MIN_DT: f64 = 0.02;
 /// Logit of an excluded pair.
 const EXCLUDED: f32 = -1e4;
+/// Entries each query considers (the likeliest by the prior): bounds the pairs to Q x 16.
+const CANDIDATES: usize = 16;
 /// Spread of the match prior on `|u - v|`, m/s.
 const PRIOR_SIGMA: f32 = 5.0;
 
@@ -111,9 +113,17 @@ impl MotionMatch {
     pub fn forward(&self, queries: &MotionSet, entries: &MotionSet) -> Result<Tensor> {
         let (nq, ne, h) = (queries.centres.len(), entries.centres.len(), self.hidden);
         let dev: Device = queries.features.device().clone();
-        let mut feats = Vec::with_capacity(nq * ne * PAIR_FEATURES);
-        let mut mask = Vec::with_capacity(nq * ne);
+        // Each query's CANDIDATES most likely entries by the fixed prior (an entry whose own
+        // velocity explains the displacement, sigma 5 m/s; early on, with velocities still near
+        // zero, it favours the slow explanation, so static queries keep their own entries);
+        // impossible pairs never take part. Unused slots point at entry 0 and are closed.
+        let c = CANDIDATES.min(ne.max(1));
+        let mut feats = Vec::with_capacity(nq * c * PAIR_FEATURES);
+        let (mut prior, mut open, mut picked) =
+            (Vec::with_capacity(nq * c), Vec::with_capacity(nq * c), Vec::with_capacity(nq * c));
+        let mut row: Vec<(f32, usize, [f32; PAIR_FEATURES])> = Vec::with_capacity(ne);
         for i in 0..nq {
+            row.clear();
             for j in 0..ne {
                 let f = pair_features(
                     queries.centres[i],
@@ -122,40 +132,45 @@ impl MotionMatch {
                     entries.ages[j],
                     entries.velocities[j],
                 );
-                feats.extend(f.unwrap_or([0.0; PAIR_FEATURES]));
-                // A fixed prior: an entry whose own velocity explains the displacement is the
-                // likelier match (sigma 5 m/s); early on, with velocities still near zero, it
-                // favours the slow explanation, so static queries keep their own entries.
-                mask.push(f.map_or(EXCLUDED, |f| {
+                if let Some(f) = f {
                     let r = 10.0 * f[8];
-                    -(r * r) / (2.0 * PRIOR_SIGMA * PRIOR_SIGMA)
-                }));
+                    row.push((-(r * r) / (2.0 * PRIOR_SIGMA * PRIOR_SIGMA), j, f));
+                }
+            }
+            row.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            for k in 0..c {
+                let (p, j, f) = row.get(k).copied().unwrap_or((EXCLUDED, 0, [0.0; PAIR_FEATURES]));
+                feats.extend(f);
+                prior.push(p);
+                open.push(if k < row.len() { 1.0f32 } else { 0.0 });
+                picked.push((i * ne + j) as u32);
             }
         }
-        let pairs = Tensor::from_vec(feats, (nq * ne, PAIR_FEATURES), &dev)?;
+        if ne == 0 {
+            return Tensor::zeros((nq, self.out.weight().dim(0)?), DType::F32, &dev);
+        }
+        let pairs = Tensor::from_vec(feats, (nq * c, PAIR_FEATURES), &dev)?;
         let bias =
-            self.bias_out.forward(&self.bias_in.forward(&pairs)?.relu()?)?.reshape((nq, ne))?;
+            self.bias_out.forward(&self.bias_in.forward(&pairs)?.relu()?)?.reshape((nq, c))?;
         // Content matters: without it static boxes were mismatched (measured).
         let content = self
             .q
             .forward(queries.features)?
             .matmul(&self.k.forward(entries.features)?.t()?)?
-            .affine(1.0 / (h as f64).sqrt(), 0.0)?;
-        let mask_t = Tensor::from_vec(mask.clone(), (nq, ne), &dev)?;
-        // Weights over the possible pairs only (an excluded pair's weight is zeroed, so a query
+            .affine(1.0 / (h as f64).sqrt(), 0.0)?
+            .flatten_all()?
+            .index_select(&Tensor::from_vec(picked, nq * c, &dev)?, 0)?
+            .reshape((nq, c))?;
+        let prior = Tensor::from_vec(prior, (nq, c), &dev)?;
+        // Weights over the possible pairs only (a closed slot's weight is zeroed, so a query
         // with none reads nothing). No "attend to nothing" slot: with one, training learned to
         // send every weight there before the pairs' motion became useful (measured).
-        let open: Vec<f32> = mask.iter().map(|&m| if m > EXCLUDED { 1.0 } else { 0.0 }).collect();
-        let open = Tensor::from_vec(open, (nq, ne), &dev)?;
-        let weights = (crate::nn::softmax_last_dim(&((content + bias)? + mask_t)?)? * open)?;
-        // Values: the pair's motion.
-        let motion = self
-            .value_out
-            .forward(&self.value_in.forward(&pairs)?.relu()?)?
-            .reshape((nq, ne, h))?;
+        let open = Tensor::from_vec(open, (nq, c), &dev)?;
+        let weights = (crate::nn::softmax_last_dim(&((content + bias)? + prior)?)? * open)?;
         // Values carry the pair's motion only (the entries' content already reaches the
         // queries through the decoder's attention).
-        let values = motion;
+        let values =
+            self.value_out.forward(&self.value_in.forward(&pairs)?.relu()?)?.reshape((nq, c, h))?;
         let read = weights.unsqueeze(1)?.matmul(&values)?.squeeze(1)?;
         self.out.forward(&read)
     }

@@ -383,7 +383,7 @@ mod tests {
     /// error at `t_aligned` < 0.25 m; the full model beats frame-wise time and no TempFusion on
     /// moving boxes; a 50 ms point-time shift moves moving boxes by about `v * 50 ms`.
     /// NOT MET YET (results/streamlts_synthetic/README.md): with the relative-motion attention
-    /// the moving boxes' error falls from 0.78 to 0.49 m and a 50 ms shift moves them 0.13 m
+    /// the moving boxes' error falls from 0.78 to 0.31 m and a 50 ms shift moves them 0.33 m
     /// (of 0.76 expected); the goals need better matching of queries to their memory entries.
     #[test]
     #[ignore = "issue 13 goal, not met yet; minutes long (results/streamlts_synthetic)"]
