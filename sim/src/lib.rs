@@ -2,8 +2,9 @@
 //!
 //! - `scenario`: YAML scenarios (typed, validated, `--set` overrides).
 //! - `process`: child processes that die with tacood.
-//! - `python_env`: the project-local Python environment that holds libsumo.
-//! - `traffic`: traffic sources (`TrafficSource`; SUMO through libsumo) filling the store.
+//! - `python_env`: the project-local Python environment that holds libsumo and highway-env.
+//! - `traffic`: traffic sources (`TrafficSource`: SUMO through libsumo, highway-env) filling the
+//!   store, and the one conversion of each source's terms to the conventions.
 //! - `trajectory`: the trajectory store and the one pose interpolation rule.
 //! - `geometry`: boxes, poses, angle wrapping.
 //! - `jsonl`: JSON lines (the one reader and writer of every `.jsonl` file).

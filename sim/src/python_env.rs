@@ -1,5 +1,6 @@
-//! The project-local Python environment holding libsumo, eclipse-sumo and sumolib (pinned in
-//! `python/requirements.txt`). Created on first use with visible progress, reused afterwards.
+//! The project-local Python environment holding libsumo, eclipse-sumo, sumolib and highway-env
+//! (pinned in `python/requirements.txt`). Created on first use with visible progress, reused
+//! afterwards, completed when tacood made it from requirements that have changed since.
 //!
 //! Location: `$TACOOD_PYTHON_ENV` if set (an existing environment is used as it is when it
 //! already imports libsumo), else `.venv` at the workspace root. The interpreter that creates it
@@ -111,11 +112,14 @@ impl PythonEnv {
         if !python.is_file() {
             return None;
         }
-        let marked =
-            std::fs::read_to_string(Self::marker(root)).ok().is_some_and(|m| m == REQUIREMENTS);
-        // A user-provided environment without our marker is used as is if it has what we need.
-        if !marked && !imports_libsumo(&python) {
-            return None;
+        match std::fs::read_to_string(Self::marker(root)) {
+            Ok(m) if m == REQUIREMENTS => {}
+            // Made by tacood from other requirements (e.g. before highway-env was added):
+            // completed by installing the current ones into it.
+            Ok(_) => return None,
+            // A user-provided environment is used as is if it has what we need.
+            Err(_) if !imports_libsumo(&python) => return None,
+            Err(_) => {}
         }
         Self::describe(root, &python).ok()
     }

@@ -75,7 +75,7 @@ pub type OnDisk<'a> = &'a dyn Fn(&[SensorRig], &FramePlan) -> Vec<Option<PathBuf
 
 pub struct Pipeline<'s> {
     pub sc: &'s Scenario,
-    source: sim::traffic::sumo::SumoSource,
+    source: Box<dyn TrafficSource>,
     pub recorder: Recorder,
     world: sim::world::World,
     /// Sensors placed so far, in the order their vehicles appeared (RSUs from the start).
@@ -106,7 +106,7 @@ impl<'s> Pipeline<'s> {
                 sim::lidar::rig::RigError::Spec { agent: a.id.clone(), source }
             })?;
         }
-        let source = sim::traffic::sumo::SumoSource::start(sc, &dir)?;
+        let source = sim::traffic::start(sc, &dir)?;
         Ok(Pipeline {
             sc,
             recorder: Recorder::new(source.step_length()),
@@ -133,8 +133,8 @@ impl<'s> Pipeline<'s> {
         &self.recorder.store
     }
 
-    pub fn source_mut(&mut self) -> &mut sim::traffic::sumo::SumoSource {
-        &mut self.source
+    pub fn source_mut(&mut self) -> &mut dyn TrafficSource {
+        self.source.as_mut()
     }
 
     pub fn total_steps(&self) -> usize {

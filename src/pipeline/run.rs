@@ -16,7 +16,7 @@ use perception::frame_detector::{FrameDetector, Oracle};
 use serde_json::json;
 use sim::dataset::Options;
 use sim::scenario::{EgoControl, ModelKind, Scenario};
-use sim::traffic::{Command, RunSummary, TrafficSource};
+use sim::traffic::{Command, RunSummary};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -8,6 +8,7 @@ mod acc_loop;
 mod closed_loop;
 mod eval_cli;
 mod external_detector;
+mod highway_run;
 mod lidar_generate;
 mod render;
 mod scenario_errors;

@@ -76,14 +76,24 @@ pub struct Scenario {
 #[serde(rename_all = "kebab-case")]
 pub enum Engine {
     Sumo,
+    /// highway-env (Farama): `env` names the environment, `config` is its configuration dict.
+    HighwayEnv,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Traffic {
     pub engine: Engine,
-    /// SUMO network (.net.xml).
-    pub net: PathBuf,
+    /// SUMO network (.net.xml); SUMO only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub net: Option<PathBuf>,
+    /// highway-env environment id (`highway-v0`, `merge-v0`, ...); highway-env only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<String>,
+    /// highway-env configuration dict, merged into the environment's defaults (its keys are
+    /// checked against them when the environment starts); highway-env only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<serde_json::Map<String, serde_json::Value>>,
     /// Route files (vehicles with fixed ids, e.g. the CAVs); loaded after `additional`.
     #[serde(default)]
     pub routes: Vec<PathBuf>,
@@ -251,6 +261,10 @@ pub struct WorldSection {
     pub buildings: Option<PathBuf>,
     /// Vehicle meshes (from the eclipse-sumo wheel) instead of boxes.
     pub meshes: Option<bool>,
+    /// Seeded blocks clear of the lanes where `buildings` is absent: on by default for SUMO
+    /// networks (around their junctions), off for highway-env (along its lanes when on).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub blocks: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -470,7 +484,10 @@ impl Scenario {
                 ))
             }
         };
-        check_file("traffic.net".into(), &self.traffic.net)?;
+        self.check_engine()?;
+        if let Some(net) = &self.traffic.net {
+            check_file("traffic.net".into(), net)?;
+        }
         for (i, r) in self.traffic.routes.iter().enumerate() {
             check_file(format!("traffic.routes[{i}]"), r)?;
         }
@@ -611,6 +628,59 @@ impl Scenario {
         Ok(())
     }
 
+    /// Each engine's own keys, present; the other engine's, absent.
+    fn check_engine(&self) -> Result<(), ScenarioError> {
+        let t = &self.traffic;
+        match t.engine {
+            Engine::Sumo => {
+                if t.net.is_none() {
+                    return Err(
+                        self.invalid("traffic.net", "the sumo engine needs `net: <file>.net.xml`")
+                    );
+                }
+                for (field, given) in [("env", t.env.is_some()), ("config", t.config.is_some())] {
+                    if given {
+                        return Err(self.invalid(
+                            &format!("traffic.{field}"),
+                            "a highway-env key: the sumo engine does not take it",
+                        ));
+                    }
+                }
+            }
+            Engine::HighwayEnv => {
+                if t.env.as_deref().is_none_or(str::is_empty) {
+                    return Err(self.invalid(
+                        "traffic.env",
+                        "the highway-env engine needs an environment id, e.g. `env: highway-v0`",
+                    ));
+                }
+                let sumo_only = [
+                    ("net", t.net.is_some()),
+                    ("routes", !t.routes.is_empty()),
+                    ("additional", !t.additional.is_empty()),
+                    ("demand", t.demand.is_some()),
+                ];
+                if let Some((field, _)) = sumo_only.iter().find(|(_, given)| *given) {
+                    return Err(self.invalid(
+                        &format!("traffic.{field}"),
+                        "a SUMO key: the highway-env engine does not take it (its traffic comes from `env` and `config`)",
+                    ));
+                }
+                let hz = 1.0 / t.step_length;
+                if (hz - hz.round()).abs() > 1e-6 {
+                    return Err(self.invalid(
+                        "traffic.step_length",
+                        format!(
+                            "highway-env simulates at a whole number of Hz (its simulation_frequency = 1/step_length, e.g. 0.05 for 20 Hz), got {} ({hz} Hz)",
+                            t.step_length
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The ego agent (the explicit `ego`, else the first agent).
     pub fn ego_agent(&self) -> Option<&Agent> {
         match &self.ego {
@@ -624,7 +694,7 @@ impl Scenario {
         let mut sc = self.clone();
         let abs =
             |p: &Path| std::path::absolute(self.resolve(p)).unwrap_or_else(|_| self.resolve(p));
-        sc.traffic.net = abs(&self.traffic.net);
+        sc.traffic.net = self.traffic.net.as_ref().map(|p| abs(p));
         sc.traffic.routes = self.traffic.routes.iter().map(|p| abs(p)).collect();
         sc.traffic.additional = self.traffic.additional.iter().map(|p| abs(p)).collect();
         sc.world.buildings = self.world.buildings.as_ref().map(|p| abs(p));

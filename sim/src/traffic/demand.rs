@@ -17,7 +17,10 @@ pub fn generate(
     // randomTrips runs inside `dir`, so every path it gets is absolute.
     let abs = |p: &Path| std::path::absolute(p).map_err(TrafficError::Io);
     let dir = &abs(dir)?;
-    let net = abs(&sc.resolve(&sc.traffic.net))?;
+    let net = sc.traffic.net.as_deref().ok_or_else(|| {
+        TrafficError::Demand("random demand needs the SUMO network `traffic.net`".into())
+    })?;
+    let net = abs(&sc.resolve(net))?;
     let additional = sc
         .traffic
         .additional

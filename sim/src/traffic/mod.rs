@@ -1,17 +1,34 @@
 //! Traffic sources. A `TrafficSource` steps a traffic simulation and reports every road user in
-//! SUMO's own terms (front bumper, compass angle); `convert` turns that into boxes, and
-//! `simulate` fills the trajectory store from any source.
+//! the source's own terms (SUMO's front bumper and compass angle, highway-env's y-down plane);
+//! `convert` turns that into boxes, and `simulate` fills the trajectory store from any source.
+//!
+//! - `sumo`: SUMO through libsumo; `demand`: its seeded random demand.
+//! - `highway`: highway-env (Farama), one simulation frame per step.
+//! - `embed`: the embedded interpreter both bridges run in.
 
 pub mod convert;
 pub mod demand;
+#[cfg(feature = "sumo")]
+pub mod embed;
+#[cfg(feature = "sumo")]
+pub mod highway;
 #[cfg(feature = "sumo")]
 pub mod sumo;
 
 use crate::scenario::Scenario;
 use crate::trajectory::{Event, EventKind, ObjectClass, ObjectInfo, TrajectoryStore};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// One road user as a traffic source reports it (SUMO conventions, before conversion).
+/// Where a source puts an object, in its own terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RawPose {
+    /// SUMO: the front-bumper centre at ground level, degrees clockwise from north.
+    Sumo { front: [f64; 3], angle_deg: f64 },
+    /// highway-env: the box centre in its plane (y pointing down), its heading in radians.
+    HighwayEnv { position: [f64; 2], heading: f64 },
+}
+
+/// One road user as a traffic source reports it (before conversion).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawObject {
     pub name: String,
@@ -20,12 +37,8 @@ pub struct RawObject {
     pub length: f64,
     pub width: f64,
     pub height: f64,
-    /// Front-bumper centre, at ground level.
-    pub front: [f64; 3],
-    /// Degrees clockwise from north.
-    pub angle_deg: f64,
+    pub pose: RawPose,
     pub speed: f64,
-    pub slope_deg: f64,
 }
 
 /// What one step produced.
@@ -46,6 +59,9 @@ pub enum TrafficError {
     PythonEnv(#[from] crate::python_env::PythonEnvError),
     #[error("Python: {0}")]
     Python(String),
+    /// A scenario's highway-env environment that cannot run (the message names the field).
+    #[error("{file}: {message}")]
+    HighwayEnv { file: PathBuf, message: String },
     #[error("{0}")]
     Demand(String),
     #[error("{0}")]
@@ -133,11 +149,11 @@ impl Recorder {
         self.max_concurrent = self.max_concurrent.max(r.objects.len());
         // SUMO prints its warnings to stderr itself; they are counted and kept in its log.
         for w in &r.warnings {
-            tracing::debug!("SUMO: {w}");
+            tracing::debug!("traffic: {w}");
         }
         self.warnings += r.warnings.len();
         for o in &r.objects {
-            let sample = convert::sample_from_sumo(r.t, o);
+            let sample = convert::sample(r.t, o);
             self.store.record(
                 r.t,
                 |id| ObjectInfo {
@@ -211,7 +227,7 @@ pub fn step_bar(steps: usize, progress: bool, unit: &str) -> indicatif::Progress
 pub fn work_folder(
     sc: &Scenario,
     work_dir: Option<&Path>,
-) -> Result<(std::path::PathBuf, Option<tempfile::TempDir>), TrafficError> {
+) -> Result<(PathBuf, Option<tempfile::TempDir>), TrafficError> {
     match work_dir {
         Some(d) => {
             std::fs::create_dir_all(d)?;
@@ -224,10 +240,20 @@ pub fn work_folder(
     }
 }
 
-/// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
+/// Start the scenario's traffic source (`traffic.engine`); SUMO's logs and generated demand go
+/// to `work_dir`.
 #[cfg(feature = "sumo")]
+pub fn start(sc: &Scenario, work_dir: &Path) -> Result<Box<dyn TrafficSource>, TrafficError> {
+    Ok(match sc.traffic.engine {
+        crate::scenario::Engine::Sumo => Box::new(sumo::SumoSource::start(sc, work_dir)?),
+        crate::scenario::Engine::HighwayEnv => Box::new(highway::HighwaySource::start(sc)?),
+    })
+}
+
+/// Run the scenario's traffic from t = 0 to `duration` and return the filled store.
 /// `work_dir` receives SUMO's logs and generated demand (a temporary folder when None, removed
 /// on every exit path).
+#[cfg(feature = "sumo")]
 pub fn simulate(
     sc: &Scenario,
     work_dir: Option<&Path>,
@@ -237,7 +263,7 @@ pub fn simulate(
     crate::python_env::PythonEnv::ensure()?;
     let started = std::time::Instant::now();
     let (dir, _tmp) = work_folder(sc, work_dir)?;
-    let mut source = sumo::SumoSource::start(sc, &dir)?;
+    let mut source = start(sc, &dir)?;
     let mut rec = Recorder::new(source.step_length());
     let steps = step_count(sc);
     let bar = step_bar(steps, progress, "steps");

@@ -1,13 +1,12 @@
 //! SUMO through libsumo, in an interpreter embedded with pyo3 (no TraCI sockets).
 //! libsumo holds global state, so there is at most one simulation per process.
 
-use super::{RawObject, StepResult, TrafficError, TrafficSource};
+use super::{RawObject, RawPose, StepResult, TrafficError, TrafficSource};
 use crate::python_env::PythonEnv;
 use crate::scenario::Scenario;
 use crate::trajectory::EventKind;
 use pyo3::prelude::*;
 use pyo3::types::PyModule;
-use std::ffi::CString;
 use std::io::{BufRead, Seek};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -29,8 +28,7 @@ pub struct SumoSource {
 
 fn py_err(py: Python<'_>, e: PyErr) -> TrafficError {
     // The exception's message, not a traceback: libsumo's messages are SUMO's own.
-    let msg = e.value(py).to_string();
-    let ty = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_default();
+    let (ty, msg) = super::embed::describe(py, &e);
     if ty.contains("TraCI") {
         TrafficError::Sumo(msg)
     } else {
@@ -55,6 +53,11 @@ impl SumoSource {
 
     fn start_inner(sc: &Scenario, work_dir: &Path) -> Result<SumoSource, TrafficError> {
         let env = PythonEnv::ensure()?;
+        let net = sc
+            .traffic
+            .net
+            .as_deref()
+            .ok_or_else(|| TrafficError::Sumo("the scenario has no `traffic.net`".into()))?;
         let mut routes: Vec<PathBuf> = sc.traffic.routes.iter().map(|p| sc.resolve(p)).collect();
         let mut with_persons = false;
         if let Some(d) = &sc.traffic.demand {
@@ -66,7 +69,7 @@ impl SumoSource {
         let mut args: Vec<String> = vec![
             "sumo".into(),
             "--net-file".into(),
-            sc.resolve(&sc.traffic.net).to_string_lossy().into_owned(),
+            sc.resolve(net).to_string_lossy().into_owned(),
             "--step-length".into(),
             sc.traffic.step_length.to_string(),
             "--seed".into(),
@@ -105,32 +108,13 @@ impl SumoSource {
             );
         }
         Python::attach(|py| -> Result<SumoSource, TrafficError> {
-            let sys = py.import("sys").map_err(|e| py_err(py, e))?;
-            let info: (u32, u32) = sys
-                .getattr("version_info")
-                .and_then(|v| {
-                    v.get_item(0)?
-                        .extract::<u32>()
-                        .and_then(|a| Ok((a, v.get_item(1)?.extract::<u32>()?)))
-                })
-                .map_err(|e| py_err(py, e))?;
-            let embedded = format!("{}.{}", info.0, info.1);
-            if embedded != env.version {
-                return Err(TrafficError::Python(format!(
-                    "the embedded interpreter is Python {embedded} but the environment {} is Python {}; point TACOOD_PYTHON_ENV to a {embedded} environment",
-                    env.root.display(),
-                    env.version
-                )));
-            }
-            let sp = env.site_packages.to_string_lossy().into_owned();
-            let path = sys.getattr("path").map_err(|e| py_err(py, e))?;
-            let has: bool = path.contains(&sp).map_err(|e| py_err(py, e))?;
-            if !has {
-                path.call_method1("insert", (0, sp)).map_err(|e| py_err(py, e))?;
-            }
-            let code = CString::new(BRIDGE).expect("bridge has no NUL");
-            let module = PyModule::from_code(py, &code, c"sumo_bridge.py", c"tacood_sumo_bridge")
-                .map_err(|e| py_err(py, e))?;
+            let module = super::embed::load_bridge(
+                py,
+                &env,
+                BRIDGE,
+                c"sumo_bridge.py",
+                c"tacood_sumo_bridge",
+            )?;
             module.getattr("start").and_then(|f| f.call1((args,))).map_err(|e| py_err(py, e))?;
             Ok(SumoSource {
                 bridge: module.unbind(),
@@ -255,10 +239,8 @@ impl TrafficSource for SumoSource {
                 length: o.3,
                 width: o.4,
                 height: o.5,
-                front: [o.6, o.7, o.8],
-                angle_deg: o.9,
+                pose: RawPose::Sumo { front: [o.6, o.7, o.8], angle_deg: o.9 },
                 speed: o.10,
-                slope_deg: o.11,
             })
             .collect();
         let mut events = Vec::new();

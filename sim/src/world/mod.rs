@@ -11,7 +11,7 @@ pub mod mesh_index;
 pub mod net;
 
 use crate::geometry::Box3;
-use crate::scenario::{AgentKind, Scenario};
+use crate::scenario::{AgentKind, Engine, Scenario};
 use crate::trajectory::ObjectInfo;
 use mesh::MeshModel;
 use std::collections::HashMap;
@@ -81,11 +81,77 @@ pub enum WorldError {
     Poly(#[from] buildings::PolyError),
     #[error(transparent)]
     Mesh(#[from] mesh::MeshError),
+    /// highway-env's road, read from the environment itself.
+    #[error(transparent)]
+    Traffic(#[from] Box<crate::traffic::TrafficError>),
+    #[error("a highway-env scenario needs Python: this build has no `sumo` feature")]
+    NoPython,
 }
 
 /// Pole cross-section (m) and the gap left between its top and the sensor.
 const POLE_SIZE: f64 = 0.3;
 const POLE_GAP: f64 = 0.25;
+
+/// The roads that generated blocks keep clear of, where `world.blocks` asks for blocks: a SUMO
+/// network's lanes and junctions, or highway-env's lanes with anchors along them. highway-env's
+/// static obstacles go into `w` whatever `world.blocks` says (they are on the road).
+fn road_map(sc: &Scenario, w: &mut World) -> Result<Option<net::RoadMap>, WorldError> {
+    let blocks = sc.world.blocks;
+    match sc.traffic.engine {
+        Engine::Sumo => match (&sc.traffic.net, blocks.unwrap_or(true)) {
+            (Some(n), true) => Ok(Some(net::RoadMap::load(&sc.resolve(n))?)),
+            _ => Ok(None),
+        },
+        Engine::HighwayEnv => {
+            let (lanes, obstacles) = highway_statics(sc)?;
+            w.statics
+                .extend(obstacles.into_iter().map(|b| StaticBlock::solid(b, Surface::Building)));
+            if !blocks.unwrap_or(false) || sc.world.buildings.is_some() {
+                return Ok(None);
+            }
+            let junctions = anchors(&lanes, World::HIGHWAY_BLOCK_SPACING);
+            Ok(Some(net::RoadMap { lanes, junctions }))
+        }
+    }
+}
+
+/// highway-env's lanes and obstacles, in the world frame.
+#[cfg(feature = "sumo")]
+fn highway_statics(sc: &Scenario) -> Result<(Vec<net::Lane>, Vec<Box3>), WorldError> {
+    // Lanes sampled every 5 m: curved lanes (roundabout-v0) stay within 0.1 m of their arcs.
+    let r = crate::traffic::highway::road_statics(sc, 5.0).map_err(Box::new)?;
+    Ok((r.lanes, r.obstacles))
+}
+
+#[cfg(not(feature = "sumo"))]
+fn highway_statics(_: &Scenario) -> Result<(Vec<net::Lane>, Vec<Box3>), WorldError> {
+    Err(WorldError::NoPython)
+}
+
+/// Points every `spacing` m along the lanes, none within half a spacing of another: where a
+/// road without junctions gets its blocks.
+fn anchors(lanes: &[net::Lane], spacing: f64) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    for lane in lanes {
+        let mut since = spacing;
+        for s in lane.shape.windows(2) {
+            let len = ((s[1][0] - s[0][0]).powi(2) + (s[1][1] - s[0][1]).powi(2)).sqrt();
+            since += len;
+            if since < spacing {
+                continue;
+            }
+            since = 0.0;
+            let p = s[1];
+            let near = |q: &[f64; 2]| {
+                (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) < (spacing / 2.0).powi(2)
+            };
+            if !out.iter().any(near) {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
 
 impl World {
     /// An empty flat world at z = `ground_z` (tests, synthetic scenes).
@@ -124,16 +190,20 @@ impl World {
                 }
             }
             None => {
-                let roads = net::RoadMap::load(&sc.resolve(&sc.traffic.net))?;
-                let keep: Vec<[f64; 2]> = poles.iter().map(|p| [p[0], p[1]]).collect();
-                let mut rng =
-                    crate::lidar::rng::stream(sc.seed, crate::lidar::rng::BUILDINGS, 0, 0, 0);
-                w.statics.extend(
-                    buildings::generate(&roads, &keep, &mut rng)
-                        .into_iter()
-                        .map(|b| StaticBlock::solid(b, Surface::Building)),
-                );
+                if let Some(roads) = road_map(sc, &mut w)? {
+                    let keep: Vec<[f64; 2]> = poles.iter().map(|p| [p[0], p[1]]).collect();
+                    let mut rng =
+                        crate::lidar::rng::stream(sc.seed, crate::lidar::rng::BUILDINGS, 0, 0, 0);
+                    w.statics.extend(
+                        buildings::generate(&roads, &keep, &mut rng)
+                            .into_iter()
+                            .map(|b| StaticBlock::solid(b, Surface::Building)),
+                    );
+                }
             }
+        }
+        if sc.world.buildings.is_some() && sc.traffic.engine == Engine::HighwayEnv {
+            road_map(sc, &mut w)?;
         }
         for a in sc.agents.iter().filter(|a| a.kind == AgentKind::Rsu) {
             let p = a.position.unwrap_or_default();
@@ -170,6 +240,9 @@ impl World {
         }
         Ok(w)
     }
+
+    /// Metres between the anchors of highway-env's roadside blocks along its lanes.
+    pub const HIGHWAY_BLOCK_SPACING: f64 = 50.0;
 
     pub fn shape_of(&self, info: &ObjectInfo) -> Shape {
         match mesh::model_for_vclass(&info.vclass).and_then(|n| self.models.get(n)) {

@@ -10,10 +10,10 @@ use sim::trajectory::TrajectoryStore;
 
 const TOL: f64 = 0.02;
 
-struct Violations {
-    off_surface: usize,
-    static_inside: usize,
-    object_points: usize,
+pub(crate) struct Violations {
+    pub off_surface: usize,
+    pub static_inside: usize,
+    pub object_points: usize,
 }
 
 /// Distance from p to the surface of the box (0 on a face), p in world.
@@ -31,7 +31,12 @@ fn surface_distance(b: &sim::geometry::Box3, p: [f64; 3]) -> f64 {
     }
 }
 
-fn check(scan: &Scan, rig: &SensorRig, store: &TrajectoryStore, meshes: bool) -> Violations {
+pub(crate) fn check(
+    scan: &Scan,
+    rig: &SensorRig,
+    store: &TrajectoryStore,
+    meshes: bool,
+) -> Violations {
     let world = points_to_world(&scan.points, rig, store).unwrap();
     let mut v = Violations { off_surface: 0, static_inside: 0, object_points: 0 };
     for (p, w) in scan.points.iter().zip(&world) {

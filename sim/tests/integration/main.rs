@@ -13,4 +13,5 @@ mod lidar_surface;
 mod lidar_timing;
 mod lidar_wall;
 mod mesh_orientation;
+mod traffic_highway;
 mod traffic_sumo;

@@ -32,7 +32,10 @@ fn box_centre_matches_sumo_lane_geometry() {
             if o.vclass == "pedestrian" {
                 continue;
             }
-            let s = convert::sample_from_sumo(r.t, o);
+            let s = convert::sample(r.t, o);
+            let traffic::RawPose::Sumo { front: sumo_front, .. } = o.pose else {
+                panic!("SUMO reports SUMO poses")
+            };
             let Some([front, back]) = src.vehicle_front_back(&o.name).unwrap() else { continue };
             let along = ((front[0] - back[0]).powi(2) + (front[1] - back[1]).powi(2)).sqrt();
             // Only where SUMO's back point is a full length behind on a straight piece of lane.
@@ -54,7 +57,7 @@ fn box_centre_matches_sumo_lane_geometry() {
                 o.name,
                 s.yaw
             );
-            assert!((s.z - (o.front[2] + o.height / 2.0)).abs() < 1e-9);
+            assert!((s.z - (sumo_front[2] + o.height / 2.0)).abs() < 1e-9);
             checked += 1;
         }
     }
