@@ -8,8 +8,14 @@
 //! set: {duration: 20}                  # applied to every run
 //! grid: {communication.latency: [0.0, 0.1], perception.model: [oracle-observed, oracle-extrapolated]}
 //! zip: {agents.0.sensor: [vlp-16, hdl-64e], agents.1.sensor: [vlp-16, hdl-64e]}   # varied together
+//! seed: 7                              # the sweep's own seed, for `random`
+//! random: {n: 4, axes: {communication.range: {uniform: [50, 150], decimals: 0}}}  # drawn rows
 //! seeds: [1, 2]
 //! ```
+//!
+//! `random`: the drawn axes (`random.rs`).
+
+pub mod random;
 
 use serde::Deserialize;
 use serde_norway::Value;
@@ -61,6 +67,11 @@ struct SweepFile {
     grid: serde_norway::Mapping,
     #[serde(default)]
     zip: serde_norway::Mapping,
+    /// Seeds the `random` draws.
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    random: Option<random::RandomSection>,
     #[serde(default)]
     seeds: Vec<u64>,
 }
@@ -69,7 +80,7 @@ struct SweepFile {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     pub index: usize,
-    /// (axis, value) in axis order: grid axes, then zip axes.
+    /// (axis, value) in axis order: grid axes, then zip axes, then random axes.
     pub values: Vec<(String, String)>,
     pub seed: Option<u64>,
 }
@@ -192,6 +203,46 @@ impl Sweep {
                 .collect();
             axes.extend(zip.iter().map(|(k, _)| k.clone()));
         }
+        // Random: n drawn rows, crossed with the grid and zip like a zip.
+        if let Some(r) = &f.random {
+            let (drawn, rows) = random::expand(r, f.seed).map_err(|(axis, m)| {
+                let at = line_of(file, "random:", axis.as_deref())
+                    .map_or(String::new(), |l| format!("line {l}: "));
+                invalid(format!("{at}{m}"))
+            })?;
+            combos = combos
+                .into_iter()
+                .flat_map(|c| {
+                    let drawn = &drawn;
+                    rows.iter().map(move |row| {
+                        let mut c = c.clone();
+                        c.extend(drawn.iter().cloned().zip(row.iter().cloned()));
+                        c
+                    })
+                })
+                .collect();
+            axes.extend(drawn);
+        }
+        let sections = |a: &str| {
+            let mut s = Vec::new();
+            for (name, m) in [("grid", &f.grid), ("zip", &f.zip)] {
+                if m.contains_key(a) {
+                    s.push(name);
+                }
+            }
+            if f.random.as_ref().is_some_and(|r| r.axes.contains_key(a)) {
+                s.push("random");
+            }
+            s
+        };
+        for (i, a) in axes.iter().enumerate() {
+            if axes[..i].contains(a) {
+                return Err(invalid(format!(
+                    "axis `{a}` is in {}: each key is one axis",
+                    sections(a).join(" and ")
+                )));
+            }
+        }
         let seeds: Vec<Option<u64>> = if f.seeds.is_empty() {
             vec![None]
         } else {
@@ -220,6 +271,14 @@ impl Sweep {
         }
         Ok(sweep)
     }
+}
+
+/// The line (1-based) of `key` in the file's `section`, for an error's position.
+fn line_of(file: &Path, section: &str, key: Option<&str>) -> Option<usize> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let start = text.lines().position(|l| l.trim_start().starts_with(section))?;
+    let Some(key) = key else { return Some(start + 1) };
+    text.lines().enumerate().skip(start).find(|(_, l)| l.contains(key)).map(|(i, _)| i + 1)
 }
 
 /// A finished run's `result.json`.
@@ -565,5 +624,77 @@ mod tests {
         std::fs::write(&file, format!("base: {}\nzip: {{a: [1, 2], b: [1]}}\n", base.display()))
             .unwrap();
         assert!(Sweep::load(&file).unwrap_err().to_string().contains("vary together"));
+    }
+
+    #[test]
+    fn random_axes_draw_seeded_rows_validated_like_the_others() {
+        let dir = tempfile::tempdir().unwrap();
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let base = repo.join("scenarios/t-junction.yaml");
+        let file = dir.path().join("r.yaml");
+        let write = |seed: u64, random: &str| {
+            std::fs::write(
+                &file,
+                format!(
+                    "base: {}\nseed: {seed}\ngrid: {{perception.model: [oracle-aligned, oracle-observed]}}\nrandom:\n  n: 5\n  axes:\n{random}seeds: [1, 2]\n",
+                    base.display()
+                ),
+            )
+            .unwrap();
+        };
+        let axes = "    communication.latency: {uniform: [0.05, 0.25], decimals: 2}\n    traffic.demand.period: {integers: [1, 3]}\n    agents.0.sensor: {choice: [vlp-16, hdl-32e, os-128]}\n";
+        write(7, axes);
+        let s = Sweep::load(&file).unwrap();
+        assert_eq!(s.runs.len(), 2 * 5 * 2);
+        assert_eq!(
+            s.axes,
+            [
+                "perception.model",
+                "communication.latency",
+                "traffic.demand.period",
+                "agents.0.sensor"
+            ]
+        );
+        // Each grid point gets the same five rows; seeds vary fastest.
+        let rows: Vec<Vec<String>> =
+            s.runs.iter().map(|r| r.values[1..].iter().map(|v| v.1.clone()).collect()).collect();
+        assert_eq!(rows[0], rows[1]);
+        assert_eq!(rows[..10], rows[10..]);
+        let mut seen = std::collections::BTreeSet::new();
+        for row in rows.iter().step_by(2) {
+            let latency: f64 = row[0].parse().unwrap();
+            assert!((0.05..=0.25).contains(&latency) && row[0].len() == 4, "{row:?}");
+            assert!(["1", "2", "3"].contains(&row[1].as_str()), "{row:?}");
+            assert!(["vlp-16", "hdl-32e", "os-128"].contains(&row[2].as_str()), "{row:?}");
+            seen.insert(row.clone());
+        }
+        assert!(seen.len() > 1, "five draws gave one row: {seen:?}");
+        // Deterministic: the same file, the same runs; another sweep seed, other draws.
+        assert_eq!(Sweep::load(&file).unwrap().runs, s.runs);
+        write(8, axes);
+        assert_ne!(Sweep::load(&file).unwrap().runs, s.runs);
+        // Invalid draws name the file, the line and the axis; so does a value the scenario
+        // refuses (a negative latency), as for grid and zip.
+        write(7, "    communication.latency: {uniform: [0.3, 0.1]}\n");
+        let e = Sweep::load(&file).unwrap_err().to_string();
+        assert!(
+            e.contains("r.yaml")
+                && e.contains("line 7")
+                && e.contains("random.axes.communication.latency")
+                && e.contains("lo <= hi"),
+            "{e}"
+        );
+        write(7, "    communication.latency: {uniform: [0.1, 0.3], step: 2}\n");
+        let e = Sweep::load(&file).unwrap_err().to_string();
+        assert!(e.contains("line 7") && e.contains("unknown field `step`"), "{e}");
+        write(7, "    communication.latency: {uniform: [-0.5, -0.1]}\n");
+        let e = Sweep::load(&file).unwrap_err().to_string();
+        assert!(e.contains("run 0") && e.contains("communication.latency"), "{e}");
+        write(7, "    perception.model: {choice: [oracle-aligned]}\n");
+        let e = Sweep::load(&file).unwrap_err().to_string();
+        assert!(
+            e.contains("`perception.model`") && e.contains("grid") && e.contains("random"),
+            "{e}"
+        );
     }
 }
