@@ -19,7 +19,6 @@ import numpy as np
 # Columns of a step's array, one row per vehicle (the order of `road.vehicles`).
 COLUMNS = ("id", "x", "y", "heading", "speed", "length", "width", "crashed", "controlled")
 
-_state = None
 
 
 class ScenarioError(Exception):
@@ -88,6 +87,12 @@ class _Bridge:
             self._apply_commands()
             _original(dt)
         road.step = step_with_commands
+
+    def close(self):
+        try:
+            self.env.close()
+        except Exception:
+            pass
 
     def _id(self, v):
         i = self.ids.get(v)
@@ -221,42 +226,9 @@ def _idle_action(action_type, space):
 
 
 def start(env_id, config_json, seed, frequency, env_root):
-    global _state
-    _state = _Bridge(env_id, json.loads(config_json), seed, frequency, env_root)
-
-
-def close():
-    global _state
-    if _state is not None:
-        try:
-            _state.env.close()
-        except Exception:
-            pass
-    _state = None
-
-
-def frame():
-    return _state.frame()
-
-
-def take_control(i):
-    _state.take_control(i)
-
-
-def set_speed(i, speed):
-    _state.set_speed(i, speed)
-
-
-def slow_down(i, speed, duration):
-    _state.slow_down(i, speed, duration)
-
-
-def view(i):
-    return _state.view(i)
-
-
-def statics(spacing, margin):
-    return _state.statics(spacing, margin)
+    """The environment of a scenario, reset with its seed: a bridge object whose methods tacood
+    calls (no module state: every source, and the world's look at the road, has its own)."""
+    return _Bridge(env_id, json.loads(config_json), seed, frequency, env_root)
 
 
 def reference(env_id, config_json, seed, frequency, decisions):

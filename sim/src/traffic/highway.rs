@@ -17,7 +17,6 @@ use crate::trajectory::EventKind;
 use crate::world::net::Lane;
 use pyo3::buffer::PyBuffer;
 use pyo3::prelude::*;
-use pyo3::types::PyModule;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
@@ -62,7 +61,8 @@ pub fn vehicle_id(name: &str) -> Option<u32> {
 }
 
 pub struct HighwaySource {
-    bridge: Py<PyModule>,
+    /// The bridge's object for this environment (its methods step and command it).
+    bridge: Py<PyAny>,
     file: PathBuf,
     frequency: u32,
     steps: u64,
@@ -83,7 +83,7 @@ impl HighwaySource {
     pub fn start(sc: &Scenario) -> Result<HighwaySource, TrafficError> {
         let env = PythonEnv::ensure()?;
         let frequency = (1.0 / sc.traffic.step_length).round() as u32;
-        let bridge = Python::attach(|py| -> Result<Py<PyModule>, TrafficError> {
+        let bridge = Python::attach(|py| -> Result<Py<PyAny>, TrafficError> {
             let m = load_bridge(py, &env, BRIDGE, c"highway_bridge.py", c"tacood_highway_bridge")?;
             let config = serde_json::Value::Object(sc.traffic.config.clone().unwrap_or_default());
             let args = (
@@ -93,10 +93,8 @@ impl HighwaySource {
                 frequency,
                 env.root.display().to_string(),
             );
-            m.getattr("start")
-                .and_then(|f| f.call1(args))
-                .map_err(|e| bridge_error(py, &sc.source, e))?;
-            Ok(m.unbind())
+            let b = m.getattr("start").and_then(|f| f.call1(args));
+            Ok(b.map_err(|e| bridge_error(py, &sc.source, e))?.unbind())
         })?;
         Ok(HighwaySource {
             bridge,
@@ -146,8 +144,7 @@ impl HighwaySource {
         Python::attach(|py| {
             self.bridge
                 .bind(py)
-                .getattr(name)
-                .and_then(|f| f.call1(args))
+                .call_method1(name, args)
                 .and_then(|r| read(&r))
                 .map_err(|e| bridge_error(py, &self.file, e))
         })
@@ -176,7 +173,7 @@ fn bridge_error(py: Python<'_>, file: &std::path::Path, e: PyErr) -> TrafficErro
 impl TrafficSource for HighwaySource {
     fn step(&mut self) -> Result<StepResult, TrafficError> {
         let rows: Vec<f64> = Python::attach(|py| {
-            let a = self.bridge.bind(py).getattr("frame").and_then(|f| f.call0());
+            let a = self.bridge.bind(py).call_method0("frame");
             let a = a.map_err(|e| bridge_error(py, &self.file, e))?;
             PyBuffer::<f64>::get(&a)
                 .and_then(|b| b.to_vec(py))
@@ -266,7 +263,7 @@ impl TrafficSource for HighwaySource {
 impl Drop for HighwaySource {
     fn drop(&mut self) {
         Python::attach(|py| {
-            let _ = self.bridge.bind(py).getattr("close").and_then(|f| f.call0());
+            let _ = self.bridge.bind(py).call_method0("close");
         });
     }
 }

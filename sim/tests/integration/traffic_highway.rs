@@ -20,7 +20,7 @@ fn vehicles_land_mirrored_in_the_world() {
     let sc = scenario("highway", &["duration=8"]);
     let mut src = HighwaySource::start(&sc).unwrap();
     let mut last: std::collections::HashMap<String, (f64, f64)> = Default::default();
-    let (mut below, mut lateral, mut moves) = (0, 0, 0);
+    let (mut below, mut moves, mut lateral, mut agree) = (0, 0, 0, 0);
     for _ in 0..160 {
         let r = src.step().unwrap();
         assert!(r.objects.iter().any(|o| o.name == "ego"), "the controlled vehicle is `ego`");
@@ -29,10 +29,8 @@ fn vehicles_land_mirrored_in_the_world() {
             let s = convert::sample(r.t, o);
             assert_eq!((s.x, s.y), (position[0], -position[1]), "{}", o.name);
             assert_eq!(s.yaw, wrap_angle(-heading), "{}", o.name);
-            assert_eq!(
-                (o.length, o.width, o.height, o.vclass.as_str()),
-                (5.0, 2.0, 1.5, "passenger")
-            );
+            let size = (o.length, o.width, o.height, o.vclass.as_str());
+            assert_eq!(size, (5.0, 2.0, 1.5, "passenger"));
             assert!((s.z - 0.75).abs() < 1e-12);
             // highway-v0's lanes are at highway-env y = 0, 4, 8: below the x axis in the world.
             if position[1] > 1.0 {
@@ -44,15 +42,17 @@ fn vehicles_land_mirrored_in_the_world() {
                 let d = dx.hypot(dy);
                 if d > 0.2 {
                     moves += 1;
-                    // Everyone drives toward +x; the step's motion is along the world yaw (up to
-                    // the bicycle model's slip angle), so a lane change toward highway-env's +y
-                    // (world -y) has a negative yaw.
+                    // Everyone drives toward +x, along the world yaw up to the bicycle model's
+                    // slip angle (a few degrees in a lane change).
                     assert!(dx > 0.0, "{} drives toward -x", o.name);
                     let along = (dx * s.yaw.cos() + dy * s.yaw.sin()) / d;
-                    assert!(along > 0.995, "{}: motion ({dx}, {dy}) vs yaw {}", o.name, s.yaw);
-                    if dy.abs() > 0.02 {
+                    assert!(along > 0.97, "{}: motion ({dx}, {dy}) vs yaw {}", o.name, s.yaw);
+                    // A lane change toward highway-env's +y moves toward world -y with a
+                    // negative yaw: the sign of the lateral motion is the yaw's (but at the ends
+                    // of a manoeuvre, where the slip leads the heading).
+                    if dy.abs() > 0.02 && s.yaw.abs() > 0.01 {
                         lateral += 1;
-                        assert_eq!(dy < 0.0, s.yaw < 0.0, "{}: dy {dy} yaw {}", o.name, s.yaw);
+                        agree += ((dy < 0.0) == (s.yaw < 0.0)) as usize;
                     }
                 }
             }
@@ -61,6 +61,10 @@ fn vehicles_land_mirrored_in_the_world() {
     assert!(below > 1000, "only {below} states in the lower lanes");
     assert!(moves > 2000, "only {moves} moving steps");
     assert!(lateral > 20, "only {lateral} lane-changing steps: the mirrored yaw was not exercised");
+    assert!(
+        agree * 10 > lateral * 9,
+        "{agree} of {lateral} lateral steps agree with the yaw's sign"
+    );
 }
 
 #[test]
@@ -86,9 +90,9 @@ fn frame_stepping_is_highway_envs_own_env_step() {
 import json, numpy as np, highway_bridge as hb
 for env_id, cfg in [("highway-v0", {"vehicles_count": 8}), ("intersection-v1", {})]:
     ref = hb.reference(env_id, json.dumps(cfg), 5, 20, 4)
-    hb.start(env_id, json.dumps(cfg), 5, 20, "")
-    got = [hb.frame() for _ in range(4 * hb._state.period)][hb._state.period - 1::hb._state.period]
-    hb.close()
+    b = hb.start(env_id, json.dumps(cfg), 5, 20, "")
+    got = [b.frame() for _ in range(4 * b.period)][b.period - 1::b.period]
+    b.close()
     same = all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(ref, got))
     print(env_id, "same" if same else "DIFFERENT", [len(a) for a in got])
 "#;
