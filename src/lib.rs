@@ -8,7 +8,7 @@
 //! - `pipeline::acc`: the ego's adaptive cruise control acting on its own detections.
 //! - `pipeline::safety`: safety metrics of the ego from exact ground truth, `loop.csv`.
 //! - `pipeline::run`: `tacood run`, the closed loop with every output it writes.
-//! - `sweep`: sweeps from YAML: the run list, its table.
+//! - `sweep`: sweeps from YAML (grid, zip, random axes, seeds): the run list, its table.
 //! - `suite`: regression suites: cases, expectations, verdicts, JUnit XML.
 
 pub mod pipeline;

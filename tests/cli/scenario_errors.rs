@@ -195,3 +195,32 @@ fn bad_values_are_refused_before_anything_runs() {
         assert_eq!(err.matches("error").count(), 1, "printed once: {err}");
     }
 }
+
+#[test]
+fn each_engine_takes_its_own_traffic_keys() {
+    let hw = "name: h\nduration: 10\nwarmup: 1\ntraffic:\n  engine: highway-env\n  env: highway-v0\n  config: {lanes_count: 3}\n";
+    let (code, err) = check(hw);
+    assert_eq!(code, 0, "{err}");
+    for (yaml, field, says) in [
+        (hw.replace("  env: highway-v0\n", ""), "traffic.env", "environment id"),
+        (
+            hw.replace(
+                "  env: highway-v0\n",
+                "  env: highway-v0\n  net: NET/t-junction/t-junction.net.xml\n",
+            ),
+            "traffic.net",
+            "SUMO key",
+        ),
+        (format!("{hw}  step_length: 0.03\n"), "traffic.step_length", "whole number of Hz"),
+        (
+            GOOD.replace("engine: sumo", "engine: sumo\n  env: merge-v0"),
+            "traffic.env",
+            "highway-env key",
+        ),
+        (GOOD.replace("  net: NET/t-junction/t-junction.net.xml\n", ""), "traffic.net", "needs"),
+    ] {
+        let (code, err) = check(&yaml);
+        assert_eq!(code, 2, "{yaml}: {err}");
+        assert!(err.contains("FILE") && err.contains(field) && err.contains(says), "{err}");
+    }
+}

@@ -2,7 +2,8 @@
 //! building is a prism mesh in its block) and the shape of every moving object (a shared mesh
 //! scaled to its box, or the box itself). Built once.
 //!
-//! - `buildings`: generated blocks, or a SUMO polygon file's outlines; `net`: the road map.
+//! - `buildings`: generated blocks, or a SUMO polygon file's outlines; `net`: the road map (a
+//!   SUMO network's, or highway-env's lanes read from the environment, with its obstacles).
 //! - `mesh`: OBJ models in the unit box; `mesh_index`: their triangles by the planes that cut them.
 
 pub mod buildings;
