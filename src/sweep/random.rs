@@ -86,12 +86,13 @@ impl Draw {
     }
 }
 
+/// Why a `random` section is invalid: the axis it is about (None: the section itself) and the
+/// message, which names the field.
+pub type DrawError = (Option<String>, String);
+
 /// The axes (in file order) and `n` rows of values drawn with `seed`; an error names the field
 /// and, where it is one axis's, that axis.
-pub fn expand(
-    r: &RandomSection,
-    seed: u64,
-) -> Result<(Vec<String>, Vec<Vec<String>>), (Option<String>, String)> {
+pub fn expand(r: &RandomSection, seed: u64) -> Result<(Vec<String>, Vec<Vec<String>>), DrawError> {
     if r.n == 0 || r.n > MAX_DRAWS {
         return Err((None, format!("random.n: expected draws in [1, {MAX_DRAWS}], got {}", r.n)));
     }

@@ -179,7 +179,7 @@ impl TrafficSource for HighwaySource {
                 .and_then(|b| b.to_vec(py))
                 .map_err(|e| bridge_error(py, &self.file, e))
         })?;
-        if rows.len() % COLUMNS != 0 {
+        if !rows.len().is_multiple_of(COLUMNS) {
             return Err(TrafficError::Python(format!(
                 "highway-env bridge: a state of {} values is not rows of {COLUMNS}",
                 rows.len()
