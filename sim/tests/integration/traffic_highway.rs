@@ -43,10 +43,16 @@ fn vehicles_land_mirrored_in_the_world() {
                 if d > 0.2 {
                     moves += 1;
                     // Everyone drives toward +x, along the world yaw up to the bicycle model's
-                    // slip angle (a few degrees in a lane change).
+                    // slip angle, atan(tan(steering) / 2) <= 0.72 rad at highway-env's largest
+                    // steering (pi/3); a lane change starts with up to about 0.3 rad.
                     assert!(dx > 0.0, "{} drives toward -x", o.name);
                     let along = (dx * s.yaw.cos() + dy * s.yaw.sin()) / d;
-                    assert!(along > 0.97, "{}: motion ({dx}, {dy}) vs yaw {}", o.name, s.yaw);
+                    assert!(
+                        along > 0.72f64.cos(),
+                        "{}: motion ({dx}, {dy}) vs yaw {}",
+                        o.name,
+                        s.yaw
+                    );
                     // A lane change toward highway-env's +y moves toward world -y with a
                     // negative yaw: the sign of the lateral motion is the yaw's (but at the ends
                     // of a manoeuvre, where the slip leads the heading).
