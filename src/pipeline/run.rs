@@ -17,7 +17,7 @@ use perception::streamlts::online::StreamLtsDetector;
 use serde_json::json;
 use sim::dataset::Options;
 use sim::scenario::{EgoControl, ModelKind, Scenario};
-use sim::traffic::{Command, RunSummary, TrafficSource};
+use sim::traffic::{Command, RunSummary};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
