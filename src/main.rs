@@ -35,6 +35,10 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Before any thread starts: a signal removes the temporaries, then ends the process.
+    if let Err(e) = sim::cleanup::on_signals() {
+        eprintln!("warning: temporaries may be left behind on a signal: {e}");
+    }
     let cli = Cli::parse();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::new(&cli.log))

@@ -18,12 +18,11 @@ pub enum JsonlError {
 pub fn lines(path: &Path) -> Result<Vec<(usize, String)>, JsonlError> {
     let text = std::fs::read_to_string(path)
         .map_err(|source| JsonlError::Io { path: path.to_path_buf(), source })?;
-    Ok(text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| (i + 1, l.to_string()))
-        .collect())
+    Ok(numbered(&text).map(|(i, l)| (i, l.to_string())).collect())
+}
+
+fn numbered(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()).map(|(i, l)| (i + 1, l))
 }
 
 /// Parse line `line_no` of `path` into `T`, naming the field that failed.
@@ -44,7 +43,17 @@ pub fn parse<T: DeserializeOwned>(
 
 /// Every line of `path` as a `T`, with its line number.
 pub fn read<T: DeserializeOwned>(path: &Path) -> Result<Vec<(usize, T)>, JsonlError> {
-    lines(path)?.into_iter().map(|(n, l)| Ok((n, parse(path, n, &l)?))).collect()
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| JsonlError::Io { path: path.to_path_buf(), source })?;
+    parse_text(path, &text)
+}
+
+/// Every line of `text` (the contents of `path`) as a `T`, with its line number.
+pub fn parse_text<T: DeserializeOwned>(
+    path: &Path,
+    text: &str,
+) -> Result<Vec<(usize, T)>, JsonlError> {
+    numbered(text).map(|(n, l)| Ok((n, parse(path, n, l)?))).collect()
 }
 
 /// One line per item.

@@ -24,6 +24,8 @@ pub enum PythonEnvError {
     Broken { venv: PathBuf, message: String },
     #[error("Python environment {venv}: {source}")]
     Io { venv: PathBuf, source: std::io::Error },
+    #[error("{message}: tacood makes a Python environment only in an absent or empty folder, or completes an existing virtual environment; set TACOOD_PYTHON_ENV to one of those (or unset it for the project's .venv)")]
+    NotAnEnvironment { venv: PathBuf, message: String },
 }
 
 /// A ready environment.
@@ -67,6 +69,7 @@ impl PythonEnv {
         if let Some(env) = Self::ready(root) {
             return Ok(env);
         }
+        may_create(root)?;
         let io = |source| PythonEnvError::Io { venv: root.to_path_buf(), source };
         if let Some(parent) = root.parent() {
             std::fs::create_dir_all(parent).map_err(io)?;
@@ -185,6 +188,29 @@ impl PythonEnv {
     }
 }
 
+/// Whether tacood may make (or complete) an environment at `root`: absent, an empty folder, or
+/// already a virtual environment (`pyvenv.cfg`). Anything else holds the user's own files and is
+/// refused rather than turned into an environment.
+fn may_create(root: &Path) -> Result<(), PythonEnvError> {
+    let io = |source| PythonEnvError::Io { venv: root.to_path_buf(), source };
+    let refuse = |what: &str| PythonEnvError::NotAnEnvironment {
+        venv: root.to_path_buf(),
+        message: format!("the Python environment {} {what}", root.display()),
+    };
+    match std::fs::metadata(root) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(source) => Err(io(source)),
+        Ok(m) if !m.is_dir() => Err(refuse("is a file, not a folder")),
+        Ok(_) if root.join("pyvenv.cfg").is_file() => Ok(()),
+        Ok(_) => match std::fs::read_dir(root).map_err(io)?.next() {
+            None => Ok(()),
+            Some(_) => Err(refuse(
+                "is a folder with files of its own and no pyvenv.cfg: not a virtual environment",
+            )),
+        },
+    }
+}
+
 /// `$TACOOD_PYTHON_ENV` (when set and not empty), else `<workspace>/.venv`.
 pub fn default_location() -> PathBuf {
     match std::env::var_os("TACOOD_PYTHON_ENV").filter(|p| !p.is_empty()) {
@@ -252,5 +278,38 @@ fn run_step(root: &Path, python: &Path, args: &[&str], what: &str) -> Result<(),
             code: status.code(),
             log: log_path,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An ordinary folder or a file named as the environment is refused, untouched, with a
+    /// message naming it; an empty folder or an existing venv may be made into one.
+    #[test]
+    fn only_an_empty_folder_or_a_venv_becomes_an_environment() {
+        let tmp = tempfile::tempdir().unwrap();
+        let plain = tmp.path().join("plain");
+        std::fs::create_dir(&plain).unwrap();
+        std::fs::write(plain.join("notes.txt"), "mine").unwrap();
+        let e = PythonEnv::ensure_at(&plain).unwrap_err();
+        assert!(matches!(e, PythonEnvError::NotAnEnvironment { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains(&plain.display().to_string()) && msg.contains("pyvenv.cfg"), "{msg}");
+        let names: Vec<_> = std::fs::read_dir(&plain).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, ["notes.txt"], "the folder was changed");
+
+        let file = tmp.path().join("env.txt");
+        std::fs::write(&file, "x").unwrap();
+        let msg = PythonEnv::ensure_at(&file).unwrap_err().to_string();
+        assert!(msg.contains(&format!("{} is a file", file.display())), "{msg}");
+        assert!(!tmp.path().join("env.lock").exists(), "a lock file was left beside it");
+
+        let empty = tmp.path().join("empty");
+        std::fs::create_dir(&empty).unwrap();
+        assert!(may_create(&empty).is_ok() && may_create(&tmp.path().join("absent")).is_ok());
+        std::fs::write(plain.join("pyvenv.cfg"), "home = /usr/bin\n").unwrap();
+        assert!(may_create(&plain).is_ok());
     }
 }

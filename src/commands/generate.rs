@@ -118,9 +118,9 @@ fn online(
     let mut pipe = Pipeline::start(sc, None)
         .map_err(loop_error)
         .with_context(|| format!("starting {}", a.scenario.scenario.display()))?;
-    let folder = disk.writer.dir().to_path_buf();
+    let recorded = disk.writer.resume();
     let resume = |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
-        dataset::pcds_on_disk(&folder, rigs, plan)
+        recorded.reusable(rigs, plan)
     };
     let bar = sim::traffic::step_bar(pipe.total_steps(), !a.quiet, "steps");
     bar.set_message("generate");

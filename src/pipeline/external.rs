@@ -68,6 +68,7 @@ impl External {
             .prefix("tacood-external-")
             .tempdir()
             .map_err(|e| err(format!("a folder for the external detector's point clouds: {e}")))?;
+        sim::cleanup::remove_on_signal(dir.path());
         Ok(External {
             io: Mutex::new(Io { child, stdin, lines }),
             command: shown,

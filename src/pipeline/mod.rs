@@ -70,8 +70,8 @@ impl Frame<'_> {
     }
 }
 
-/// Where each frame's already written point clouds are (the disk sink's resume), by plan.
-pub type OnDisk<'a> = &'a dyn Fn(&[SensorRig], &FramePlan) -> Vec<Option<PathBuf>>;
+/// Each frame's point clouds an interrupted writer recorded (the disk sink's resume), by plan.
+pub type OnDisk<'a> = &'a dyn Fn(&[SensorRig], &FramePlan) -> Vec<Option<sim::dataset::Recorded>>;
 
 pub struct Pipeline<'s> {
     pub sc: &'s Scenario,

@@ -129,6 +129,7 @@ pub fn run_with<D: FrameDetector>(
     let run_dir = sim::dataset::scenario_dir(sc, out, "run")?;
     claim(sc, out, &run_dir)?;
     let disk = Disk::open(&sim_sc, out, &opts)?;
+    let recorded = disk.writer.resume();
     let mut pipe = Pipeline::start(sc, Some(&out.join("sumo")))?;
     let started = Instant::now();
     let ego_agent = sc.ego_agent();
@@ -152,9 +153,8 @@ pub fn run_with<D: FrameDetector>(
     let dt = sc.traffic.step_length;
     let bar = sim::traffic::step_bar(pipe.total_steps(), progress, "steps");
     bar.set_message("loop");
-    let points_dir = run_dir.clone();
     let resume = move |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
-        sim::dataset::pcds_on_disk(&points_dir, rigs, plan)
+        recorded.reusable(rigs, plan)
     };
     let on_disk: Option<super::OnDisk<'_>> = sc.output.points.then_some(&resume);
     let looped = (|| -> Result<(), LoopError> {

@@ -122,7 +122,11 @@ fn the_child_dies_with_tacood_even_on_kill_9() {
     .unwrap();
     let sc = repo().join("scenarios/t-junction.yaml");
     let out = dir.path().join("run");
+    // `kill -9` cannot be caught: the work folders it leaves stay in the test's own folder.
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
     let mut tacood = Command::new(env!("CARGO_BIN_EXE_tacood"))
+        .env("TMPDIR", &tmp)
         .args(["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"])
         .args(["--set", "warmup=8", "--set", "duration=10", "--set", "perception.model=external"])
         .args(["--set", &format!("perception.command=[python3, {}]", script.display())])

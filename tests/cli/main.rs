@@ -9,6 +9,7 @@ mod closed_loop;
 mod eval_cli;
 mod external_detector;
 mod lidar_generate;
+mod reliability;
 mod render;
 mod scenario_errors;
 mod suite_cli;

@@ -195,3 +195,72 @@ fn bad_values_are_refused_before_anything_runs() {
         assert_eq!(err.matches("error").count(), 1, "printed once: {err}");
     }
 }
+
+/// `check` and `run` refuse a bad value alike: exit 2, the same message, printed once, before
+/// anything runs (`run` refused these only after SUMO had run, or not at all).
+#[test]
+fn run_refuses_what_check_refuses_with_the_same_message() {
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/t-junction.yaml");
+    let out = tempfile::tempdir().unwrap();
+    let cases = [
+        ("duration=1e9", "duration", "(0, 3600]"),
+        ("lidar.defaults.frequency=1e6", "sensor_overrides.frequency", "(0, 100]"),
+        ("agents.0.sensor_overrides.azimuth_steps=0", "azimuth_steps", "1 to 65536"),
+        ("agents.0.sensor_overrides.dropout=1.5", "dropout", "[0, 1]"),
+        ("perception.score_threshold=.nan", "perception.score_threshold", "[0, 1]"),
+        ("agents.2.position=[1e6,0,0]", "agents[2].position", "expected x in [-300, 300]"),
+        ("agents.2.position=[10,400,0]", "agents[2].position", "y in [-300, 100]"),
+        ("agents.0.vehicle=ghost", "agents[0].vehicle", "no vehicle `ghost`"),
+    ];
+    for (set, field, expected) in cases {
+        let mut messages = Vec::new();
+        for cmd in ["check", "run"] {
+            let o = Command::new(env!("CARGO_BIN_EXE_tacood"))
+                .args([cmd, sc.to_str().unwrap(), "--quiet", "--set", set, "--out"])
+                .arg(out.path())
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr).into_owned();
+            assert_eq!(o.status.code(), Some(2), "{cmd} --set {set}: {err}");
+            assert!(err.contains(field) && err.contains(expected), "{cmd} --set {set}: {err}");
+            assert_eq!(err.matches("error").count(), 1, "printed once: {err}");
+            messages.push(err);
+        }
+        assert_eq!(messages[0], messages[1], "check and run disagree on --set {set}");
+    }
+    assert!(std::fs::read_dir(out.path()).unwrap().next().is_none(), "run wrote before refusing");
+}
+
+/// A CAV whose vehicle the route files do not define is refused (naming the ids they define),
+/// but one riding a demand vehicle (`<prefix><n>`) or a flow's (`<flow>.<n>`) is not.
+#[test]
+fn a_cav_rides_a_vehicle_the_routes_or_the_demand_define() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    std::fs::write(
+        dir.path().join("r.rou.xml"),
+        "<routes><vehicle id=\"car1\" depart=\"0\"><route edges=\"a\"/></vehicle>\
+         <flow id=\"f\" begin=\"0\" end=\"9\" number=\"2\" from=\"a\" to=\"b\"/></routes>",
+    )
+    .unwrap();
+    let yaml = |vehicle: &str| {
+        format!(
+            "{GOOD}  routes: [{}/r.rou.xml]\n  demand: {{prefix: bg}}\nagents:\n  - {{id: a, kind: cav, \
+             vehicle: {vehicle}, sensor: vlp-16, mount: [0, 0, 2, 0, 0, 0]}}\n",
+            dir.path().display()
+        )
+        .replace("NET", root.to_str().unwrap())
+    };
+    for ok in ["car1", "f.1", "bg12"] {
+        let (code, err) = check(&yaml(ok));
+        assert_eq!(code, 0, "{ok}: {err}");
+    }
+    for bad in ["car2", "f", "bgx", "bg"] {
+        let (code, err) = check(&yaml(bad));
+        assert_eq!(code, 2, "{bad}: {err}");
+        assert!(
+            err.contains("agents[0].vehicle") && err.contains(&format!("`{bad}`")) && err.contains("car1, f.<n>, bg<n>"),
+            "{bad}: {err}"
+        );
+    }
+}

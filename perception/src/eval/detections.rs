@@ -48,9 +48,16 @@ pub fn write_detections(path: &Path, frames: &[FrameDetections]) -> std::io::Res
 /// Read and validate a detections file: one score per box, finite numbers, sizes >= 0, scores
 /// in [0, 1], each frame at most once.
 pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| InputError::Io { path: path.to_path_buf(), source })?;
+    parse_detections(&text, path)
+}
+
+/// `read_detections` of the file's text (`path` names it in errors).
+pub fn parse_detections(text: &str, path: &Path) -> Result<Vec<FrameDetections>, InputError> {
     let mut seen = BTreeSet::new();
     let mut frames = Vec::new();
-    for (line_no, f) in sim::jsonl::read::<FrameDetections>(path)? {
+    for (line_no, f) in sim::jsonl::parse_text::<FrameDetections>(path, text)? {
         let bad =
             |message: String| InputError::Line { path: path.to_path_buf(), line: line_no, message };
         check(&f).map_err(bad)?;
@@ -60,6 +67,18 @@ pub fn read_detections(path: &Path) -> Result<Vec<FrameDetections>, InputError> 
         frames.push(f);
     }
     Ok(frames)
+}
+
+/// The fuzz harness of the reader (`fuzz/`, and briefly in the tests): any bytes give frames or
+/// an error, never a panic, and what is read is written and read back the same.
+pub fn fuzz(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else { return };
+    let path = Path::new("detections.jsonl");
+    if let Ok(frames) = parse_detections(text, path) {
+        let back = parse_detections(&detections_jsonl(&frames), path)
+            .unwrap_or_else(|e| panic!("written detections do not read back: {e}"));
+        assert_eq!(back, frames, "detections round trip");
+    }
 }
 
 /// What a detections line must satisfy: one score (in [0, 1]) per box, finite boxes with

@@ -5,3 +5,4 @@
 mod support;
 
 mod frame_dataset;
+mod fuzz_seeded;

@@ -2,13 +2,16 @@
 //! `<out>/<split>/<scenario_id>/{scenario.yaml, trajectories.csv, frames.jsonl, <agent>/<frame>.pcd}`.
 //!
 //! Every file is written atomically. frames.jsonl is written last, so its presence marks a
-//! complete dataset; a run over an incomplete one resumes (PCDs already there are read back,
-//! not cast again: they are complete by atomicity and identical by determinism).
+//! complete dataset; a run over an incomplete one resumes: a PCD already there is read back, not
+//! cast again, when its size and checksum are those `manifest.jsonl` recorded as it was written
+//! (then it is the same by determinism); any other is cast again.
 
+pub mod manifest;
 pub mod pcd;
 pub mod render;
 
 use crate::export::atomic_write;
+pub use manifest::{Manifest, Recorded};
 use crate::frames::{self, FrameRecord, ScanStats};
 use crate::lidar::{self, rig::SensorRig};
 use crate::scenario::Scenario;
@@ -82,7 +85,8 @@ pub struct FrameScans {
 }
 
 /// Cast the revolutions of frame `plan` (each agent's side by side; each also splits its
-/// columns over idle threads), reading back instead those whose PCD `on_disk[i]` names.
+/// columns over idle threads), reading back instead those `on_disk[i]` recorded, when the file
+/// still has the recorded size and checksum and decodes (else it is cast again).
 /// `spare` holds finished point buffers to reuse (no fresh pages for every revolution).
 pub fn scan_frame(
     sc: &Scenario,
@@ -90,38 +94,30 @@ pub fn scan_frame(
     store: &TrajectoryStore,
     rigs: &[SensorRig],
     plan: &frames::FramePlan,
-    on_disk: &[Option<PathBuf>],
+    on_disk: &[Option<Recorded>],
     spare: &mut Vec<Vec<lidar::scan::Point>>,
 ) -> Result<FrameScans, DatasetError> {
-    let jobs: Vec<(&frames::Contribution, Result<&PathBuf, Vec<lidar::scan::Point>>)> = plan
+    let jobs: Vec<(&frames::Contribution, Result<&Recorded, Vec<lidar::scan::Point>>)> = plan
         .contributions
         .iter()
         .zip(on_disk)
         .map(|(c, p)| (c, p.as_ref().ok_or_else(|| spare.pop().unwrap_or_default())))
         .collect();
     let started = std::time::Instant::now();
+    let cast = |c: &frames::Contribution, buffer| -> Result<_, DatasetError> {
+        let rig = &rigs[c.rig];
+        let scan =
+            lidar::cast_into(world, store, rig, c.revolution, sc.lidar.timing, sc.seed, buffer)?;
+        Ok((scan.points, true))
+    };
     let done: Vec<Result<(Vec<lidar::scan::Point>, bool), DatasetError>> = jobs
         .into_par_iter()
         .map(|(c, job)| match job {
-            Err(buffer) => {
-                let scan = lidar::cast_into(
-                    world,
-                    store,
-                    &rigs[c.rig],
-                    c.revolution,
-                    sc.lidar.timing,
-                    sc.seed,
-                    buffer,
-                )?;
-                Ok((scan.points, true))
-            }
-            Ok(path) => {
-                let bytes = std::fs::read(path)
-                    .map_err(|source| DatasetError::Io { path: path.clone(), source })?;
-                let points = pcd::decode(&bytes)
-                    .map_err(|source| DatasetError::Pcd { path: path.clone(), source })?;
-                Ok((points, false))
-            }
+            Err(buffer) => cast(c, buffer),
+            Ok(recorded) => match recorded.read_back() {
+                Some(points) => Ok((points, false)),
+                None => cast(c, Vec::new()),
+            },
         })
         .collect();
     let elapsed = started.elapsed().as_secs_f64();
@@ -157,6 +153,12 @@ pub struct DiskWriter {
     /// Held while writing: a second writer into the folder is refused.
     _lock: std::fs::File,
     lines: String,
+    /// What an interrupted writer recorded (the PCDs a resume may read back).
+    recorded: Manifest,
+    /// Every PCD of the frames so far, in frame order (manifest.jsonl's final lines).
+    entries: Vec<manifest::Entry>,
+    /// manifest.jsonl, appended as each frame's PCDs are written (with points only).
+    log: Option<std::fs::File>,
     summary: Summary,
 }
 
@@ -190,10 +192,21 @@ impl DiskWriter {
             }
         }
         atomic_write(&yaml_path, yaml.as_bytes()).map_err(io(&yaml_path))?;
+        let recorded = Manifest::load(&dir);
+        let log = if opts.points {
+            let path = dir.join(manifest::FILE);
+            let f = std::fs::OpenOptions::new().create(true).append(true).open(&path);
+            Some(f.map_err(io(&path))?)
+        } else {
+            None
+        };
         Ok(DiskWriter {
             _lock: lock,
             opts: opts.clone(),
             lines: String::new(),
+            recorded,
+            entries: Vec::new(),
+            log,
             summary: Summary {
                 dir,
                 frames: 0,
@@ -210,12 +223,13 @@ impl DiskWriter {
         &self.summary.dir
     }
 
-    /// The PCDs of `plan` already on disk (an interrupted run's), to read back, not cast.
-    pub fn on_disk(&self, rigs: &[SensorRig], plan: &frames::FramePlan) -> Vec<Option<PathBuf>> {
+    /// What an interrupted writer recorded (empty without points): `Manifest::reusable` gives
+    /// the PCDs of a frame to read back rather than cast.
+    pub fn resume(&self) -> Manifest {
         if self.opts.points {
-            pcds_on_disk(&self.summary.dir, rigs, plan)
+            self.recorded.clone()
         } else {
-            vec![None; plan.contributions.len()]
+            Manifest::default()
         }
     }
 
@@ -229,19 +243,33 @@ impl DiskWriter {
     ) -> Result<(), DatasetError> {
         let dir = &self.summary.dir;
         if self.opts.points {
-            let writes: Vec<(PathBuf, &Vec<lidar::scan::Point>)> = plan
+            let files: Vec<(String, &Vec<lidar::scan::Point>, bool)> = plan
                 .contributions
                 .iter()
                 .zip(&scans.clouds)
                 .zip(&scans.cast)
-                .filter(|(_, cast)| **cast)
-                .map(|((c, pts), _)| {
-                    (dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame)), pts)
+                .map(|((c, pts), cast)| {
+                    (frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame), pts, *cast)
                 })
                 .collect();
-            writes.into_par_iter().try_for_each(|(path, pts)| {
-                atomic_write(&path, &pcd::encode(pts)).map_err(io(&path))
-            })?;
+            let entries: Vec<(manifest::Entry, bool)> = files
+                .into_par_iter()
+                .map(|(file, pts, cast)| match self.recorded.get(&file) {
+                    Some(e) if !cast => Ok((e.clone(), false)),
+                    _ => {
+                        let (path, bytes) = (dir.join(&file), pcd::encode(pts));
+                        atomic_write(&path, &bytes).map_err(io(&path))?;
+                        Ok((manifest::Entry::of(file, &bytes), true))
+                    }
+                })
+                .collect::<Result<_, DatasetError>>()?;
+            let new = crate::jsonl::to_string(entries.iter().filter(|e| e.1).map(|e| &e.0));
+            if let Some(log) = &mut self.log {
+                use std::io::Write;
+                let path = dir.join(manifest::FILE);
+                log.write_all(new.as_bytes()).map_err(io(&path))?;
+            }
+            self.entries.extend(entries.into_iter().map(|e| e.0));
         }
         let s = &mut self.summary;
         for (pts, cast) in scans.clouds.iter().zip(&scans.cast) {
@@ -267,6 +295,11 @@ impl DiskWriter {
         let dir = &self.summary.dir;
         let csv = dir.join("trajectories.csv");
         crate::export::write_trajectories_csv(store, &csv).map_err(io(&csv))?;
+        if self.opts.points {
+            // In frame order, whatever was resumed: the same bytes as an uninterrupted run's.
+            let path = dir.join(manifest::FILE);
+            crate::jsonl::write(&path, &self.entries).map_err(io(&path))?;
+        }
         let fj = dir.join("frames.jsonl");
         atomic_write(&fj, self.lines.as_bytes()).map_err(io(&fj))?;
         // Complete: a later writer is refused by frames.jsonl itself.
@@ -294,21 +327,6 @@ fn remove_stale_temporaries(dir: &Path) -> std::io::Result<()> {
         }
     }
     Ok(())
-}
-
-/// The PCDs of `plan` that the scenario folder `dir` already holds, by contribution.
-pub fn pcds_on_disk(
-    dir: &Path,
-    rigs: &[SensorRig],
-    plan: &frames::FramePlan,
-) -> Vec<Option<PathBuf>> {
-    plan.contributions
-        .iter()
-        .map(|c| {
-            let p = dir.join(frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame));
-            p.is_file().then_some(p)
-        })
-        .collect()
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError {
@@ -346,8 +364,9 @@ pub fn write(
     let bar = crate::traffic::step_bar(plans.len(), opts.progress, "frames");
     bar.set_message("lidar");
     let mut spare = Vec::new();
+    let resume = writer.resume();
     for plan in &plans {
-        let on_disk = writer.on_disk(&rigs, plan);
+        let on_disk = resume.reusable(&rigs, plan);
         let scans = scan_frame(sc, world, store, &rigs, plan, &on_disk, &mut spare)?;
         let record = frames::ground_truth(&rigs, store, plan, &scans.stats)?;
         writer.frame(&rigs, store, plan, &scans, &record)?;

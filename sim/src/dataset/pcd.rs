@@ -49,10 +49,9 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Point>, PcdError> {
         .and_then(|v| v.trim().parse().ok())
         .ok_or_else(|| PcdError::Format("no POINTS line".into()))?;
     let data = &bytes[end + marker.len()..];
-    if data.len() != n * RECORD {
+    if n.checked_mul(RECORD) != Some(data.len()) {
         return Err(PcdError::Format(format!(
-            "{n} points need {} bytes of data, found {}",
-            n * RECORD,
+            "{n} points need {n} x {RECORD} bytes of data, found {}",
             data.len()
         )));
     }
@@ -85,5 +84,14 @@ mod tests {
         let bytes = encode(&[p, Point { object: 0, ..p }]);
         assert_eq!(decode(&bytes).unwrap(), vec![p, Point { object: 0, ..p }]);
         assert!(decode(&bytes[..bytes.len() - 1]).is_err());
+    }
+
+    /// A point count whose data size overflows is an error, not a panic (an overflow in debug builds).
+    #[test]
+    fn a_huge_point_count_is_an_error() {
+        let bytes = encode(&[]);
+        let text = String::from_utf8(bytes).unwrap().replace("POINTS 0", "POINTS 18446744073709551615");
+        let e = decode(text.as_bytes()).unwrap_err().to_string();
+        assert!(e.contains("18446744073709551615 points need"), "{e}");
     }
 }

@@ -16,7 +16,9 @@ use std::path::PathBuf;
 
 use std::io::Write as _;
 use std::path::Path;
-pub use trajectories::{read_trajectories_csv, trajectories_csv, write_trajectories_csv};
+pub use trajectories::{
+    parse_trajectories_csv, read_trajectories_csv, trajectories_csv, write_trajectories_csv,
+};
 
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.
 /// A reader never sees a half-written file, and an existing file stays intact on failure.
@@ -27,6 +29,7 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     };
     std::fs::create_dir_all(dir)?;
     let (tmp, mut file) = tempfile_in(dir, path)?;
+    let _registered = crate::cleanup::register(&tmp);
     let written = file.write_all(bytes).and_then(|_| file.sync_all());
     drop(file);
     // On any failure (a full disk while writing, a failed rename) the temporary goes too.

@@ -58,6 +58,11 @@ const CLASSES: [ObjectClass; 6] = [
 /// are not in the file), the step length the smallest time between two samples of one object.
 pub fn read_trajectories_csv(path: &Path) -> Result<TrajectoryStore, ExportError> {
     let text = std::fs::read_to_string(path).map_err(|e| ExportError::io(path, e))?;
+    parse_trajectories_csv(&text, path)
+}
+
+/// `read_trajectories_csv` of the file's text (`path` names it in errors).
+pub fn parse_trajectories_csv(text: &str, path: &Path) -> Result<TrajectoryStore, ExportError> {
     let bad = |line: usize, message: String| ExportError::Format {
         path: path.to_path_buf(),
         message: format!("line {line}: {message}"),
@@ -67,6 +72,9 @@ pub fn read_trajectories_csv(path: &Path) -> Result<TrajectoryStore, ExportError
         Some((_, h)) if h.trim() == "t,id,class,x,y,z,yaw,l,w,h,speed" => {}
         _ => return Err(bad(1, "expected the header t,id,class,x,y,z,yaw,l,w,h,speed".into())),
     }
+    // Ids are contiguous from 1, each with a row: none exceeds the row count (a larger one would
+    // only allocate before failing).
+    let rows = text.lines().count();
     let mut tracks: Vec<Option<Track>> = Vec::new();
     for (i, line) in lines.filter(|(_, l)| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split(',').collect();
@@ -74,13 +82,21 @@ pub fn read_trajectories_csv(path: &Path) -> Result<TrajectoryStore, ExportError
             return Err(bad(i + 1, format!("expected 11 fields, found {}", f.len())));
         }
         let num = |k: usize, name: &str| {
-            f[k].trim().parse::<f64>().map_err(|_| {
-                bad(i + 1, format!("field `{name}`: expected a number, found `{}`", f[k]))
+            f[k].trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                bad(i + 1, format!("field `{name}`: expected a finite number, found `{}`", f[k]))
             })
         };
-        let id: u32 = f[1].trim().parse().ok().filter(|&v| v > 0).ok_or_else(|| {
-            bad(i + 1, format!("field `id`: expected a positive integer, found `{}`", f[1]))
-        })?;
+        let id: u32 =
+            f[1].trim().parse().ok().filter(|&v| v > 0 && v as usize <= rows).ok_or_else(|| {
+                bad(
+                    i + 1,
+                    format!(
+                        "field `id`: expected a positive integer up to the row count ({rows}), \
+                         found `{}`",
+                        f[1]
+                    ),
+                )
+            })?;
         let class = CLASSES
             .into_iter()
             .find(|c| c.as_str() == f[2].trim())
@@ -216,5 +232,23 @@ mod tests {
             e.contains("trajectories.csv") && e.contains("line 3") && e.contains("class"),
             "{e}"
         );
+    }
+
+    /// Seen while writing its fuzz target: a huge id allocated a table of that many tracks (aborting the process),
+    /// and non-finite numbers were taken as times and positions.
+    #[test]
+    fn huge_ids_and_non_finite_numbers_are_errors() {
+        let head = "t,id,class,x,y,z,yaw,l,w,h,speed\n";
+        let p = Path::new("trajectories.csv");
+        let e = parse_trajectories_csv(&format!("{head}0,4000000000,car,1,2,0,0,4,2,1,3\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("field `id`") && e.contains("(2)"), "{e}");
+        for bad in ["NaN", "inf", "-inf"] {
+            let e = parse_trajectories_csv(&format!("{head}{bad},1,car,1,2,0,0,4,2,1,3\n"), p)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("field `t`") && e.contains("finite"), "{bad}: {e}");
+        }
     }
 }

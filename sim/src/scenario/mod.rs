@@ -2,6 +2,7 @@
 //! overrides applied on the YAML tree, validation, and path resolution relative to the file.
 
 pub mod control;
+pub mod files;
 
 pub use control::{AccParams, ControlSection, EgoControl, Scripted};
 
@@ -300,6 +301,10 @@ pub enum ModelKind {
     External,
 }
 
+/// The largest scenario file read, bytes (a scenario is a page of YAML; this stops a wrong
+/// argument such as a binary or `/dev/zero` from being read into memory without end).
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
 /// The longest scenario accepted, seconds.
 pub const MAX_DURATION: f64 = 3600.0;
 
@@ -377,8 +382,21 @@ impl Default for Output {
 impl Scenario {
     /// Read, parse, override and validate a scenario file.
     pub fn load(file: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(file)
-            .map_err(|source| ScenarioError::Io { file: file.to_path_buf(), source })?;
+        use std::io::Read;
+        let io = |source| ScenarioError::Io { file: file.to_path_buf(), source };
+        let mut bytes = Vec::new();
+        std::fs::File::open(file)
+            .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+            .map_err(io)?;
+        let syntax = |message: String| ScenarioError::Syntax { file: file.to_path_buf(), message };
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(syntax(format!(
+                "larger than {} MiB: not a scenario (a YAML file of a few kB)",
+                MAX_FILE_BYTES >> 20
+            )));
+        }
+        let text = String::from_utf8(bytes)
+            .map_err(|_| syntax("not a text file: a scenario is YAML (UTF-8 text)".into()))?;
         Self::from_str(&text, file, overrides)
     }
 
@@ -521,6 +539,9 @@ impl Scenario {
                 );
             }
         }
+        let net = self.resolve(&self.traffic.net);
+        let bounds = files::net_bounds(&net).map_err(|m| self.invalid("traffic.net", m))?;
+        let routes = self.route_ids()?;
         let mut seen = std::collections::HashSet::new();
         for (i, a) in self.agents.iter().enumerate() {
             if !seen.insert(a.id.as_str()) {
@@ -572,6 +593,12 @@ impl Scenario {
                     "expected finite [x, y, z] metres",
                 ));
             }
+            if let (AgentKind::Rsu, Some(b), Some(p)) = (a.kind, bounds, a.position) {
+                self.check_in_sight(i, p, b, spec.max_range, &net)?;
+            }
+            if let (AgentKind::Cav, Some(ids), Some(v)) = (a.kind, &routes, &a.vehicle) {
+                self.check_defined(i, v, ids)?;
+            }
         }
         if let Some(e) = &self.ego {
             if !self.agents.iter().any(|a| &a.id == e) {
@@ -609,6 +636,82 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+
+    /// The vehicle ids the route files define (`None` without route files: the CAVs' vehicles
+    /// then come from elsewhere, e.g. the demand, and are looked for when the traffic runs).
+    fn route_ids(&self) -> Result<Option<files::RouteIds>, ScenarioError> {
+        if self.traffic.routes.is_empty() {
+            return Ok(None);
+        }
+        let mut ids = files::RouteIds::default();
+        for (i, r) in self.traffic.routes.iter().enumerate() {
+            ids.read(&self.resolve(r))
+                .map_err(|m| self.invalid(&format!("traffic.routes[{i}]"), m))?;
+        }
+        Ok(Some(ids))
+    }
+
+    /// An RSU stands where its sensor reaches the network: within its range of the bounds.
+    fn check_in_sight(
+        &self,
+        i: usize,
+        p: [f64; 3],
+        b: [f64; 4],
+        reach: f64,
+        net: &Path,
+    ) -> Result<(), ScenarioError> {
+        let (x, y) = ([b[0] - reach, b[2] + reach], [b[1] - reach, b[3] + reach]);
+        if (x[0]..=x[1]).contains(&p[0]) && (y[0]..=y[1]).contains(&p[1]) {
+            return Ok(());
+        }
+        Err(self.invalid(
+            &format!("agents[{i}].position"),
+            format!(
+                "[{}, {}] is out of the network's sight: the network spans x in [{}, {}], y in \
+                 [{}, {}] (convBoundary of {}) and this RSU's sensor reaches {reach} m, so \
+                 expected x in [{}, {}] and y in [{}, {}]",
+                p[0],
+                p[1],
+                b[0],
+                b[2],
+                b[1],
+                b[3],
+                net.display(),
+                x[0],
+                x[1],
+                y[0],
+                y[1]
+            ),
+        ))
+    }
+
+    /// A CAV rides a vehicle the route files define, or one of the demand's (`<prefix><n>`).
+    fn check_defined(
+        &self,
+        i: usize,
+        vehicle: &str,
+        ids: &files::RouteIds,
+    ) -> Result<(), ScenarioError> {
+        let demand = self.traffic.demand.as_ref().map(|d| d.prefix.as_str());
+        let from_demand = demand.is_some_and(|p| {
+            vehicle.strip_prefix(p).is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        });
+        if ids.defines(vehicle) || from_demand {
+            return Ok(());
+        }
+        let mut known: Vec<String> = ids.vehicles.iter().take(10).cloned().collect();
+        known.extend(ids.flows.iter().take(5).map(|f| format!("{f}.<n>")));
+        if let Some(p) = demand {
+            known.push(format!("{p}<n> (the demand)"));
+        }
+        Err(self.invalid(
+            &format!("agents[{i}].vehicle"),
+            format!(
+                "no vehicle `{vehicle}` in the route files (traffic.routes); expected one of: {}",
+                if known.is_empty() { "none defined".to_string() } else { known.join(", ") }
+            ),
+        ))
     }
 
     /// The ego agent (the explicit `ego`, else the first agent).

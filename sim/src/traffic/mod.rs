@@ -219,6 +219,7 @@ pub fn work_folder(
         }
         None => {
             let tmp = tempfile::Builder::new().prefix(&format!("tacood-{}-", sc.name)).tempdir()?;
+            crate::cleanup::remove_on_signal(tmp.path());
             Ok((tmp.path().to_path_buf(), Some(tmp)))
         }
     }

@@ -21,7 +21,7 @@ fn layout_ground_truth_determinism_and_resume() {
     let dir = out_a.join("train/busy");
     assert_eq!(s.dir, dir);
     assert!(s.frames >= 9, "{}", s.frames);
-    for f in ["scenario.yaml", "trajectories.csv", "frames.jsonl"] {
+    for f in ["scenario.yaml", "trajectories.csv", "frames.jsonl", "manifest.jsonl"] {
         assert!(dir.join(f).is_file(), "{f}");
     }
 
@@ -100,6 +100,32 @@ fn layout_ground_truth_determinism_and_resume() {
     std::fs::remove_file(dir.join("ego/000025.pcd")).unwrap();
     let r = dataset::write(&sc, &store, &world, &out_a, &dataset_opts()).unwrap();
     assert_eq!(r.revolutions_cast, 1);
+    assert_eq!(files(&dir), a_files);
+
+    // The manifest records every PCD's size and checksum, in frame order.
+    let pcds: Vec<&(String, Vec<u8>)> = a_files.iter().filter(|f| f.0.ends_with(".pcd")).collect();
+    let manifest = std::fs::read_to_string(dir.join("manifest.jsonl")).unwrap();
+    assert_eq!(manifest.lines().count(), pcds.len());
+    for (name, bytes) in &pcds {
+        let line = format!(
+            "{{\"file\":\"{name}\",\"bytes\":{},\"xxh3\":\"{:016x}\"}}",
+            bytes.len(),
+            dataset::manifest::checksum(bytes)
+        );
+        assert!(manifest.lines().any(|l| l == line), "{line} not in the manifest");
+    }
+
+    // Resume verifies what it reuses: a PCD cut short yet self-consistent (a valid header for
+    // fewer points) and one visibly corrupt are both cast again, to the same bytes.
+    std::fs::remove_file(dir.join("frames.jsonl")).unwrap();
+    let short = dir.join(&pcds[0].0);
+    let pts = dataset::pcd::decode(&pcds[0].1).unwrap();
+    assert!(pts.len() >= 2);
+    std::fs::write(&short, dataset::pcd::encode(&pts[..pts.len() / 2])).unwrap();
+    let corrupt = dir.join(&pcds[1].0);
+    std::fs::write(&corrupt, &pcds[1].1[..pcds[1].1.len() - 7]).unwrap();
+    let r = dataset::write(&sc, &store, &world, &out_a, &dataset_opts()).unwrap();
+    assert_eq!((r.revolutions_cast, r.revolutions_resumed), (2, pcds.len() - 2));
     assert_eq!(files(&dir), a_files);
 
     // A partial dataset of another scenario is refused.

@@ -4,6 +4,7 @@
 mod support;
 
 mod export_loaders;
+mod fuzz_seeded;
 mod isa_cap;
 mod lidar_buildings;
 mod lidar_crosscheck;
