@@ -49,19 +49,27 @@ pub fn remove_registered() {
     }
 }
 
-/// SIGINT, SIGTERM and SIGHUP remove the registered paths, then end the process as the signal
+/// SIGINT, SIGTERM and SIGHUP (those not ignored when the process started) remove the
+/// registered paths, then end the process as the signal
 /// would have. Call first thing in `main`, before any thread starts: the signals are blocked in
 /// this thread (and so in every thread it starts) and taken by one thread that waits for them.
 /// Children are unaffected (a spawned program starts with an empty signal mask).
 #[cfg(unix)]
 pub fn on_signals() -> std::io::Result<()> {
-    // SAFETY: `set` is a local sigset_t initialised by sigemptyset before use; the calls only
-    // read and write it and the calling thread's signal mask.
+    // SAFETY: `set` and `old` are local, initialised (sigemptyset, zeroed) before use; the calls
+    // only read the signals' dispositions and write `set`, `old` and this thread's signal mask.
     let set = unsafe {
         let mut set: libc::sigset_t = std::mem::zeroed();
         libc::sigemptyset(&mut set);
         for s in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
-            libc::sigaddset(&mut set, s);
+            // A signal this process was started ignoring (`nohup`, a shell's background job)
+            // stays ignored.
+            let mut old: libc::sigaction = std::mem::zeroed();
+            let ignored = libc::sigaction(s, std::ptr::null(), &mut old) == 0
+                && old.sa_sigaction == libc::SIG_IGN;
+            if !ignored {
+                libc::sigaddset(&mut set, s);
+            }
         }
         let rc = libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
         if rc != 0 {

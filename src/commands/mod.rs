@@ -43,12 +43,24 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
     let bad_input = e.chain().any(|c| {
         c.downcast_ref::<sim::scenario::ScenarioError>().is_some()
             || c.downcast_ref::<BadInput>().is_some()
+            || refused_python_env(c)
     });
     if bad_input {
         2
     } else {
         1
     }
+}
+
+/// A `TACOOD_PYTHON_ENV` that is no environment (bad input), however deep in the error: the
+/// errors around it are transparent, so it is matched through them.
+fn refused_python_env(c: &(dyn std::error::Error + 'static)) -> bool {
+    use sim::python_env::PythonEnvError::NotAnEnvironment as Refused;
+    use sim::traffic::TrafficError::PythonEnv;
+    use tacood::pipeline::LoopError::Traffic;
+    matches!(c.downcast_ref(), Some(Traffic(PythonEnv(Refused { .. }))))
+        || matches!(c.downcast_ref(), Some(PythonEnv(Refused { .. })))
+        || matches!(c.downcast_ref(), Some(Refused { .. }))
 }
 
 /// Marks an error as the user's input being wrong (exit code 2).
