@@ -86,8 +86,9 @@ fn a_python_env_that_is_no_environment_is_refused_untouched() {
     assert_eq!(entries(dir.path()), ["env.txt", "out", "plain"], "nothing made beside them");
 }
 
-/// SIGTERM (as SIGINT and SIGHUP) mid-run removes the run's temporary folder (SUMO's work
-/// folder in the system's temporary folder) and ends tacood as the signal does.
+/// SIGTERM (as SIGINT and SIGHUP) mid-`generate` removes its temporary folder (SUMO's work
+/// folder in the system's temporary folder; `run` keeps it in its output) and ends tacood as
+/// the signal does.
 #[cfg(unix)]
 #[test]
 fn a_signal_leaves_no_temporary_folder() {
@@ -96,15 +97,18 @@ fn a_signal_leaves_no_temporary_folder() {
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
     let child = tacood()
-        .args(["run", &scenario("t-junction.yaml"), "--quiet", "--set", "duration=60", "--out"])
+        .args(["generate", &scenario("t-junction.yaml"), "--quiet", "--set", "duration=60"])
+        .arg("--out")
         .arg(dir.path().join("out"))
         .env("TMPDIR", &tmp)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    let mut child = child;
     let start = Instant::now();
     while !entries(&tmp).iter().any(|e| e.starts_with("tacood-t-junction-")) {
+        assert!(child.try_wait().unwrap().is_none(), "tacood ended before its work folder");
         assert!(start.elapsed() < Duration::from_secs(120), "no work folder in {tmp:?}");
         std::thread::sleep(Duration::from_millis(20));
     }

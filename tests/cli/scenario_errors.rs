@@ -215,9 +215,11 @@ fn run_refuses_what_check_refuses_with_the_same_message() {
     for (set, field, expected) in cases {
         let mut messages = Vec::new();
         for cmd in ["check", "run"] {
+            let quiet: &[&str] = if cmd == "run" { &["--quiet"] } else { &[] };
             let o = Command::new(env!("CARGO_BIN_EXE_tacood"))
-                .args([cmd, sc.to_str().unwrap(), "--quiet", "--set", set, "--out"])
+                .args([cmd, sc.to_str().unwrap(), "--set", set, "--out"])
                 .arg(out.path())
+                .args(quiet)
                 .output()
                 .unwrap();
             let err = String::from_utf8_lossy(&o.stderr).into_owned();
