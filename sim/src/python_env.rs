@@ -297,7 +297,8 @@ mod tests {
         assert!(matches!(e, PythonEnvError::NotAnEnvironment { .. }), "{e}");
         let msg = e.to_string();
         assert!(msg.contains(&plain.display().to_string()) && msg.contains("pyvenv.cfg"), "{msg}");
-        let names: Vec<_> = std::fs::read_dir(&plain).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> =
+            std::fs::read_dir(&plain).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, ["notes.txt"], "the folder was changed");
 
         let file = tmp.path().join("env.txt");

@@ -142,7 +142,10 @@ fn a_run_never_overwrites_another_scenarios_run() {
     let other = run("12");
     let err = String::from_utf8_lossy(&other.stderr);
     assert_eq!(other.status.code(), Some(2), "{err}");
-    assert!(err.contains("holds the run of another scenario") && err.contains("scenario.yaml"), "{err}");
+    assert!(
+        err.contains("holds the run of another scenario") && err.contains("scenario.yaml"),
+        "{err}"
+    );
     assert!(read() == before, "the other seed's run changed the first one's files");
     let again = run("11");
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));

@@ -261,7 +261,9 @@ fn a_cav_rides_a_vehicle_the_routes_or_the_demand_define() {
         let (code, err) = check(&yaml(bad));
         assert_eq!(code, 2, "{bad}: {err}");
         assert!(
-            err.contains("agents[0].vehicle") && err.contains(&format!("`{bad}`")) && err.contains("car1, f.<n>, bg<n>"),
+            err.contains("agents[0].vehicle")
+                && err.contains(&format!("`{bad}`"))
+                && err.contains("car1, f.<n>, bg<n>"),
             "{bad}: {err}"
         );
     }

@@ -11,12 +11,12 @@ pub mod pcd;
 pub mod render;
 
 use crate::export::atomic_write;
-pub use manifest::{Manifest, Recorded};
 use crate::frames::{self, FrameRecord, ScanStats};
 use crate::lidar::{self, rig::SensorRig};
 use crate::scenario::Scenario;
 use crate::trajectory::TrajectoryStore;
 use crate::world::World;
+pub use manifest::{Manifest, Recorded};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

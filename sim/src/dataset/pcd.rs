@@ -90,7 +90,8 @@ mod tests {
     #[test]
     fn a_huge_point_count_is_an_error() {
         let bytes = encode(&[]);
-        let text = String::from_utf8(bytes).unwrap().replace("POINTS 0", "POINTS 18446744073709551615");
+        let text =
+            String::from_utf8(bytes).unwrap().replace("POINTS 0", "POINTS 18446744073709551615");
         let e = decode(text.as_bytes()).unwrap_err().to_string();
         assert!(e.contains("18446744073709551615 points need"), "{e}");
     }

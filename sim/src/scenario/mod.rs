@@ -695,7 +695,9 @@ impl Scenario {
     ) -> Result<(), ScenarioError> {
         let demand = self.traffic.demand.as_ref().map(|d| d.prefix.as_str());
         let from_demand = demand.is_some_and(|p| {
-            vehicle.strip_prefix(p).is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+            vehicle
+                .strip_prefix(p)
+                .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
         });
         if ids.defines(vehicle) || from_demand {
             return Ok(());
