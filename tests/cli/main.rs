@@ -10,6 +10,7 @@ mod eval_cli;
 mod external_detector;
 mod highway_run;
 mod lidar_generate;
+mod reliability;
 mod render;
 mod scenario_errors;
 mod suite_cli;
