@@ -61,11 +61,10 @@ pub fn save(
     let tmp = weights.with_extension("safetensors.tmp");
     candle_core::safetensors::save(&store.tensors(), &tmp).map_err(|e| bad(e.to_string()))?;
     std::fs::rename(&tmp, weights).map_err(|e| bad(e.to_string()))?;
-    let yaml = weights.with_extension("yaml");
-    let tmp = weights.with_extension("yaml.tmp");
-    std::fs::copy(config_file, &tmp).map_err(|e| bad(format!("{}: {e}", config_file.display())))?;
-    std::fs::rename(&tmp, &yaml).map_err(|e| bad(e.to_string()))?;
-    Ok(())
+    let config =
+        std::fs::read(config_file).map_err(|e| bad(format!("{}: {e}", config_file.display())))?;
+    sim::export::atomic_write(&weights.with_extension("yaml"), &config)
+        .map_err(|e| bad(e.to_string()))
 }
 
 /// The model's inputs of one loop frame: every agent's points in the ego sensor frame at
