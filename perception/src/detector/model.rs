@@ -18,9 +18,10 @@ use sim::geometry::Box3;
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimes {
     pub voxelise_ms: f64,
-    /// Kernel maps, point MLP, MinkUnet, DilationConv, head.
+    /// Kernel maps, point MLP, MinkUnet, DilationConv, head (its regression trunk on the cells
+    /// that pass the score threshold only).
     pub network_ms: f64,
-    /// Scores, score filter and box decoding.
+    /// Box decoding.
     pub decode_ms: f64,
     pub nms_ms: f64,
 }
@@ -53,14 +54,16 @@ impl Detector {
 
     /// One point cloud (`[x, y, z, intensity]`, sensor frame) through backbone and head.
     pub fn forward(&self, points: &[[f32; 4]], train: bool) -> Result<DetectorOutput> {
-        self.forward_voxels(&voxelize(&self.grid, &[points]), train)
+        let (features, centres) = self.local_map(&voxelize(&self.grid, &[points]), train)?;
+        Ok(DetectorOutput { head: self.head.forward(&features)?, centres })
     }
 
-    fn forward_voxels(
+    /// P^l's features `[N, C]` and its cells' BEV centres.
+    fn local_map(
         &self,
         voxels: &crate::sparse::voxelize::Voxelized,
         train: bool,
-    ) -> Result<DetectorOutput> {
+    ) -> Result<(candle_core::Tensor, Vec<[f64; 2]>)> {
         if voxels.num_voxels() == 0 {
             candle_core::bail!(
                 "no point of the cloud lies inside the voxel grid {:?}",
@@ -75,7 +78,7 @@ impl Detector {
             .iter()
             .map(|c| self.grid.bev_centre(c[1], c[2], stride))
             .collect();
-        Ok(DetectorOutput { head: self.head.forward(local.features())?, centres })
+        Ok((local.features().clone(), centres))
     }
 
     /// Training losses of one cloud against its boxes (same frame).
@@ -105,15 +108,24 @@ impl Detector {
         let t0 = std::time::Instant::now();
         let voxels = voxelize(&self.grid, &[points]);
         let t1 = std::time::Instant::now();
-        let out = self.forward_voxels(&voxels, false)?;
-        let t2 = std::time::Instant::now();
-        let scores: Vec<f32> = candle_nn::ops::sigmoid(&out.head.cls)?.to_vec1()?;
-        let codes: Vec<f32> = out.head.reg.flatten_all()?.to_vec1()?;
+        let (features, centres) = self.local_map(&voxels, false)?;
+        // Box codes only where the score passes: the regression trunk is half the head's work
+        // and its rows are independent, so the kept rows equal the full forward's.
+        let scores: Vec<f32> = candle_nn::ops::sigmoid(&self.head.logits(&features)?)?.to_vec1()?;
         let keep: Vec<usize> =
             (0..scores.len()).filter(|&i| scores[i] as f64 > nms.score_threshold).collect();
+        let codes: Vec<f32> = if keep.is_empty() {
+            Vec::new()
+        } else {
+            let rows: Vec<u32> = keep.iter().map(|&i| i as u32).collect();
+            let rows = candle_core::Tensor::from_vec(rows, keep.len(), &self.device)?;
+            self.head.codes(&features.index_select(&rows, 0)?)?.flatten_all()?.to_vec1()?
+        };
+        let t2 = std::time::Instant::now();
         let boxes: Vec<Box3> = keep
             .iter()
-            .map(|&i| decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], out.centres[i]).0)
+            .enumerate()
+            .map(|(j, &i)| decode(&codes[j * CODE_LEN..(j + 1) * CODE_LEN], centres[i]).0)
             .collect();
         let kept_scores: Vec<f32> = keep.iter().map(|&i| scores[i]).collect();
         let t3 = std::time::Instant::now();
@@ -186,5 +198,45 @@ mod tests {
         assert!(d
             .iter()
             .all(|(b, s)| *s < 0.2 && b.x.abs() < 20.0 && b.y.abs() < 20.0 && b.l > 0.0));
+    }
+
+    /// `detect` runs the regression trunk on the kept cells only: its boxes are those the full
+    /// eval-mode forward decodes at the same cells.
+    #[test]
+    fn detect_equals_the_full_forward_at_the_kept_cells() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        let det = Detector::new(&cfg, ParamStore::new(3).var_builder(&Device::Cpu)).unwrap();
+        let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
+            panic!("synthetic config")
+        };
+        let points = scene(scenes, 2).points;
+        let full = det.forward(&points, false).unwrap();
+        let scores: Vec<f32> = candle_nn::ops::sigmoid(&full.head.cls).unwrap().to_vec1().unwrap();
+        let codes: Vec<f32> = full.head.reg.flatten_all().unwrap().to_vec1().unwrap();
+        // A threshold between the scores keeps about half the cells; no NMS suppression.
+        let mut sorted = scores.clone();
+        sorted.sort_by(f32::total_cmp);
+        let threshold = sorted[sorted.len() / 2] as f64;
+        let nms = NmsConfig { score_threshold: threshold, iou_threshold: 1.0, max_boxes: 100_000 };
+        let found = det.detect(&points, &nms).unwrap();
+        let mut expected: Vec<(Box3, f64)> = (0..scores.len())
+            .filter(|&i| scores[i] as f64 > threshold)
+            .map(|i| {
+                (
+                    decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], full.centres[i]).0,
+                    scores[i] as f64,
+                )
+            })
+            .collect();
+        expected.sort_by(|a, b| b.1.total_cmp(&a.1));
+        assert!(found.len() > 10, "{} boxes", found.len());
+        assert_eq!(found.len(), expected.len());
+        for ((b, s), (e, t)) in found.iter().zip(&expected) {
+            assert!((s - t).abs() < 1e-6);
+            let (b, e) = (<[f64; 7]>::from(*b), <[f64; 7]>::from(*e));
+            let err = b.iter().zip(&e).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(err < 1e-4, "{b:?} vs {e:?}");
+        }
     }
 }

@@ -82,6 +82,9 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
         return Err(DetectorError::OutputInUse(opts.out.clone()));
     }
     let resumed_from = if opts.resume { trainer.resume()? } else { None };
+    if resumed_from.is_none() {
+        trainer.init_from_weights()?;
+    }
     let frames = Frames::open(&cfg.data)?;
     let objective = DetectorObjective {
         detector: &detector,

@@ -107,9 +107,18 @@ impl CenterHead {
     }
 
     pub fn forward(&self, features: &Tensor) -> Result<HeadOutput> {
-        let c = run_trunk(&self.cls_trunk, features)?;
-        let r = run_trunk(&self.reg_trunk, features)?;
-        Ok(HeadOutput { cls: self.cls.forward(&c)?.squeeze(1)?, reg: self.reg.forward(&r)? })
+        Ok(HeadOutput { cls: self.logits(features)?, reg: self.codes(features)? })
+    }
+
+    /// The classification trunk alone: logits `[N]`.
+    pub fn logits(&self, features: &Tensor) -> Result<Tensor> {
+        self.cls.forward(&run_trunk(&self.cls_trunk, features)?)?.squeeze(1)
+    }
+
+    /// The regression trunk alone: box codes `[N, CODE_LEN]` (inference runs it only on the
+    /// cells whose score passes the threshold; rows are independent).
+    pub fn codes(&self, features: &Tensor) -> Result<Tensor> {
+        self.reg.forward(&run_trunk(&self.reg_trunk, features)?)
     }
 
     /// Weighted classification loss (heat or focal, by target kind) plus smooth L1 per code

@@ -1,4 +1,6 @@
-//! A set of occupied integer cells, `[batch, x, y, z]` (z = 0 for BEV sets), with a hash index.
+//! A set of occupied integer cells, `[batch, x, y, z]` (z = 0 for BEV sets), with an index from
+//! cell to row: a dense table over the cells' bounding box when that box is small next to the
+//! number of cells (a frame's voxels, its BEV grids), a hash map otherwise.
 
 use rustc_hash::FxHashMap;
 
@@ -41,27 +43,105 @@ impl CoordKey {
     }
 }
 
+/// A dense table covers the bounding box when it has at most this many cells per occupied cell
+/// (plus a floor, so small sets are dense too) and at most `DENSE_MAX` cells: a frame's voxels
+/// at 0.4 m over +-51.2 m (about 16 per occupied voxel) are, a sparse world-wide set is not.
+const DENSE_PER_CELL: usize = 48;
+const DENSE_FLOOR: usize = 1 << 16;
+const DENSE_MAX: usize = 1 << 24;
+
+/// Row of a cell: one lookup in a table over the bounding box, or a hash map.
+#[derive(Debug, Clone)]
+enum Index {
+    Dense(Dense),
+    Hash(FxHashMap<Coord, u32>),
+}
+
+/// `rows[((b * ny + y) * nx + x) * nz + z]` relative to `min`; `u32::MAX` where empty.
+#[derive(Debug, Clone)]
+struct Dense {
+    min: Coord,
+    extent: [u32; 4],
+    rows: Vec<u32>,
+}
+
+impl Dense {
+    /// A table over the bounding box of `cells`, when it is small enough (see `DENSE_PER_CELL`).
+    fn over(cells: &[Coord]) -> Option<Self> {
+        let first = cells.first()?;
+        let (mut lo, mut hi) = (*first, *first);
+        for c in cells {
+            for a in 0..4 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        let extent: [u32; 4] = std::array::from_fn(|a| (hi[a] as i64 - lo[a] as i64 + 1) as u32);
+        let volume = extent.iter().try_fold(1usize, |v, &e| v.checked_mul(e as usize))?;
+        let limit = (cells.len().saturating_mul(DENSE_PER_CELL)).max(DENSE_FLOOR).min(DENSE_MAX);
+        (volume <= limit).then(|| Dense { min: lo, extent, rows: vec![u32::MAX; volume] })
+    }
+
+    #[inline]
+    fn slot(&self, c: &Coord) -> Option<usize> {
+        let mut at = 0usize;
+        // Order b, y, x, z: z innermost keeps a voxel column in one cache line.
+        for a in [0, 2, 1, 3] {
+            let d = c[a].wrapping_sub(self.min[a]) as u32;
+            if d >= self.extent[a] {
+                return None;
+            }
+            at = at * self.extent[a] as usize + d as usize;
+        }
+        Some(at)
+    }
+}
+
 /// Unique cells in a fixed order (row `i` of a feature matrix belongs to `coords[i]`).
 #[derive(Debug, Clone)]
 pub struct CoordSet {
     coords: Vec<Coord>,
-    index: FxHashMap<Coord, u32>,
+    index: Index,
 }
 
 impl CoordSet {
     /// Keeps the first occurrence of each cell, in input order (deterministic).
     pub fn from_coords(cells: impl IntoIterator<Item = Coord>) -> Self {
-        let cells = cells.into_iter();
-        let mut coords = Vec::with_capacity(cells.size_hint().0);
-        let mut index = FxHashMap::default();
-        index.reserve(cells.size_hint().0);
-        for c in cells {
-            index.entry(c).or_insert_with(|| {
-                coords.push(c);
-                (coords.len() - 1) as u32
-            });
-        }
-        Self { coords, index }
+        let cells: Vec<Coord> = cells.into_iter().collect();
+        Self::with_rows(&cells).0
+    }
+
+    /// The set of `cells` (first occurrences, in input order) and the row of every input cell.
+    pub fn with_rows(cells: &[Coord]) -> (Self, Vec<u32>) {
+        let mut coords = Vec::new();
+        let mut rows = Vec::with_capacity(cells.len());
+        let index = match Dense::over(cells) {
+            Some(mut d) => {
+                for c in cells {
+                    let at = d.slot(c).expect("inside its own bounding box");
+                    let slot = &mut d.rows[at];
+                    if *slot == u32::MAX {
+                        *slot = coords.len() as u32;
+                        coords.push(*c);
+                    }
+                    rows.push(*slot);
+                }
+                Index::Dense(d)
+            }
+            None => {
+                let mut index = FxHashMap::default();
+                index.reserve(cells.len());
+                for c in cells {
+                    let r = *index.entry(*c).or_insert_with(|| {
+                        coords.push(*c);
+                        (coords.len() - 1) as u32
+                    });
+                    rows.push(r);
+                }
+                Index::Hash(index)
+            }
+        };
+        (Self { coords, index }, rows)
     }
 
     pub fn len(&self) -> usize {
@@ -77,8 +157,17 @@ impl CoordSet {
     }
 
     /// Row of `c`, if occupied.
+    #[inline]
     pub fn get(&self, c: &Coord) -> Option<u32> {
-        self.index.get(c).copied()
+        match &self.index {
+            Index::Dense(d) => d.slot(c).map(|s| d.rows[s]).filter(|&r| r != u32::MAX),
+            Index::Hash(h) => h.get(c).copied(),
+        }
+    }
+
+    /// Whether the index is a dense table (for tests and benches).
+    pub fn is_dense(&self) -> bool {
+        matches!(self.index, Index::Dense(_))
     }
 }
 
@@ -89,9 +178,54 @@ mod tests {
     #[test]
     fn duplicates_keep_first_row() {
         let s = CoordSet::from_coords([[0, 1, 2, 3], [0, 5, 5, 5], [0, 1, 2, 3], [1, 1, 2, 3]]);
+        assert!(s.is_dense());
         assert_eq!(s.len(), 3);
         assert_eq!(s.get(&[0, 1, 2, 3]), Some(0));
         assert_eq!(s.get(&[1, 1, 2, 3]), Some(2));
         assert_eq!(s.get(&[0, 0, 0, 0]), None);
+    }
+
+    /// The dense table and the hash map give the same rows for every cell, inside and outside
+    /// the bounding box (negative cells and the i32 extremes included).
+    #[test]
+    fn dense_and_hash_indexes_agree() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let cells: Vec<Coord> = (0..5000)
+            .map(|_| {
+                [
+                    rng.random_range(0..2),
+                    rng.random_range(-40..40),
+                    rng.random_range(-30..50),
+                    rng.random_range(-2..8),
+                ]
+            })
+            .collect();
+        let (dense, rows) = CoordSet::with_rows(&cells);
+        assert!(dense.is_dense(), "a compact set gets a table");
+        // Far-apart cells make the bounding box too large for a table.
+        let mut spread = cells.clone();
+        spread.push([0, 1 << 29, -(1 << 29), 0]);
+        let (hash, hash_rows) = CoordSet::with_rows(&spread);
+        assert!(!hash.is_dense());
+        assert_eq!(&hash_rows[..cells.len()], &rows[..]);
+        assert_eq!(&hash.coords()[..dense.len()], dense.coords());
+        for (c, &r) in cells.iter().zip(&rows) {
+            assert_eq!(dense.coords()[r as usize], *c);
+        }
+        for _ in 0..20000 {
+            let c = [
+                rng.random_range(-1..3),
+                rng.random_range(-45..45),
+                rng.random_range(-35..55),
+                rng.random_range(-4..10),
+            ];
+            let expect = hash.get(&c);
+            assert_eq!(dense.get(&c), expect, "{c:?}");
+        }
+        for c in [[0, i32::MIN, 0, 0], [0, i32::MAX, i32::MAX, i32::MAX], [i32::MIN; 4]] {
+            assert_eq!(dense.get(&c), None);
+            assert_eq!(hash.get(&c), None);
+        }
     }
 }

@@ -28,7 +28,6 @@ impl VoxelGrid {
         })
     }
 
-    /// Cell of `p`, if inside the range.
     /// BEV centre (metres) of the stride-`stride` cell `(x, y)`.
     pub fn bev_centre(&self, x: i32, y: i32, stride: u32) -> [f64; 2] {
         let s = stride as f64;
@@ -38,8 +37,14 @@ impl VoxelGrid {
         ]
     }
 
+    /// Cell of `p`, if inside the range.
     pub fn cell(&self, p: [f32; 3]) -> Option<[i32; 3]> {
-        let dims = self.dims();
+        self.cell_within(p, self.dims())
+    }
+
+    /// `cell` with the grid's `dims()` computed once by the caller.
+    #[inline]
+    fn cell_within(&self, p: [f32; 3], dims: [i32; 3]) -> Option<[i32; 3]> {
         let mut c = [0; 3];
         for a in 0..3 {
             let v = ((p[a] - self.range[a]) / self.voxel_size[a]).floor();
@@ -79,19 +84,19 @@ impl Voxelized {
 /// Voxelises `clouds` (one per batch entry, points `[x, y, z, intensity]`), dropping points
 /// outside the range. Voxels are numbered in order of their first point.
 pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
-    let mut cells = Vec::new();
-    let mut kept = Vec::new();
+    let total: usize = clouds.iter().map(|c| c.len()).sum();
+    let mut cells = Vec::with_capacity(total);
+    let mut kept = Vec::with_capacity(total);
+    let dims = grid.dims();
     for (b, cloud) in clouds.iter().enumerate() {
         for p in cloud.iter() {
-            if let Some(c) = grid.cell([p[0], p[1], p[2]]) {
+            if let Some(c) = grid.cell_within([p[0], p[1], p[2]], dims) {
                 cells.push([b as i32, c[0], c[1], c[2]]);
                 kept.push(*p);
             }
         }
     }
-    let set = CoordSet::from_coords(cells.iter().copied());
-    let point_voxel: Vec<u32> =
-        cells.iter().map(|c| set.get(c).expect("cell was inserted")).collect();
+    let (set, point_voxel) = CoordSet::with_rows(&cells);
     let assignment = Assignment::new(point_voxel, set.len());
     let mut sums = vec![[0f64; 3]; set.len()];
     for (p, &v) in kept.iter().zip(&assignment.point_voxel) {

@@ -38,6 +38,12 @@ pub struct TrainConfig {
     pub grad_clip: f64,
     /// Save a checkpoint every this many updates (and at the end of a run).
     pub checkpoint_every: u64,
+    /// Start a fresh run from these weights (safetensors, every parameter of the model, e.g.
+    /// a shipped model or another run's `params.safetensors`) instead of the seeded
+    /// initialisation; the optimizer starts fresh. A resumed run ignores it (its checkpoint
+    /// holds the weights).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<PathBuf>,
 }
 
 fn default_clip() -> f64 {
@@ -74,6 +80,15 @@ impl Trainer {
 
     pub fn checkpoint_dir(&self) -> PathBuf {
         self.out.join("checkpoints")
+    }
+
+    /// Overwrite every parameter with `init_from`'s (when the config names it).
+    pub fn init_from_weights(&mut self) -> Result<()> {
+        let Some(path) = self.cfg.init_from.clone() else { return Ok(()) };
+        let bad = |what: String| super::TrainError::BadCheckpoint { path: path.clone(), what };
+        let values = candle_core::safetensors::load(&path, &self.device)
+            .map_err(|e| bad(format!("train.init_from: {e}")))?;
+        self.store.load(&values).map_err(|e| bad(format!("train.init_from: {e}")))
     }
 
     /// Continue from the latest checkpoint under `out`, if there is one; returns its step.
@@ -214,6 +229,7 @@ mod tests {
             optimizer: AdamWConfig::default(),
             grad_clip: 35.0,
             checkpoint_every: 4,
+            init_from: None,
         };
         (Trainer::new(cfg, store, out, &Device::Cpu).unwrap(), Regression { mlp, xs })
     }
@@ -250,5 +266,25 @@ mod tests {
             log.iter().map(|r| r[0] as u64).collect::<Vec<_>>(),
             (1..=30).collect::<Vec<_>>()
         );
+    }
+
+    #[test]
+    fn init_from_copies_another_runs_weights_and_names_a_bad_file() {
+        let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (mut trained, obj) = setup(d1.path());
+        trained.train_until(&obj, 30, false).unwrap();
+        let weights = d1.path().join("checkpoints/step-000030/params.safetensors");
+        assert!(weights.is_file(), "the checkpoint holds its parameters");
+
+        let (mut fresh, _) = setup(d2.path());
+        assert_ne!(params(&fresh), params(&trained), "a fresh run starts elsewhere");
+        fresh.cfg.init_from = Some(weights);
+        fresh.init_from_weights().unwrap();
+        assert_eq!(params(&fresh), params(&trained));
+        assert_eq!(fresh.step(), 0, "the optimizer starts fresh");
+
+        fresh.cfg.init_from = Some(d2.path().join("missing.safetensors"));
+        let e = fresh.init_from_weights().unwrap_err().to_string();
+        assert!(e.contains("missing.safetensors") && e.contains("train.init_from"), "{e}");
     }
 }
