@@ -43,6 +43,18 @@ impl BatchNorm {
         })
     }
 
+    /// The evaluation-mode map `x * scale + shift` per channel as plain numbers (f32, the
+    /// roundings of `forward`'s composed ops), for a conv's inference epilogue.
+    pub fn eval_affine(&self) -> Result<(Vec<f32>, Vec<f32>)> {
+        let f = |t: &Tensor| t.to_dtype(candle_core::DType::F32)?.to_vec1::<f32>();
+        let (w, b) = (f(&self.weight)?, f(&self.bias)?);
+        let (m, v) = (f(self.running_mean.as_tensor())?, f(self.running_var.as_tensor())?);
+        let eps = self.eps as f32;
+        let scale: Vec<f32> = w.iter().zip(&v).map(|(w, v)| w / (v + eps).sqrt()).collect();
+        let shift = b.iter().zip(&m).zip(&scale).map(|((b, m), s)| b - m * s).collect();
+        Ok((scale, shift))
+    }
+
     /// Training: batch statistics (and an update of the running ones); evaluation: running ones.
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let n = x.dim(0)?;

@@ -1,7 +1,7 @@
 //! `SparseConv`: a weight `[K, C_in, C_out]` applied along one kind of kernel map.
 
 use super::cache::out_key;
-use super::conv_op::sparse_conv;
+use super::conv_op::{sparse_conv, sparse_conv_inference, Epilogue};
 use super::coords::CoordKey;
 use super::maps::MapKind;
 use super::tensor::SparseTensor;
@@ -47,40 +47,67 @@ impl SparseConv {
 
     /// Every kind but `Up`: the output set follows from the input's (same, coarser, grown, BEV).
     pub fn forward(&self, x: &SparseTensor) -> Result<SparseTensor> {
-        if matches!(self.kind, MapKind::Up { .. }) {
-            candle_core::bail!("a transposed conv needs its target set: use forward_to");
-        }
-        let input_dim = match self.kind {
-            MapKind::HeightCompress { .. } => 3,
-            _ => self.dim,
-        };
-        if x.key().dim() != input_dim {
-            return Err(SparseError::Input {
-                expected: format!("{input_dim}-D input"),
-                got: x.key(),
-            }
-            .into());
-        }
-        let r = x.cache().resolve(x.key(), self.kind)?;
-        let f = sparse_conv(x.features(), &self.weight, r.map)?;
-        Ok(SparseTensor::new(f, r.out_key, x.cache().clone())?)
+        self.run(x, None, None)
     }
 
     /// `Up` only: from `x` (the stride-2 coarse set of `target`) back onto `target`.
     pub fn forward_to(&self, x: &SparseTensor, target: CoordKey) -> Result<SparseTensor> {
-        let MapKind::Up { kernel } = self.kind else {
-            candle_core::bail!("forward_to is for transposed convs; use forward");
-        };
-        let coarse = out_key(target, MapKind::Down { kernel });
-        if x.key() != coarse {
-            return Err(SparseError::Input {
-                expected: format!("the coarse set {coarse:?} of {target:?}"),
-                got: x.key(),
+        self.run(x, Some(target), None)
+    }
+
+    /// Inference: `forward` (or `forward_to` with `target`) with `epilogue` applied in the
+    /// same pass; no backward.
+    pub fn forward_inference(
+        &self,
+        x: &SparseTensor,
+        target: Option<CoordKey>,
+        epilogue: Epilogue,
+    ) -> Result<SparseTensor> {
+        self.run(x, target, Some(epilogue))
+    }
+
+    fn run(
+        &self,
+        x: &SparseTensor,
+        target: Option<CoordKey>,
+        epilogue: Option<Epilogue>,
+    ) -> Result<SparseTensor> {
+        let set = match (self.kind, target) {
+            (MapKind::Up { kernel }, Some(target)) => {
+                let coarse = out_key(target, MapKind::Down { kernel });
+                if x.key() != coarse {
+                    return Err(SparseError::Input {
+                        expected: format!("the coarse set {coarse:?} of {target:?}"),
+                        got: x.key(),
+                    }
+                    .into());
+                }
+                target
             }
-            .into());
-        }
-        let r = x.cache().resolve(target, self.kind)?;
-        let f = sparse_conv(x.features(), &self.weight, r.map)?;
+            (MapKind::Up { .. }, None) => {
+                candle_core::bail!("a transposed conv needs its target set: use forward_to")
+            }
+            (_, Some(_)) => candle_core::bail!("forward_to is for transposed convs; use forward"),
+            (kind, None) => {
+                let input_dim = match kind {
+                    MapKind::HeightCompress { .. } => 3,
+                    _ => self.dim,
+                };
+                if x.key().dim() != input_dim {
+                    return Err(SparseError::Input {
+                        expected: format!("{input_dim}-D input"),
+                        got: x.key(),
+                    }
+                    .into());
+                }
+                x.key()
+            }
+        };
+        let r = x.cache().resolve(set, self.kind)?;
+        let f = match epilogue {
+            None => sparse_conv(x.features(), &self.weight, r.map)?,
+            Some(e) => sparse_conv_inference(x.features(), &self.weight, r.map, e)?,
+        };
         Ok(SparseTensor::new(f, r.out_key, x.cache().clone())?)
     }
 }

@@ -44,11 +44,57 @@ impl Elem for f64 {}
 
 /// `features [N_in, C_in]` x `weight [K, C_in, C_out]` -> `[N_out, C_out]` along `map`.
 pub fn sparse_conv(features: &Tensor, weight: &Tensor, map: Arc<KernelMap>) -> Result<Tensor> {
-    features.contiguous()?.apply_op2(&weight.contiguous()?, SparseConvOp { map })
+    features.contiguous()?.apply_op2(&weight.contiguous()?, SparseConvOp { map, epilogue: None })
+}
+
+/// What inference applies to every output value while its block is still in cache: LeakyReLU,
+/// then the per-channel affine map of an evaluation-mode batch norm (`v * scale + shift`, the
+/// same two roundings as the composed ops). The conv block `conv -> LeakyReLU -> norm` becomes
+/// one pass; no backward.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Epilogue {
+    pub slope: f32,
+    pub scale: Vec<f32>,
+    pub shift: Vec<f32>,
+}
+
+impl Epilogue {
+    #[inline]
+    fn apply(&self, block: &mut [f32]) {
+        let c = self.scale.len();
+        for row in block.chunks_exact_mut(c) {
+            for ((v, &a), &b) in row.iter_mut().zip(&self.scale).zip(&self.shift) {
+                let r = if *v > 0.0 { *v } else { *v * self.slope };
+                *v = r * a + b;
+            }
+        }
+    }
+}
+
+/// `sparse_conv` followed by `epilogue` in the same pass, for inference (f32 only; the op has
+/// no backward).
+pub fn sparse_conv_inference(
+    features: &Tensor,
+    weight: &Tensor,
+    map: Arc<KernelMap>,
+    epilogue: Epilogue,
+) -> Result<Tensor> {
+    let cout = weight.dim(2)?;
+    if epilogue.scale.len() != cout || epilogue.shift.len() != cout {
+        candle_core::bail!(
+            "sparse-conv epilogue of {}/{} channels for a conv of {cout}",
+            epilogue.scale.len(),
+            epilogue.shift.len()
+        );
+    }
+    features
+        .contiguous()?
+        .apply_op2_no_bwd(&weight.contiguous()?, &SparseConvOp { map, epilogue: Some(epilogue) })
 }
 
 struct SparseConvOp {
     map: Arc<KernelMap>,
+    epilogue: Option<Epilogue>,
 }
 
 impl SparseConvOp {
@@ -84,20 +130,24 @@ impl CustomOp2 for SparseConvOp {
         let (cin, cout) = self.check(l1.dims(), l2.dims())?;
         let shape = Shape::from((self.map.n_out, cout));
         let out = match (s1, s2) {
-            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(forward::<f32>(
+            (CpuStorage::F32(_), CpuStorage::F32(_)) => CpuStorage::F32(forward_with::<f32>(
                 &self.map,
                 slice(OP, s1, l1)?,
                 slice(OP, s2, l2)?,
                 cin,
                 cout,
+                |yb| {
+                    if let Some(e) = &self.epilogue {
+                        e.apply(yb)
+                    }
+                },
             )),
-            (CpuStorage::F64(_), CpuStorage::F64(_)) => CpuStorage::F64(forward::<f64>(
-                &self.map,
-                slice(OP, s1, l1)?,
-                slice(OP, s2, l2)?,
-                cin,
-                cout,
-            )),
+            (CpuStorage::F64(_), CpuStorage::F64(_)) if self.epilogue.is_none() => CpuStorage::F64(
+                forward::<f64>(&self.map, slice(OP, s1, l1)?, slice(OP, s2, l2)?, cin, cout),
+            ),
+            (CpuStorage::F64(_), CpuStorage::F64(_)) => {
+                candle_core::bail!("sparse-conv's inference epilogue is f32 only")
+            }
             _ => candle_core::bail!(
                 "sparse-conv supports f32 and f64 of one dtype, got {:?}/{:?}",
                 candle_core::backend::BackendStorage::dtype(s1),
@@ -255,6 +305,18 @@ pub(crate) fn forward<T: Elem>(
     cin: usize,
     cout: usize,
 ) -> Vec<T> {
+    forward_with(map, x, w, cin, cout, |_| {})
+}
+
+/// `forward`, with `finish` run on each block of output rows once its sums are complete.
+fn forward_with<T: Elem>(
+    map: &KernelMap,
+    x: &[T],
+    w: &[T],
+    cin: usize,
+    cout: usize,
+    finish: impl Fn(&mut [T]) + Sync,
+) -> Vec<T> {
     let bk = map.by_output();
     let identity = (0..map.volume()).find(|&k| map.is_identity(k));
     let mut y = vec![T::zero(); map.n_out * cout];
@@ -278,6 +340,7 @@ pub(crate) fn forward<T: Elem>(
                 gemm(m, cout, cin, o, g, row, &w[k * cin * cout..], wrow, false);
                 scatter_add(yb, cout, outs, r0, &o[..m * cout]);
             }
+            finish(yb);
         },
     );
     y
