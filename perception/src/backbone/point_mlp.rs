@@ -46,33 +46,115 @@ impl PointMlp {
     /// Evaluation: `Linear -> norm -> ReLU -> mean` fused, one pass over the points and no
     /// `[P, C]` intermediate (it was most of the point MLP's time: five passes over 8 MB).
     fn forward_inference(&self, voxels: &Voxelized, device: &Device) -> Result<SparseTensor> {
-        let w: Vec<f32> =
-            self.linear.weight().to_dtype(candle_core::DType::F32)?.flatten_all()?.to_vec1()?;
+        let w = self.linear.weight().to_dtype(candle_core::DType::F32)?;
+        // `[C, 7]` -> `[7, C]`: the inner loop runs over the output channels (one SIMD row).
+        let wt: Vec<f32> = w.t()?.contiguous()?.flatten_all()?.to_vec1()?;
         let (scale, shift) = self.norm.eval_affine()?;
-        let c = scale.len();
         let a = &voxels.assignment;
-        let mut sums = vec![0f32; a.counts.len() * c];
-        let mut h = vec![0f32; c];
-        for (x, &v) in voxels.point_features.chunks_exact(POINT_FEATURES).zip(&a.point_voxel) {
-            for (o, hk) in h.iter_mut().enumerate() {
-                let row = &w[o * POINT_FEATURES..(o + 1) * POINT_FEATURES];
-                let dot: f32 = row.iter().zip(x).map(|(w, x)| w * x).sum();
-                *hk = (dot * scale[o] + shift[o]).max(0.0);
-            }
-            let v = v as usize;
-            for (s, hk) in sums[v * c..(v + 1) * c].iter_mut().zip(&h) {
-                *s += hk;
-            }
-        }
-        for (row, &n) in sums.chunks_exact_mut(c).zip(&a.counts) {
-            if n > 0 {
-                let inv = (1.0 / f64::from(n)) as f32;
-                row.iter_mut().for_each(|o| *o *= inv);
-            }
-        }
-        let v = Tensor::from_vec(sums, (a.counts.len(), c), device)?;
+        let sums = fused_point_mlp(
+            sim::isa::Isa::best(),
+            &voxels.point_features,
+            &a.point_voxel,
+            &a.counts,
+            &wt,
+            &scale,
+            &shift,
+        );
+        let v = Tensor::from_vec(sums, (a.counts.len(), scale.len()), device)?;
         Ok(SparseTensor::new(v, voxels.key(), voxels.cache.clone())?)
     }
+}
+
+/// Voxel means of `relu((x W^T) * scale + shift)` over each voxel's points, with the kernel of
+/// `isa` (the same operations in the same order on every ISA, so the same bits).
+fn fused_point_mlp(
+    isa: sim::isa::Isa,
+    x: &[f32],
+    point_voxel: &[u32],
+    counts: &[u32],
+    wt: &[f32],
+    scale: &[f32],
+    shift: &[f32],
+) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use sim::isa::Isa;
+        assert!(isa.is_available(), "{isa:?} is not available in this process");
+        match isa {
+            // SAFETY: V4 is available, so the CPU has AVX-512F.
+            Isa::V4 => {
+                return unsafe { point_mlp_avx512(x, point_voxel, counts, wt, scale, shift) }
+            }
+            // SAFETY: V3 is available, so the CPU has AVX2.
+            Isa::V3 => return unsafe { point_mlp_avx2(x, point_voxel, counts, wt, scale, shift) },
+            Isa::Base => {}
+        }
+    }
+    let _ = isa;
+    point_mlp_generic(x, point_voxel, counts, wt, scale, shift)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn point_mlp_avx512(
+    x: &[f32],
+    pv: &[u32],
+    counts: &[u32],
+    wt: &[f32],
+    scale: &[f32],
+    shift: &[f32],
+) -> Vec<f32> {
+    point_mlp_generic(x, pv, counts, wt, scale, shift)
+}
+
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn point_mlp_avx2(
+    x: &[f32],
+    pv: &[u32],
+    counts: &[u32],
+    wt: &[f32],
+    scale: &[f32],
+    shift: &[f32],
+) -> Vec<f32> {
+    point_mlp_generic(x, pv, counts, wt, scale, shift)
+}
+
+#[inline(always)]
+fn point_mlp_generic(
+    x: &[f32],
+    point_voxel: &[u32],
+    counts: &[u32],
+    wt: &[f32],
+    scale: &[f32],
+    shift: &[f32],
+) -> Vec<f32> {
+    let c = scale.len();
+    let mut sums = vec![0f32; counts.len() * c];
+    let mut h = vec![0f32; c];
+    for (xp, &v) in x.chunks_exact(POINT_FEATURES).zip(point_voxel) {
+        h.iter_mut().for_each(|hk| *hk = 0.0);
+        for (xi, wi) in xp.iter().zip(wt.chunks_exact(c)) {
+            for (hk, w) in h.iter_mut().zip(wi) {
+                *hk += w * xi;
+            }
+        }
+        let v = v as usize;
+        for (((s, hk), a), b) in sums[v * c..(v + 1) * c].iter_mut().zip(&h).zip(scale).zip(shift) {
+            *s += (hk * a + b).max(0.0);
+        }
+    }
+    for (row, &n) in sums.chunks_exact_mut(c).zip(counts) {
+        if n > 0 {
+            let inv = (1.0 / f64::from(n)) as f32;
+            row.iter_mut().for_each(|o| *o *= inv);
+        }
+    }
+    sums
 }
 
 #[cfg(test)]
@@ -128,5 +210,24 @@ mod tests {
         assert!(a.iter().filter(|v| **v > 0.0).count() > a.len() / 4, "ReLU passes a share");
         let err = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
         assert!(err <= 1e-5, "fused and composed differ by {err}");
+        // Every instruction set this CPU has gives the same bits.
+        let wt: Vec<f32> = mlp
+            .linear
+            .weight()
+            .t()
+            .unwrap()
+            .contiguous()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1()
+            .unwrap();
+        let (scale, shift) = mlp.norm.eval_affine().unwrap();
+        let asg = &vox.assignment;
+        for &isa in sim::isa::Isa::available() {
+            let x = &vox.point_features;
+            let got = fused_point_mlp(isa, x, &asg.point_voxel, &asg.counts, &wt, &scale, &shift);
+            assert_eq!(got, a, "{isa:?}");
+        }
     }
 }

@@ -47,7 +47,8 @@ impl VoxelGrid {
     fn cell_within(&self, p: [f32; 3], dims: [i32; 3]) -> Option<[i32; 3]> {
         let mut c = [0; 3];
         for a in 0..3 {
-            let v = ((p[a] - self.range[a]) / self.voxel_size[a]).floor();
+            let v = (p[a] - self.range[a]) / self.voxel_size[a];
+            // For v >= 0 truncation is the floor (no libm call); v < 0 and NaN lie outside.
             if !(v >= 0.0 && (v as i32) < dims[a]) {
                 return None;
             }
