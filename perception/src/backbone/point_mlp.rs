@@ -94,6 +94,35 @@ fn fused_point_mlp(
     point_mlp_generic(x, point_voxel, counts, wt, scale, shift)
 }
 
+/// `point_mlp_generic`'s loop for `C` channels: the same operations in the same order.
+#[inline(always)]
+fn accumulate<const C: usize>(
+    x: &[f32],
+    point_voxel: &[u32],
+    wt: &[f32],
+    scale: &[f32],
+    shift: &[f32],
+    sums: &mut [f32],
+) {
+    let wt: [[f32; C]; POINT_FEATURES] =
+        std::array::from_fn(|i| std::array::from_fn(|o| wt[i * C + o]));
+    let scale: [f32; C] = std::array::from_fn(|o| scale[o]);
+    let shift: [f32; C] = std::array::from_fn(|o| shift[o]);
+    for (xp, &v) in x.chunks_exact(POINT_FEATURES).zip(point_voxel) {
+        let mut h = [0f32; C];
+        for (xi, wi) in xp.iter().zip(&wt) {
+            for (hk, w) in h.iter_mut().zip(wi) {
+                *hk += w * xi;
+            }
+        }
+        let v = v as usize;
+        let row: &mut [f32; C] = (&mut sums[v * C..(v + 1) * C]).try_into().expect("C wide");
+        for o in 0..C {
+            row[o] += (h[o] * scale[o] + shift[o]).max(0.0);
+        }
+    }
+}
+
 /// # Safety
 /// The CPU must have AVX-512F.
 #[cfg(target_arch = "x86_64")]
@@ -135,17 +164,25 @@ fn point_mlp_generic(
 ) -> Vec<f32> {
     let c = scale.len();
     let mut sums = vec![0f32; counts.len() * c];
-    let mut h = vec![0f32; c];
-    for (xp, &v) in x.chunks_exact(POINT_FEATURES).zip(point_voxel) {
-        h.iter_mut().for_each(|hk| *hk = 0.0);
-        for (xi, wi) in xp.iter().zip(wt.chunks_exact(c)) {
-            for (hk, w) in h.iter_mut().zip(wi) {
-                *hk += w * xi;
+    match c {
+        // Fixed widths unroll into whole SIMD registers; any other width takes the loop.
+        16 => accumulate::<16>(x, point_voxel, wt, scale, shift, &mut sums),
+        32 => accumulate::<32>(x, point_voxel, wt, scale, shift, &mut sums),
+        _ => {
+            let mut h = vec![0f32; c];
+            for (xp, &v) in x.chunks_exact(POINT_FEATURES).zip(point_voxel) {
+                h.iter_mut().for_each(|hk| *hk = 0.0);
+                for (xi, wi) in xp.iter().zip(wt.chunks_exact(c)) {
+                    for (hk, w) in h.iter_mut().zip(wi) {
+                        *hk += w * xi;
+                    }
+                }
+                let v = v as usize;
+                let row = &mut sums[v * c..(v + 1) * c];
+                for (((s, hk), a), b) in row.iter_mut().zip(&h).zip(scale).zip(shift) {
+                    *s += (hk * a + b).max(0.0);
+                }
             }
-        }
-        let v = v as usize;
-        for (((s, hk), a), b) in sums[v * c..(v + 1) * c].iter_mut().zip(&h).zip(scale).zip(shift) {
-            *s += (hk * a + b).max(0.0);
         }
     }
     for (row, &n) in sums.chunks_exact_mut(c).zip(counts) {
