@@ -1,9 +1,6 @@
-# The single-frame detector (StreamLTS's local RoI/LQDet stage, streamlts.md) sized to train on
-# 2 CPU cores: voxels, MinkUnet-like encoder, stride-2 BEV P^l, DilationConv, a centre head with
-# separate classification and regression trunks, centre-peaked targets. Trained on every agent's
-# revolutions (CAVs and the RSU, each in its own sensor frame) of the three shipped scenarios
-# with two seeds; held out: the intersection with seed 8 (the ego's frames).
-# Frames: results/single_frame/run.sh. The shipped weights: perception/weights/.
+# Fine-tuning stage 2 of the single-frame detector: stage 1's weights (single_frame_finetune1.yaml,
+# run into out/sf_ft1), the same loss, 10,000 more steps of cosine from 5e-4.
+# Run by results/single_frame/finetune.sh.
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -25,19 +22,20 @@ loss:
   heat: { alpha: 2.0, beta: 4.0 }
   cls_weight: 1.0
   reg_weight: 1.0
-  beta: 1.0
+  beta: 0.111
   min_radius: 0.8
 train:
   seed: 1
-  steps: 16000
+  steps: 10000
   batch_size: 1
   schedule:
-    peak_lr: 0.002
-    warmup_steps: 200
+    peak_lr: 0.0005
+    warmup_steps: 100
     decay: { kind: cosine, min_ratio: 0.05 }
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 500
+  init_from: out/sf_ft1/checkpoints/step-005000/params.safetensors
 data:
   source: generated
   train:

@@ -78,7 +78,7 @@ impl Dense {
         }
         let extent: [u32; 4] = std::array::from_fn(|a| (hi[a] as i64 - lo[a] as i64 + 1) as u32);
         let volume = extent.iter().try_fold(1usize, |v, &e| v.checked_mul(e as usize))?;
-        let limit = (cells.len().saturating_mul(DENSE_PER_CELL)).max(DENSE_FLOOR).min(DENSE_MAX);
+        let limit = cells.len().saturating_mul(DENSE_PER_CELL).clamp(DENSE_FLOOR, DENSE_MAX);
         (volume <= limit).then(|| Dense { min: lo, extent, rows: vec![u32::MAX; volume] })
     }
 
