@@ -5,12 +5,18 @@
 //! complete dataset; a run over an incomplete one resumes: a PCD already there is read back, not
 //! cast again, when its size and checksum are those `manifest.jsonl` recorded as it was written
 //! (then it is the same by determinism); any other is cast again.
+//!
+//! The PCDs are written by a thread of their own (`background`), each renamed into place
+//! without an fsync of its own; `DiskWriter::finish` syncs the filesystem once, after the last
+//! PCD and before frames.jsonl, so frames.jsonl only exists when every file it names is on the
+//! disk. (A crash before that leaves no frames.jsonl, and the resume verifies each PCD.)
 
+mod background;
 pub mod manifest;
 pub mod pcd;
 pub mod render;
 
-use crate::export::atomic_write;
+use crate::export::{atomic_write, BatchSync};
 use crate::frames::{self, FrameRecord, ScanStats};
 use crate::lidar::{self, rig::SensorRig};
 use crate::scenario::Scenario;
@@ -150,15 +156,17 @@ pub fn scan_frame(
 #[derive(Debug)]
 pub struct DiskWriter {
     opts: Options,
+    /// The PCD writer thread (with points only): it appends manifest.jsonl as each frame's
+    /// PCDs are written and returns every entry in frame order (manifest.jsonl's final lines).
+    /// Declared before the lock, so that a writer dropped part way drains its queue first.
+    pcds: Option<background::Background>,
     /// Held while writing: a second writer into the folder is refused.
     _lock: std::fs::File,
     lines: String,
     /// What an interrupted writer recorded (the PCDs a resume may read back).
     recorded: Manifest,
-    /// Every PCD of the frames so far, in frame order (manifest.jsonl's final lines).
-    entries: Vec<manifest::Entry>,
-    /// manifest.jsonl, appended as each frame's PCDs are written (with points only).
-    log: Option<std::fs::File>,
+    /// The scenario folder's handle, taken before any PCD is written, for the one sync.
+    sync: BatchSync,
     summary: Summary,
 }
 
@@ -193,10 +201,12 @@ impl DiskWriter {
         }
         atomic_write(&yaml_path, yaml.as_bytes()).map_err(io(&yaml_path))?;
         let recorded = Manifest::load(&dir);
-        let log = if opts.points {
+        let sync = BatchSync::open(&dir).map_err(io(&dir))?;
+        let pcds = if opts.points {
             let path = dir.join(manifest::FILE);
             let f = std::fs::OpenOptions::new().create(true).append(true).open(&path);
-            Some(f.map_err(io(&path))?)
+            let log = f.map_err(io(&path))?;
+            Some(background::Background::start(&dir, log).map_err(io(&dir))?)
         } else {
             None
         };
@@ -205,8 +215,8 @@ impl DiskWriter {
             opts: opts.clone(),
             lines: String::new(),
             recorded,
-            entries: Vec::new(),
-            log,
+            pcds,
+            sync,
             summary: Summary {
                 dir,
                 frames: 0,
@@ -241,35 +251,35 @@ impl DiskWriter {
         scans: &FrameScans,
         record: &FrameRecord,
     ) -> Result<(), DatasetError> {
-        let dir = &self.summary.dir;
-        if self.opts.points {
-            let files: Vec<(String, &Vec<lidar::scan::Point>, bool)> = plan
+        if let Some(pcds) = &mut self.pcds {
+            // Each new PCD is encoded here (side by side, into buffers the writer has finished
+            // with), then checksummed and written by the writer thread.
+            // (file, points, the recorded entry or a buffer to encode into)
+            let files: Vec<_> = plan
                 .contributions
                 .iter()
                 .zip(&scans.clouds)
                 .zip(&scans.cast)
                 .map(|((c, pts), cast)| {
-                    (frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame), pts, *cast)
+                    let file = frames::truth::pcd_path(&rigs[c.rig].agent, plan.frame);
+                    let kept = match self.recorded.get(&file) {
+                        Some(e) if !cast => Ok(e.clone()),
+                        _ => Err(pcds.buffer()),
+                    };
+                    (file, pts, kept)
                 })
                 .collect();
-            let entries: Vec<(manifest::Entry, bool)> = files
+            let items: Vec<background::Item> = files
                 .into_par_iter()
-                .map(|(file, pts, cast)| match self.recorded.get(&file) {
-                    Some(e) if !cast => Ok((e.clone(), false)),
-                    _ => {
-                        let (path, bytes) = (dir.join(&file), pcd::encode(pts));
-                        atomic_write(&path, &bytes).map_err(io(&path))?;
-                        Ok((manifest::Entry::of(file, &bytes), true))
+                .map(|(file, pts, kept)| match kept {
+                    Ok(e) => background::Item::Keep(e),
+                    Err(mut bytes) => {
+                        pcd::encode_into(pts, &mut bytes);
+                        background::Item::Write { file, bytes }
                     }
                 })
-                .collect::<Result<_, DatasetError>>()?;
-            let new = crate::jsonl::to_string(entries.iter().filter(|e| e.1).map(|e| &e.0));
-            if let Some(log) = &mut self.log {
-                use std::io::Write;
-                let path = dir.join(manifest::FILE);
-                log.write_all(new.as_bytes()).map_err(io(&path))?;
-            }
-            self.entries.extend(entries.into_iter().map(|e| e.0));
+                .collect();
+            pcds.send(items).map_err(|(path, source)| DatasetError::Io { path, source })?;
         }
         let s = &mut self.summary;
         for (pts, cast) in scans.clouds.iter().zip(&scans.cast) {
@@ -291,14 +301,19 @@ impl DiskWriter {
     }
 
     /// trajectories.csv, then frames.jsonl (last: its presence marks a complete dataset).
-    pub fn finish(self, store: &TrajectoryStore) -> Result<Summary, DatasetError> {
+    /// Every PCD is on the disk (one sync of the filesystem) before frames.jsonl is written.
+    pub fn finish(mut self, store: &TrajectoryStore) -> Result<Summary, DatasetError> {
         let dir = &self.summary.dir;
         let csv = dir.join("trajectories.csv");
         crate::export::write_trajectories_csv(store, &csv).map_err(io(&csv))?;
-        if self.opts.points {
+        if let Some(pcds) = &mut self.pcds {
+            let entries =
+                pcds.finish().map_err(|(path, source)| DatasetError::Io { path, source })?;
+            let files: Vec<PathBuf> = entries.iter().map(|e| dir.join(&e.file)).collect();
+            self.sync.sync(&files).map_err(io(dir))?;
             // In frame order, whatever was resumed: the same bytes as an uninterrupted run's.
             let path = dir.join(manifest::FILE);
-            crate::jsonl::write(&path, &self.entries).map_err(io(&path))?;
+            crate::jsonl::write(&path, &entries).map_err(io(&path))?;
         }
         let fj = dir.join("frames.jsonl");
         atomic_write(&fj, self.lines.as_bytes()).map_err(io(&fj))?;

@@ -13,22 +13,32 @@ pub enum PcdError {
 }
 
 pub fn encode(points: &[Point]) -> Vec<u8> {
+    let mut out = Vec::new();
+    encode_into(points, &mut out);
+    out
+}
+
+/// `encode` into `out` (cleared first; a buffer reused across files needs no fresh pages):
+/// the header, then each point's 30 bytes assembled on the stack and appended in one copy.
+pub fn encode_into(points: &[Point], out: &mut Vec<u8>) {
     let n = points.len();
     let header = format!(
         "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n{FIELDS}\nSIZE 4 4 4 4 8 2 4\nTYPE F F F F F U I\nCOUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
     );
-    let mut out = Vec::with_capacity(header.len() + n * RECORD);
+    out.clear();
+    out.reserve(header.len() + n * RECORD);
     out.extend_from_slice(header.as_bytes());
     for p in points {
-        for c in p.xyz {
-            out.extend_from_slice(&c.to_le_bytes());
-        }
-        out.extend_from_slice(&p.intensity.to_le_bytes());
-        out.extend_from_slice(&p.t.to_le_bytes());
-        out.extend_from_slice(&p.ring.to_le_bytes());
-        out.extend_from_slice(&(p.object as i32).to_le_bytes());
+        let mut r = [0u8; RECORD];
+        r[0..4].copy_from_slice(&p.xyz[0].to_le_bytes());
+        r[4..8].copy_from_slice(&p.xyz[1].to_le_bytes());
+        r[8..12].copy_from_slice(&p.xyz[2].to_le_bytes());
+        r[12..16].copy_from_slice(&p.intensity.to_le_bytes());
+        r[16..24].copy_from_slice(&p.t.to_le_bytes());
+        r[24..26].copy_from_slice(&p.ring.to_le_bytes());
+        r[26..30].copy_from_slice(&(p.object as i32).to_le_bytes());
+        out.extend_from_slice(&r);
     }
-    out
 }
 
 /// Read a file written by `encode`.
@@ -84,6 +94,10 @@ mod tests {
         let bytes = encode(&[p, Point { object: 0, ..p }]);
         assert_eq!(decode(&bytes).unwrap(), vec![p, Point { object: 0, ..p }]);
         assert!(decode(&bytes[..bytes.len() - 1]).is_err());
+        // A reused buffer holds exactly the new file.
+        let mut buf = encode(&[p, p, p]);
+        encode_into(&[p], &mut buf);
+        assert_eq!(buf, encode(&[p]));
     }
 
     /// A point count whose data size overflows is an error, not a panic (an overflow in debug builds).

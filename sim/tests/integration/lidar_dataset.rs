@@ -137,6 +137,69 @@ fn layout_ground_truth_determinism_and_resume() {
     ));
 }
 
+/// A run that stops part way (its writer dropped without `finish`, as when the loop fails)
+/// leaves no frames.jsonl, and a manifest that names only PCDs in place with the bytes it
+/// records (the writer thread appends a line only after its file is renamed into place, and
+/// drains its queue before the folder's lock goes). The resume reads every one of them back
+/// and ends with the same bytes as an uninterrupted run.
+#[test]
+fn a_run_stopped_part_way_resumes_from_what_its_manifest_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = busy_scenario(tmp.path(), &[]);
+    let store = store_of(&busy_objects(), 10.0);
+    let world = busy_world();
+    let whole = tmp.path().join("whole");
+    dataset::write(&sc, &store, &world, &whole, &dataset_opts()).unwrap();
+    let expected = files(&whole.join("train/busy"));
+
+    let out = tmp.path().join("stopped");
+    let rigs = sim::lidar::rig::SensorRig::from_scenario(&sc, &store).unwrap();
+    let plans = sim::frames::plan_frames(&sc, &rigs, &store).unwrap();
+    assert!(plans.len() >= 4, "{}", plans.len());
+    let mut writer = dataset::DiskWriter::open(&sc, &out, &dataset_opts()).unwrap();
+    let dir = writer.dir().to_path_buf();
+    let mut written = 0;
+    for plan in &plans[..plans.len() / 2] {
+        let on_disk = vec![None; plan.contributions.len()];
+        let scans =
+            dataset::scan_frame(&sc, &world, &store, &rigs, plan, &on_disk, &mut Vec::new())
+                .unwrap();
+        let record = sim::frames::ground_truth(&rigs, &store, plan, &scans.stats).unwrap();
+        writer.frame(&rigs, &store, plan, &scans, &record).unwrap();
+        written += plan.contributions.len();
+    }
+    drop(writer);
+    assert!(!dir.join("frames.jsonl").exists());
+    let manifest = std::fs::read_to_string(dir.join("manifest.jsonl")).unwrap();
+    assert_eq!(manifest.lines().count(), written);
+    for line in manifest.lines() {
+        let e: dataset::manifest::Entry = serde_json::from_str(line).unwrap();
+        assert!(e.matches(&std::fs::read(dir.join(&e.file)).unwrap()), "{line}");
+    }
+
+    let r = dataset::write(&sc, &store, &world, &out, &dataset_opts()).unwrap();
+    assert_eq!(r.revolutions_resumed, written);
+    assert_eq!(files(&dir), expected);
+}
+
+/// A PCD the writer thread cannot write (its name is taken by a folder) fails the run with
+/// that file's path; no frames.jsonl is written and no temporary is left.
+#[test]
+fn a_failed_pcd_write_fails_the_run_naming_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = busy_scenario(tmp.path(), &[]);
+    let store = store_of(&busy_objects(), 10.0);
+    let world = busy_world();
+    let out = tmp.path().join("out");
+    let dir = out.join("train/busy");
+    std::fs::create_dir_all(dir.join("ego/000025.pcd/taken")).unwrap();
+    let e = dataset::write(&sc, &store, &world, &out, &dataset_opts()).unwrap_err();
+    assert!(matches!(&e, DatasetError::Io { path, .. } if path.ends_with("ego/000025.pcd")), "{e}");
+    assert!(!dir.join("frames.jsonl").exists());
+    let temporaries = files(&dir).into_iter().filter(|(n, _)| n.contains(".tmp")).count();
+    assert_eq!(temporaries, 0);
+}
+
 #[test]
 fn a_different_seed_changes_the_noise() {
     let tmp = tempfile::tempdir().unwrap();
