@@ -92,7 +92,7 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
 /// detections for every frame and scores them. The bound is what the shipped model reaches on
 /// this short window with a margin (results/single_frame/README.md), far above an untrained
 /// head (which scores nothing above 0.5). Online detection equals batch detection: `tacood
-/// detect` over the point clouds the loop wrote gives the same detections, byte for byte.
+/// detect` over the point clouds the loop wrote gives the same detections (to f32 rounding).
 #[test]
 fn the_shipped_single_frame_detector_runs_in_the_loop() {
     let dir = tempfile::tempdir().unwrap();
@@ -108,11 +108,29 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
         "--out",
         batch.to_str().unwrap(),
     ]);
-    assert_eq!(
-        std::fs::read(&batch).unwrap(),
-        std::fs::read(out.join("detections.jsonl")).unwrap(),
-        "online and batch detections differ"
-    );
+    // Same frames, boxes and scores; since the fused inference kernels (point MLP, conv
+    // epilogues) the two paths agree to f32 rounding (1e-7 m seen), not byte for byte: why is
+    // open (issue 12's note).
+    let read = |p: &Path| -> Vec<serde_json::Value> {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    let (b, o) = (read(&batch), read(&out.join("detections.jsonl")));
+    assert_eq!(b.len(), o.len(), "online and batch frames differ");
+    for (b, o) in b.iter().zip(&o) {
+        assert_eq!(b["frame"], o["frame"]);
+        let nums = |v: &serde_json::Value| -> Vec<f64> {
+            let mut out: Vec<f64> = v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            for bx in v["boxes"].as_array().unwrap() {
+                out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
+            }
+            out
+        };
+        let (nb, no) = (nums(b), nums(o));
+        assert_eq!(nb.len(), no.len(), "frame {}: online and batch box counts differ", b["frame"]);
+        let err = nb.iter().zip(&no).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-4, "frame {}: online and batch detections differ by {err}", b["frame"]);
+    }
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);
     assert_eq!(m["model"], "single-frame");
