@@ -105,7 +105,8 @@ fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
     let config = PathBuf::from("perception/config/streamlts_cpu.yaml");
     let sf = PathBuf::from(sim::scenario::SHIPPED_SINGLE_FRAME_WEIGHTS);
     let (_, store) = StreamLts::from_single_frame(&config, &sf, 1)?;
-    let dir = tempfile::tempdir().context("creating a temporary folder for the weights")?;
+    let dir = sim::cleanup::temp_folder("bench-weights")
+        .context("creating a temporary folder for the weights")?;
     let weights = dir.path().join("streamlts.safetensors");
     online::save(&store, &config, &weights)?;
     let det = online::StreamLtsDetector::load(&weights)?;
@@ -206,7 +207,8 @@ fn perception(a: &Args) -> anyhow::Result<()> {
 
     eprintln!("building kernel maps of the street scene ...");
     let cases = pb::conv_cases(1)?;
-    let dir = tempfile::tempdir().context("creating a temporary folder for the maps")?;
+    let dir = sim::cleanup::temp_folder("bench-maps")
+        .context("creating a temporary folder for the maps")?;
     pb::export_cases(&cases, dir.path()).context("exporting the kernel maps")?;
     let script = dir.path().join("sparse_bench.py");
     std::fs::write(&script, TORCH_SCRIPT).context("writing the PyTorch script")?;

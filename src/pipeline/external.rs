@@ -64,11 +64,8 @@ impl External {
             }
         });
         let stdin = child.stdin.take();
-        let dir = tempfile::Builder::new()
-            .prefix("tacood-external-")
-            .tempdir()
+        let dir = sim::cleanup::temp_folder("external")
             .map_err(|e| err(format!("a folder for the external detector's point clouds: {e}")))?;
-        sim::cleanup::remove_on_signal(dir.path());
         Ok(External {
             io: Mutex::new(Io { child, stdin, lines }),
             command: shown,

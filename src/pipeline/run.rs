@@ -134,6 +134,9 @@ pub fn run_with<D: FrameDetector>(
     let run_dir = sim::dataset::scenario_dir(sc, out, "run")?;
     claim(sc, out, &run_dir)?;
     let disk = Disk::open(&sim_sc, out, &opts)?;
+    // What a `kill -9` of an earlier run cut off mid-write beside the run's files (those in
+    // the run's dataset folder the dataset writer removes).
+    sim::cleanup::remove_dead_temporaries(out);
     let recorded = disk.writer.resume();
     let mut pipe = Pipeline::start(sc, Some(&out.join("sumo")))?;
     let started = Instant::now();

@@ -120,6 +120,79 @@ fn a_signal_leaves_no_temporary_folder() {
     assert_eq!(entries(&tmp), Vec::<String>::new(), "left behind in the temporary folder");
 }
 
+/// A traffic source that fails to start (here randomTrips, on an additional file that is no
+/// XML) is an error (exit 1), and its work folder goes with it.
+#[test]
+fn a_traffic_start_failure_leaves_no_temporary_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let bad = dir.path().join("bad.add.xml");
+    std::fs::write(&bad, "<additional><garbage").unwrap();
+    let vtypes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/common/vtypes.add.xml");
+    let additional = format!("traffic.additional=[{}, {}]", vtypes.display(), bad.display());
+    let child = tacood()
+        .args(["generate", &scenario("t-junction.yaml"), "--quiet", "--set", "duration=6"])
+        .args(["--set", &additional, "--out"])
+        .arg(dir.path().join("out"))
+        .env("TMPDIR", &tmp)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = finish_within(child, Duration::from_secs(120));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("randomTrips") || err.contains("SUMO"), "{err}");
+    assert_eq!(entries(&tmp), Vec::<String>::new(), "left behind in the temporary folder");
+}
+
+/// `kill -9` mid-`generate` cannot be caught: its work folder stays in the temporary folder,
+/// and the next tacood that makes a work folder there removes it (its process is gone), while
+/// a folder of a process still running stays.
+#[cfg(unix)]
+#[test]
+fn a_work_folder_left_by_kill_9_goes_with_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let generate = |out: &str, warmup: &str, duration: &str| {
+        let mut c = tacood();
+        c.args(["generate", &scenario("t-junction.yaml"), "--quiet"])
+            .args(["--set", warmup, "--set", duration, "--out"])
+            .arg(dir.path().join(out))
+            .env("TMPDIR", &tmp)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped());
+        c
+    };
+    let mut killed = generate("killed", "warmup=5", "duration=60").spawn().unwrap();
+    let start = Instant::now();
+    let stale = loop {
+        if let Some(e) = entries(&tmp).into_iter().find(|e| e.starts_with("tacood-t-junction-")) {
+            break e;
+        }
+        assert!(killed.try_wait().unwrap().is_none(), "tacood ended before its work folder");
+        assert!(start.elapsed() < Duration::from_secs(120), "no work folder in {tmp:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    killed.kill().unwrap(); // SIGKILL
+    killed.wait().unwrap();
+    assert_eq!(entries(&tmp), [stale.clone()], "kill -9 leaves the work folder");
+    // A folder of the same naming whose process runs.
+    let mut live = Command::new("sleep").arg("300").spawn().unwrap();
+    let kept = format!("tacood-t-junction-pid{}-aB3xY9", live.id());
+    std::fs::create_dir(tmp.join(&kept)).unwrap();
+    std::fs::write(tmp.join(&kept).join("sumo.log"), b"in use").unwrap();
+    let next = generate("next", "warmup=5.5", "duration=6").spawn().unwrap();
+    let out = finish_within(next, Duration::from_secs(300));
+    let _ = live.kill();
+    let _ = live.wait();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(entries(&tmp), [kept], "the stale folder {stale} survived, or the live one went");
+}
+
 /// A run into a folder holding another scenario's run (here: another seed) is refused before
 /// anything runs, its files untouched; the first scenario then runs there again.
 #[test]
@@ -147,8 +220,13 @@ fn a_run_never_overwrites_another_scenarios_run() {
         "{err}"
     );
     assert!(read() == before, "the other seed's run changed the first one's files");
+    // What a `kill -9` mid-write leaves (a process id no process has: beyond the kernel's
+    // pid_max, 4194304 at most) goes with the next run of the scenario.
+    let cut = out.join(".metrics.json.tmp2147483647-0");
+    std::fs::write(&cut, b"half").unwrap();
     let again = run("11");
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(!cut.exists(), "a dead writer's temporary survived the rerun");
     // Its traffic again (summary.json and metrics.json hold wall times).
     let after = read();
     assert!(after[0] == before[0] && after[2] == before[2], "the same scenario's rerun differs");

@@ -308,7 +308,9 @@ impl BenchScene {
         }
         let frozen_single = self.rays_per_second(Timing::Frozen, 1, reps)?;
         let frozen_all = self.rays_per_second(Timing::Frozen, threads, reps)?;
-        let dir = tempfile_dir().map_err(io)?;
+        // Removed on every exit path (an error on the way included).
+        let work = crate::cleanup::temp_folder("bench-lidar").map_err(io)?;
+        let dir = work.path().to_path_buf();
         let triangles = self.export_instant(&dir).map_err(io)?;
         for (i, scan) in self.cast_all(Timing::Frozen)?.iter().enumerate() {
             let r = ranges(scan, &self.rigs[i]);
@@ -351,7 +353,7 @@ impl BenchScene {
             .map(|x| x["agree"].as_f64().unwrap_or(0.0) * x["rays"].as_f64().unwrap_or(0.0))
             .sum::<f64>()
             / sensors.iter().map(|x| x["rays"].as_f64().unwrap_or(0.0)).sum::<f64>();
-        let _ = std::fs::remove_dir_all(&dir);
+        drop(work);
         Ok(Report {
             sensors: self.rigs.len(),
             rays_per_revolution_set: self.rays(),
@@ -371,10 +373,4 @@ impl BenchScene {
             agreement,
         })
     }
-}
-
-fn tempfile_dir() -> std::io::Result<std::path::PathBuf> {
-    let d = std::env::temp_dir().join(format!("tacood-bench-lidar-{}", std::process::id()));
-    std::fs::create_dir_all(&d)?;
-    Ok(d)
 }

@@ -234,8 +234,7 @@ pub fn work_folder(
             Ok((d.to_path_buf(), None))
         }
         None => {
-            let tmp = tempfile::Builder::new().prefix(&format!("tacood-{}-", sc.name)).tempdir()?;
-            crate::cleanup::remove_on_signal(tmp.path());
+            let tmp = crate::cleanup::temp_folder(&sc.name)?;
             Ok((tmp.path().to_path_buf(), Some(tmp)))
         }
     }
