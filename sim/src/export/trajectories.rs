@@ -7,12 +7,15 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// `trajectories.csv` as conventions.md defines it: `t,id,class,x,y,z,yaw,l,w,h,speed`,
-/// one row per object per step, (x, y, z) the box centre; rows ordered by time, then id.
+/// one row per object per step, (x, y, z) the box centre, times in milliseconds; rows ordered by
+/// time (as written), then id.
 pub fn trajectories_csv(store: &TrajectoryStore) -> String {
     let mut rows: Vec<(f64, u32, usize)> = Vec::new();
     for tr in &store.tracks {
         for (i, s) in tr.samples.iter().enumerate() {
-            rows.push((s.t, tr.info.id, i));
+            // The written time: two times that round to one millisecond are ordered by id.
+            let t = format!("{:.3}", s.t).parse().unwrap_or(s.t);
+            rows.push((t, tr.info.id, i));
         }
     }
     rows.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -101,8 +104,22 @@ pub fn parse_trajectories_csv(text: &str, path: &Path) -> Result<TrajectoryStore
             .into_iter()
             .find(|c| c.as_str() == f[2].trim())
             .ok_or_else(|| bad(i + 1, format!("field `class`: expected one of car, truck, bus, motorcycle, bicycle, pedestrian, found `{}`", f[2])))?;
+        // Times are whole milliseconds (what the writer keeps, SUMO's resolution): a finer
+        // time would be written as another row's, or out of its object's order.
+        let t = num(0, "t")?;
+        let ms = (t * 1000.0).round();
+        if !((0.0..=1e12).contains(&ms) && (t * 1000.0 - ms).abs() <= 1e-6) {
+            return Err(bad(
+                i + 1,
+                format!(
+                    "field `t`: expected seconds in whole milliseconds (at most 3 decimals) \
+                     from 0 to 1e9, found `{}`",
+                    f[0]
+                ),
+            ));
+        }
         let sample = Sample {
-            t: num(0, "t")?,
+            t: ms / 1000.0,
             x: num(3, "x")?,
             y: num(4, "y")?,
             z: num(5, "z")?,
@@ -165,6 +182,48 @@ pub fn parse_trajectories_csv(text: &str, path: &Path) -> Result<TrajectoryStore
 mod tests {
     use super::*;
     use crate::trajectory::Sample;
+
+    /// Found by the `trajectories_csv` fuzz target (fuzz/artifacts, 2026-12-17): a time finer
+    /// than a millisecond was written as another row's, out of the rows' order, so the file did
+    /// not read back the same; such times are now an error, and rows sharing a written time are
+    /// ordered by id.
+    #[test]
+    fn times_finer_than_a_millisecond_are_errors() {
+        let head = "t,id,class,x,y,z,yaw,l,w,h,speed\n";
+        let row = |t: &str, id: u32| format!("{t},{id},car,1,2,0.75,0,4.6,1.85,1.5,13\n");
+        let p = Path::new("trajectories.csv");
+        for t in [".04950", "0.0504", "-0.001", "1e300"] {
+            let text = format!("{head}{}{}", row("0.050", 1), row(t, 2));
+            let err = parse_trajectories_csv(&text, p).unwrap_err().to_string();
+            assert!(err.contains("line 3") && err.contains("whole milliseconds"), "{t}: {err}");
+        }
+        // The fuzzer's input, reduced: ids 1 and 2 at 0.050 (one written as 0.0500).
+        let text = format!("{head}{}{}", row("0.0500", 2), row("0.050", 1));
+        let store = parse_trajectories_csv(&text, p).unwrap();
+        let once = trajectories_csv(&store);
+        assert!(once.lines().nth(1).unwrap().starts_with("0.050,1,"), "{once}");
+        let again = trajectories_csv(&parse_trajectories_csv(&once, p).unwrap());
+        assert_eq!(again, once);
+        // Rows a store holds at times that round to one millisecond are written by id.
+        let mut store = TrajectoryStore::new(0.05);
+        let info = |id| ObjectInfo {
+            id,
+            name: String::new(),
+            class: ObjectClass::Car,
+            vclass: String::new(),
+            type_id: String::new(),
+            length: 4.6,
+            width: 1.85,
+            height: 1.5,
+        };
+        for (t, name) in [(0.0501, "a"), (0.0499, "b")] {
+            let s = Sample { t, x: 1.0, y: 2.0, z: 0.75, yaw: 0.0, speed: 13.0 };
+            store.record(t, info, name, s);
+        }
+        let text = trajectories_csv(&store);
+        let ids: Vec<&str> = text.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
+        assert_eq!(ids, ["1", "2"], "{text}");
+    }
 
     #[test]
     fn csv_round_trip_keeps_states_and_gaps() {
