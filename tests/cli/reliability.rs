@@ -179,7 +179,7 @@ fn a_work_folder_left_by_kill_9_goes_with_the_next_run() {
     std::thread::sleep(Duration::from_millis(500));
     killed.kill().unwrap(); // SIGKILL
     killed.wait().unwrap();
-    assert_eq!(entries(&tmp), [stale.clone()], "kill -9 leaves the work folder");
+    assert_eq!(entries(&tmp), std::slice::from_ref(&stale), "kill -9 leaves the work folder");
     // A folder of the same naming whose process runs.
     let mut live = Command::new("sleep").arg("300").spawn().unwrap();
     let kept = format!("tacood-t-junction-pid{}-aB3xY9", live.id());
