@@ -120,7 +120,8 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
     for (b, o) in b.iter().zip(&o) {
         assert_eq!(b["frame"], o["frame"]);
         let nums = |v: &serde_json::Value| -> Vec<f64> {
-            let mut out: Vec<f64> = v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            let mut out: Vec<f64> =
+                v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
             for bx in v["boxes"].as_array().unwrap() {
                 out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
             }

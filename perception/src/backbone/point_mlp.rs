@@ -81,9 +81,9 @@ fn fused_point_mlp(
         use sim::isa::Isa;
         assert!(isa.is_available(), "{isa:?} is not available in this process");
         match isa {
-            // SAFETY: V4 is available, so the CPU has AVX-512F.
             Isa::V4 => {
-                return unsafe { point_mlp_avx512(x, point_voxel, counts, wt, scale, shift) }
+                // SAFETY: V4 is available, so the CPU has AVX-512F.
+                return unsafe { point_mlp_avx512(x, point_voxel, counts, wt, scale, shift) };
             }
             // SAFETY: V3 is available, so the CPU has AVX2.
             Isa::V3 => return unsafe { point_mlp_avx2(x, point_voxel, counts, wt, scale, shift) },
