@@ -44,3 +44,37 @@ inference:
   score_threshold: 0.5
   iou_threshold: 0.1
   max_boxes: 500
+# Sequence training (`tacood train --config perception/config/streamlts_cpu.yaml`): the
+# single-frame detector's backbone and RoI head frozen, TempFusion and SpatialFusion trained
+# on 4-frame windows of the generated scenarios (results/streamlts/README.md).
+loss:
+  targets: gaussian
+  heat: { alpha: 2.0, beta: 4.0 }
+  cls_weight: 1.0
+  reg_weight: 1.0
+  beta: 0.111
+  min_radius: 0.8
+train:
+  seed: 1
+  steps: 5000
+  batch_size: 1
+  schedule:
+    peak_lr: 0.001
+    warmup_steps: 100
+    decay: { kind: cosine, min_ratio: 0.05 }
+  optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
+  grad_clip: 35.0
+  checkpoint_every: 250
+sequence:
+  single_frame_weights: perception/weights/single_frame_cpu.safetensors
+  window: 4
+  latency_frames: [0, 1, 2]        # cooperators from t, t-1 or t-2 (0 / 100 / 200 ms)
+  eval_latency_frames: [0, 1, 2]
+  train:
+    - out/single_frame/s1/train/intersection
+    - out/single_frame/s1/train/t-junction
+    - out/single_frame/s1/train/roundabout
+    - out/single_frame/s2/train/intersection
+    - out/single_frame/s2/train/t-junction
+    - out/single_frame/s2/train/roundabout
+  val: [out/single_frame/s8/val/intersection]

@@ -1,4 +1,5 @@
-//! `tacood detect`: the trained single-frame detector on a generated dataset's ego frames.
+//! `tacood detect`: a trained model (the single-frame detector, or StreamLTS when the weights'
+//! config has a `streamlts:` section) on a generated dataset's frames.
 
 use super::BadInput;
 use anyhow::Context;
@@ -27,6 +28,14 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         .weights
         .clone()
         .unwrap_or_else(|| PathBuf::from(sim::scenario::SHIPPED_SINGLE_FRAME_WEIGHTS));
+    if !weights.is_dir()
+        && perception::streamlts::training::is_streamlts_config(&weights.with_extension("yaml"))
+    {
+        let det = perception::streamlts::online::StreamLtsDetector::load(&weights)
+            .map_err(|e| BadInput(format!("--weights {}: {e}", weights.display())))?;
+        let dets = det.detect_dataset(&a.data).map_err(BadInput)?;
+        return write(&a.out, &dets);
+    }
     let det = if weights.is_dir() {
         let params = weights.join("params.safetensors");
         let config = weights.join("../../config.yaml");
@@ -36,9 +45,13 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     .map_err(|e| BadInput(format!("--weights {}: {e}", weights.display())))?;
     let dets = det.detect_dataset(&a.data).map_err(|e| BadInput(e.to_string()))?;
-    perception::eval::write_detections(&a.out, &dets)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+    write(&a.out, &dets)
+}
+
+fn write(out: &std::path::Path, dets: &[perception::eval::FrameDetections]) -> anyhow::Result<()> {
+    perception::eval::write_detections(out, dets)
+        .with_context(|| format!("writing {}", out.display()))?;
     let boxes: usize = dets.iter().map(|d| d.boxes.len()).sum();
-    println!("{} frames, {boxes} detections -> {}", dets.len(), a.out.display());
+    println!("{} frames, {boxes} detections -> {}", dets.len(), out.display());
     Ok(())
 }

@@ -1,8 +1,9 @@
-//! `tacood train`: train the first detector from a model config, resumably.
+//! `tacood train`: train the single-frame detector or StreamLTS (a config with a `streamlts:`
+//! section) from a model config, resumably.
 
 use super::BadInput;
 use perception::detector::training::DetectorError;
-use perception::detector::{train, TrainOptions};
+use perception::detector::{train, TrainOptions, TrainReport};
 use std::path::PathBuf;
 
 /// Train the first detector (single agent, single frame: voxels -> MinkUnet -> stride-2 BEV ->
@@ -38,12 +39,38 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         resume: a.resume,
         progress: true,
     };
-    let r = train(&opts).map_err(|e| match e {
+    let r = if perception::streamlts::training::is_streamlts_config(&opts.config) {
+        streamlts(&opts)?
+    } else {
+        single_frame(&opts)?
+    };
+    report(&r);
+    Ok(())
+}
+
+/// StreamLTS sequence training (a config with a `streamlts:` section).
+fn streamlts(opts: &TrainOptions) -> anyhow::Result<TrainReport> {
+    use perception::streamlts::training::{train, SequenceError};
+    train(opts).map_err(|e| match e {
+        SequenceError::Config { .. }
+        | SequenceError::OutputInUse(_)
+        | SequenceError::Data(_)
+        | SequenceError::NoWindow { .. }
+        | SequenceError::Model(_) => anyhow::Error::new(BadInput(with_causes(&e))),
+        other => anyhow::Error::new(other).context(format!("training into {}", opts.out.display())),
+    })
+}
+
+fn single_frame(opts: &TrainOptions) -> anyhow::Result<TrainReport> {
+    train(opts).map_err(|e| match e {
         DetectorError::Config(_) | DetectorError::OutputInUse(_) | DetectorError::Data(_) => {
             anyhow::Error::new(BadInput(with_causes(&e)))
         }
         other => anyhow::Error::new(other).context(format!("training into {}", opts.out.display())),
-    })?;
+    })
+}
+
+fn report(r: &TrainReport) {
     if let Some(s) = r.resumed_from {
         println!("resumed from step {s}");
     }
@@ -59,7 +86,6 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         println!("held-out AP@{:.1}: {ap}", t.iou);
     }
     println!("log: {}  plot: {}", r.log.display(), r.plot.display());
-    Ok(())
 }
 
 /// The error's message followed by its causes, `a: b: c` (a cause that a message already

@@ -111,27 +111,7 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
     // Same frames, boxes and scores; since the fused inference kernels (point MLP, conv
     // epilogues) the two paths agree to f32 rounding (1e-7 m seen), not byte for byte: why is
     // open (issue 12's note).
-    let read = |p: &Path| -> Vec<serde_json::Value> {
-        let text = std::fs::read_to_string(p).unwrap();
-        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-    };
-    let (b, o) = (read(&batch), read(&out.join("detections.jsonl")));
-    assert_eq!(b.len(), o.len(), "online and batch frames differ");
-    for (b, o) in b.iter().zip(&o) {
-        assert_eq!(b["frame"], o["frame"]);
-        let nums = |v: &serde_json::Value| -> Vec<f64> {
-            let mut out: Vec<f64> =
-                v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-            for bx in v["boxes"].as_array().unwrap() {
-                out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
-            }
-            out
-        };
-        let (nb, no) = (nums(b), nums(o));
-        assert_eq!(nb.len(), no.len(), "frame {}: online and batch box counts differ", b["frame"]);
-        let err = nb.iter().zip(&no).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        assert!(err < 1e-4, "frame {}: online and batch detections differ by {err}", b["frame"]);
-    }
+    assert_same_detections(&batch, &out.join("detections.jsonl"));
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);
     assert_eq!(m["model"], "single-frame");
@@ -195,7 +175,10 @@ fn streamlts_runs_in_the_loop() {
     perception::streamlts::online::save(&store, &config, &weights).unwrap();
     let out = dir.path().join("run");
     let w = format!("perception.weights={}", weights.display());
-    let mut args = short_run(&out, &["--set", "perception.model=streamlts", "--set", &w]);
+    let mut args = short_run(
+        &out,
+        &["--set", "perception.model=streamlts", "--set", &w, "--set", "output.points=true"],
+    );
     args.extend(["--set".into(), "duration=17".into()]);
     tacood(&args);
     let m = metrics(&out);
@@ -207,4 +190,72 @@ fn streamlts_runs_in_the_loop() {
     assert_eq!(dets.lines().count() as u64, n);
     let frames = sim::frames::read_frames(&out.join("run/intersection/frames.jsonl")).unwrap();
     assert!(frames.iter().all(|(_, f)| f.agents.len() >= 2), "cooperators missing");
+    // Batch: `tacood detect` over what the loop wrote runs the front ends once per frame and
+    // the fusion with its memory frame by frame, as sequence training and held-out scoring do;
+    // it detects what the loop detected.
+    let data = out.join("run/intersection");
+    let batch = dir.path().join("batch.jsonl");
+    let (d, b) = (data.display().to_string(), batch.display().to_string());
+    tacood(&["detect", "--data", &d, "--weights", &weights.display().to_string(), "--out", &b]);
+    assert_same_detections(&batch, &out.join("detections.jsonl"));
+
+    // Sequence training on that dataset: two steps, then resumed to three; it writes the
+    // weights `perception.weights` takes and a score per held-out latency.
+    let text = std::fs::read_to_string(&config).unwrap();
+    let cut = text.find("sequence:").unwrap();
+    let cfg = format!(
+        "{}sequence:\n  single_frame_weights: {}\n  window: 3\n  latency_frames: [0, 1]\n  \
+         eval_latency_frames: [0, 1]\n  train: [{d}]\n  val: [{d}]\n",
+        text[..cut].replace("checkpoint_every: 250", "checkpoint_every: 1"),
+        root.join("perception/weights/single_frame_cpu.safetensors").display()
+    );
+    let cfg_path = dir.path().join("seq.yaml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let run = dir.path().join("train");
+    let r = run.display().to_string();
+    let c = cfg_path.display().to_string();
+    tacood(&["train", "--config", &c, "--out", &r, "--steps", "2"]);
+    let more = tacood(&["train", "--config", &c, "--out", &r, "--steps", "3", "--resume"]);
+    assert!(more.contains("resumed from step 2"), "{more}");
+    let log = std::fs::read_to_string(run.join("train_log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 4, "{log}");
+    assert!(log.lines().next().unwrap().contains("gqdet.center"), "{log}");
+    assert!(metrics(&run)["AP@0.5"].is_number(), "{}", metrics(&run));
+    let m100: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("metrics_latency100.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(m100["latency_ms"], 100);
+    // The trained weights detect in `tacood detect` what training's held-out pass detected.
+    let again = dir.path().join("again.jsonl");
+    let w2 = run.join("streamlts.safetensors").display().to_string();
+    let a = again.display().to_string();
+    tacood(&["detect", "--data", &d, "--weights", &w2, "--out", &a]);
+    assert_same_detections(&again, &run.join("detections.jsonl"));
+}
+
+/// Two detections files hold the same frames with the same boxes and scores (to 1e-4: the
+/// online and batch paths agree to f32 rounding, as the single-frame test says).
+fn assert_same_detections(a: &Path, b: &Path) {
+    let read = |p: &Path| -> Vec<serde_json::Value> {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    let (a, b) = (read(a), read(b));
+    assert_eq!(a.len(), b.len(), "frame counts differ");
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x["frame"], y["frame"]);
+        let nums = |v: &serde_json::Value| -> Vec<f64> {
+            let mut out: Vec<f64> =
+                v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            for bx in v["boxes"].as_array().unwrap() {
+                out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
+            }
+            out
+        };
+        let (nx, ny) = (nums(x), nums(y));
+        assert_eq!(nx.len(), ny.len(), "frame {}: box counts differ", x["frame"]);
+        let err = nx.iter().zip(&ny).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
+        assert!(err < 1e-4, "frame {}: detections differ by {err}", x["frame"]);
+    }
 }

@@ -106,8 +106,9 @@ impl StreamFusion {
     }
 }
 
-/// The frame's losses against its time-aligned `boxes` (model frame): LQDet of the first
-/// `local_agents` agents (`lqdet.<i>.*`) and GQDet (`gqdet.*`).
+/// The frame's losses against its time-aligned `boxes` (model frame): LQDet's averaged over
+/// the first `local_agents` agents (`lqdet.*`, the same names however many agents a frame has)
+/// and GQDet's (`gqdet.*`).
 pub fn frame_losses(
     out: &FrameOutput,
     boxes: &[LabeledBox],
@@ -119,8 +120,14 @@ pub fn frame_losses(
         CenterHead::loss(head, &t, cfg)
     };
     let mut losses = Losses::default();
-    for (i, o) in out.local.iter().take(local_agents).enumerate() {
-        losses.extend_prefixed(&format!("lqdet.{i}"), head_loss(&o.head, &o.centres)?);
+    let local = out
+        .local
+        .iter()
+        .take(local_agents)
+        .map(|o| head_loss(&o.head, &o.centres))
+        .collect::<Result<Vec<_>>>()?;
+    if !local.is_empty() {
+        losses.extend_prefixed("lqdet", Losses::mean(&local)?);
     }
     losses.extend_prefixed("gqdet", head_loss(&out.fused.head, &out.fused.union.centres)?);
     Ok(losses)

@@ -225,6 +225,12 @@ impl StreamLts {
         memory: &mut MemoryState,
     ) -> Result<Vec<(Box3, f64)>> {
         let (out, _) = self.forward(frame, memory, false)?;
+        self.fused_detections(&out)
+    }
+
+    /// A frame output's fused detections `(box, score)` after the score filter and rotated BEV
+    /// NMS, by descending score.
+    pub fn fused_detections(&self, out: &FrameOutput) -> Result<Vec<(Box3, f64)>> {
         let nms = self.config.inference.nms();
         let rows = decode_head(&out.fused.head, &out.fused.union.centres)?;
         let keep: Vec<usize> =

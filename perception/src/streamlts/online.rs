@@ -13,6 +13,7 @@ use crate::eval::FrameDetections;
 use crate::frame_detector::{agent_points, DetectError, FrameDetector, LoopFrame};
 use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
+use sim::frames::FrameRecord;
 use std::path::{Path, PathBuf};
 
 /// Azimuth bins of each agent's time table (1 degree).
@@ -46,6 +47,21 @@ impl StreamLtsDetector {
         let model = StreamLts::new(&config, vb)
             .map_err(|e| bad(format!("does not fit {}: {e}", config_file.display())))?;
         Ok(StreamLtsDetector { model, weights: weights.to_path_buf() })
+    }
+}
+
+impl StreamLtsDetector {
+    /// Detections of every frame of the generated scenario folder `dir`, in order, the memory
+    /// carried: the frames as `tacood run` feeds them (each agent's revolution as the frame
+    /// record names it), so they equal the loop's online detections.
+    pub fn detect_dataset(&self, dir: &Path) -> Result<Vec<FrameDetections>, String> {
+        let scn = super::sequence_data::cache_scenario(
+            &self.model,
+            dir,
+            &indicatif::ProgressBar::hidden(),
+        )
+        .map_err(|e| e.to_string())?;
+        super::sequence_data::detect_scenario(&self.model, &scn, 0).map_err(|e| e.to_string())
     }
 }
 
@@ -94,6 +110,31 @@ pub fn frame_inputs(frame: &LoopFrame<'_>, range: &[f32; 6]) -> Result<AgentData
     Ok((points, tables, present))
 }
 
+/// The model's inputs of a frame from `frame_inputs`' data: each present agent in the ego
+/// sensor frame at `t_aligned` (the model frame), with the map into its own sensor frame at
+/// its revolution's end (where its queries' azimuths are read).
+pub fn model_inputs<'a>(rec: &'a FrameRecord, data: &'a AgentData) -> FrameInputs<'a> {
+    let (points, tables, present) = data;
+    let model_to_world = FrameMap::from_pose(&rec.ego_pose_aligned);
+    let agents = present
+        .iter()
+        .zip(points)
+        .zip(tables)
+        .map(|((&i, p), t)| {
+            let a = &rec.agents[i];
+            AgentInput {
+                agent: &a.id,
+                points: p,
+                times: t,
+                model_to_sensor: FrameMap::from_pose(&a.sensor_pose_end)
+                    .inverse()
+                    .then_after(&model_to_world),
+            }
+        })
+        .collect();
+    FrameInputs { t_aligned: rec.t_aligned, model_to_world, agents }
+}
+
 impl FrameDetector for StreamLtsDetector {
     type State = StreamMemory;
     fn detect(
@@ -103,32 +144,15 @@ impl FrameDetector for StreamLtsDetector {
     ) -> Result<FrameDetections, DetectError> {
         let rec = frame.record;
         let memory = state.0.get_or_insert_with(|| self.model.new_memory());
-        let (points, tables, present) =
-            frame_inputs(frame, &self.model.config.backbone.grid.range)?;
-        let model_to_world = FrameMap::from_pose(&rec.ego_pose_aligned);
-        let agents = present
-            .iter()
-            .zip(&points)
-            .zip(&tables)
-            .map(|((&i, p), t)| {
-                let a = &rec.agents[i];
-                AgentInput {
-                    agent: &a.id,
-                    points: p,
-                    times: t,
-                    model_to_sensor: FrameMap::from_pose(&a.sensor_pose_end)
-                        .inverse()
-                        .then_after(&model_to_world),
-                }
-            })
-            .collect();
+        let data = frame_inputs(frame, &self.model.config.backbone.grid.range)?;
+        let present = &data.2;
         let id = rec.frame;
         if present.first() != Some(&0) {
             // No ego points: nothing to detect with, and the ego's memory would go stale.
             memory.reset();
             return Ok(FrameDetections::new(id, Vec::new(), Vec::new()));
         }
-        let inputs = FrameInputs { t_aligned: rec.t_aligned, model_to_world, agents };
+        let inputs = model_inputs(rec, &data);
         let found = self
             .model
             .detect(&inputs, memory)

@@ -39,6 +39,18 @@ impl ParamStore {
             .collect()
     }
 
+    /// A store of the variables whose names start with one of `prefixes`, sharing them with
+    /// this one (a trainer over it updates only those: the rest stay frozen). Its seed is this
+    /// store's.
+    pub fn subset(&self, prefixes: &[&str]) -> ParamStore {
+        let vars = self
+            .vars()
+            .into_iter()
+            .filter(|(name, _)| prefixes.iter().any(|p| name.starts_with(p)))
+            .collect();
+        ParamStore { seed: self.seed, vars: Arc::new(Mutex::new(vars)) }
+    }
+
     pub fn num_parameters(&self) -> usize {
         self.vars.lock().expect("param store lock").values().map(|v| v.elem_count()).sum()
     }
