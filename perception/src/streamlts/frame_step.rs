@@ -269,4 +269,64 @@ mod tests {
             assert!(n > 0.0, "{name} has a zero gradient");
         }
     }
+
+    /// The memory holds the last T frames' own observations: after many frames every entry's
+    /// query time lies within the sweep (0.1 s) before the frame that pushed it, so no entry
+    /// grows older than T frames however long the sequence runs (a re-pushed memory row would
+    /// keep its old time and be read ever older).
+    #[test]
+    fn memory_entries_are_never_older_than_their_frames() {
+        let store = ParamStore::new(9);
+        let cfg = tiny_config();
+        let fusion = StreamFusion::new(
+            store.var_builder(&Device::Cpu),
+            &cfg,
+            Ablations::default(),
+            8,
+            6,
+            0.8,
+        )
+        .unwrap();
+        let mut memory = MemoryState::new(cfg.frames);
+        let mut max_lag = 0f64;
+        let mut oldest = 0f64;
+        for k in 0..12u64 {
+            let now = 2.0 + 0.1 * k as f64;
+            let pose = sim::geometry::Pose { x: 0.5 * k as f64, ..Default::default() };
+            let agent = AgentQueries {
+                agent: "a".into(),
+                current: CurrentQueries {
+                    features: crate::nn::seeded::randn(
+                        300 + k,
+                        0.0,
+                        1.0,
+                        (cfg.k_roi, 8),
+                        DType::F32,
+                    ),
+                    centres: (0..cfg.k_roi).map(|i| [2.0 * i as f64 - 10.0, 3.0]).collect(),
+                    taus: (0..cfg.k_roi).map(|i| now - 0.1 * i as f64 / cfg.k_roi as f64).collect(),
+                },
+                global: None,
+                model_to_world: FrameMap::from_pose(&pose),
+            };
+            let next = 2.0 + 0.1 * (k + 1) as f64;
+            fusion.step(&[agent], now, &mut memory, true).unwrap();
+            let q = memory.get("a").unwrap();
+            let m = FrameMap::from_pose(&sim::geometry::Pose {
+                x: 0.5 * (k + 1) as f64,
+                ..Default::default()
+            });
+            let pw = q.view(next, &m, super::super::memory::AgeMode::PointWise);
+            let fw = q.view(next, &m, super::super::memory::AgeMode::FrameWise);
+            for (p, f) in pw.iter().zip(&fw) {
+                assert_eq!(p.ages.len(), cfg.k_q);
+                for (a, b) in p.ages.iter().zip(&f.ages) {
+                    max_lag = max_lag.max(a - b);
+                    oldest = oldest.max(*a);
+                }
+            }
+        }
+        assert!(max_lag <= 0.1 + 1e-9, "an entry is {max_lag} s older than its frame");
+        assert!(oldest <= 0.1 * cfg.frames as f64 + 0.1 + 1e-9, "oldest entry {oldest} s");
+    }
 }

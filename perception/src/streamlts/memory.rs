@@ -1,5 +1,6 @@
 //! The memory queue of TempFusion (streamlts.md "Memory queue and time"): per agent, the top-K_q
-//! queries of each of its last T frames, stored in the world frame with their embedding,
+//! queries of each of its last T frames (that frame's own current queries: a memory row is never
+//! pushed again, so no entry outlives T frames), stored in the world frame with their embedding,
 //! velocity, query timestamp tau and the frame's pose, and re-projected into the current frame
 //! (`P_now^-1 P_then`) with their ages in seconds whenever they are read.
 

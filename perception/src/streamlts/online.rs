@@ -61,7 +61,7 @@ impl StreamLtsDetector {
             &indicatif::ProgressBar::hidden(),
         )
         .map_err(|e| e.to_string())?;
-        super::sequence_data::detect_scenario(&self.model, &scn, 0).map_err(|e| e.to_string())
+        super::sequence_data::detect_scenario(&self.model, &scn, Some(0)).map_err(|e| e.to_string())
     }
 }
 

@@ -173,11 +173,11 @@ impl CachedScenario {
 
     /// The model's queries of frame `k`: the ego's own, then each cooperator's from `delay`
     /// frames earlier (when that frame exists and is `delay` revolutions back), re-projected
-    /// into frame `k`'s model frame. Empty when frame `k` has no ego.
+    /// into frame `k`'s model frame; `None`: the ego alone. Empty when frame `k` has no ego.
     pub fn frame_queries(
         &self,
         k: usize,
-        delay: usize,
+        delay: Option<usize>,
         device: &Device,
     ) -> Result<Vec<AgentQueries>> {
         let now = &self.frames[k];
@@ -186,6 +186,7 @@ impl CachedScenario {
         }
         let m = now.model_to_world;
         let mut out = vec![to_queries(&now.agents[0], None, &m, device)?];
+        let Some(delay) = delay else { return Ok(out) };
         let source = (delay <= k)
             .then(|| &self.frames[k - delay])
             .filter(|f| f.frame + delay as u64 == now.frame);
@@ -238,11 +239,12 @@ fn to_queries(
 }
 
 /// Detections of every frame of a cached scenario in order, the memory carried (and reset
-/// where frames are not consecutive or the ego has no points), cooperators `delay` frames old.
+/// where frames are not consecutive or the ego has no points), cooperators `delay` frames old
+/// (`None`: the ego alone).
 pub fn detect_scenario(
     model: &StreamLts,
     scn: &CachedScenario,
-    delay: usize,
+    delay: Option<usize>,
 ) -> candle_core::Result<Vec<FrameDetections>> {
     let mut memory = model.new_memory();
     let mut out = Vec::with_capacity(scn.frames.len());
@@ -315,12 +317,12 @@ mod tests {
     fn a_delayed_cooperator_keeps_its_world_positions_and_its_times() {
         let scn = scenario(&[10, 11, 12]);
         let dev = Device::Cpu;
-        let now = scn.frame_queries(2, 0, &dev).unwrap();
+        let now = scn.frame_queries(2, Some(0), &dev).unwrap();
         assert_eq!(now.len(), 2);
         assert_eq!(now[1].current.centres, vec![[10.0, 5.0]]);
         let feature = |q: &AgentQueries| q.current.features.to_vec2::<f32>().unwrap()[0][0];
         assert_eq!(feature(&now[1]), 12.0);
-        let late = scn.frame_queries(2, 2, &dev).unwrap();
+        let late = scn.frame_queries(2, Some(2), &dev).unwrap();
         assert_eq!((late[0].agent.as_str(), feature(&late[0])), ("ego", 2.0));
         let coop = &late[1];
         assert_eq!(feature(coop), 10.0);
@@ -339,12 +341,13 @@ mod tests {
         assert!(coop.model_to_world == scn.frames[2].model_to_world);
         // Frame 11 is missing: two frames before 12 is not revolution 10, so no cooperator.
         let gap = scenario(&[9, 10, 12]);
-        assert_eq!(gap.frame_queries(2, 2, &dev).unwrap().len(), 1);
-        assert_eq!(scn.frame_queries(1, 2, &dev).unwrap().len(), 1);
+        assert_eq!(gap.frame_queries(2, Some(2), &dev).unwrap().len(), 1);
+        assert_eq!(scn.frame_queries(1, Some(2), &dev).unwrap().len(), 1);
+        assert_eq!(scn.frame_queries(2, None, &dev).unwrap().len(), 1);
         // No ego points: nothing.
         let mut blind = scenario(&[1, 2]);
         blind.frames[1].has_ego = false;
-        assert!(blind.frame_queries(1, 0, &dev).unwrap().is_empty());
+        assert!(blind.frame_queries(1, Some(0), &dev).unwrap().is_empty());
     }
 
     /// Windows are runs of consecutive revolutions that all have ego points.

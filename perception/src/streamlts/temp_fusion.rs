@@ -53,6 +53,8 @@ pub struct TempFusionOutput {
     pub observed: Vec<[f64; 2]>,
     /// LQDet.
     pub head: HeadOutput,
+    /// How many of the rows are the current queries (the first ones).
+    pub num_current: usize,
 }
 
 pub struct TempFusion {
@@ -147,6 +149,7 @@ impl TempFusion {
                 centres: current.centres.clone(),
                 taus: current.taus.clone(),
                 observed: current.centres.clone(),
+                num_current: current.centres.len(),
             });
         }
         // Current queries: zero motion, identity pose, their own age (or the frame's: 0).
@@ -245,7 +248,8 @@ impl TempFusion {
             features = (&features + pad_rows(&read)?)?;
         }
         let head = self.lqdet.forward(&features)?;
-        Ok(TempFusionOutput { head, features, centres, taus, observed })
+        let num_current = current.centres.len();
+        Ok(TempFusionOutput { head, features, centres, taus, observed, num_current })
     }
 }
 
@@ -275,8 +279,8 @@ pub fn decode_head(head: &HeadOutput, centres: &[[f64; 2]]) -> Result<Vec<RowDet
         .collect())
 }
 
-/// The top-`k_q` rows by LQDet score as the memory frame to push (centres and velocities in
-/// the world via `model_to_world`); `detach` cuts the embeddings from the graph.
+/// The top-`k_q` current-query rows by LQDet score as the memory frame to push (centres and
+/// velocities in the world via `model_to_world`); `detach` cuts the embeddings from the graph.
 pub fn memory_frame(
     out: &TempFusionOutput,
     k_q: usize,
@@ -285,7 +289,11 @@ pub fn memory_frame(
     detach: bool,
 ) -> Result<MemoryFrame> {
     let rows = decode_rows(out)?;
-    let mut order: Vec<usize> = (0..rows.len()).collect();
+    // Only the current queries: memory rows re-pushed would keep their old query times and
+    // be read ever older (ages of seconds after a few hundred frames, never seen in training,
+    // each extrapolated by velocity x age into ghost boxes), so the memory holds the last T
+    // frames' own observations.
+    let mut order: Vec<usize> = (0..out.num_current.min(rows.len())).collect();
     order.sort_by(|&a, &b| rows[b].score.total_cmp(&rows[a].score).then(a.cmp(&b)));
     order.truncate(k_q);
     let idx = Tensor::from_vec(

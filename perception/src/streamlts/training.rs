@@ -186,7 +186,7 @@ impl Objective for SequenceObjective<'_> {
         let mut memory = MemoryState::new(self.memory_frames);
         let mut last = None;
         for j in k + 1 - self.window..=k {
-            let queries = scn.frame_queries(j, delay, &Device::Cpu)?;
+            let queries = scn.frame_queries(j, Some(delay), &Device::Cpu)?;
             last = Some(self.fusion.step(&queries, scn.frames[j].t_aligned, &mut memory, true)?);
         }
         let out = last.expect("window >= 1");
@@ -232,7 +232,7 @@ pub fn score_scenarios(model: &StreamLts, gts: &[GtFrame], dets: &[FrameDetectio
 /// folders. Writes checkpoints/, train_log.csv, loss.png, `streamlts.safetensors` with its
 /// `streamlts.yaml` (the config) for `perception.weights`, and per held-out latency
 /// `detections_latency<ms>.jsonl` and `metrics_latency<ms>.json` (the first also as
-/// `detections.jsonl` / `metrics.json`).
+/// `detections.jsonl` / `metrics.json`), and `*_ego_only.*` without the cooperators.
 pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
     let mut cfg = SequenceConfig::from_yaml_file(&opts.config)?;
     if let Some(n) = opts.steps {
@@ -288,16 +288,24 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
     let val = cache_folders(&model, &seq.val, "held-out", opts.progress)?;
     let gts: Vec<GtFrame> =
         val.iter().flat_map(|s| s.frames.iter().map(|f| f.gt.clone())).collect();
+    // Each held-out latency, then the ego alone (what the cooperators add).
     let mut headline = None;
-    for &d in &seq.eval_latency_frames {
+    let runs = seq.eval_latency_frames.iter().map(|&d| Some(d)).chain([None]);
+    for delay in runs {
         let mut dets = Vec::new();
         for scn in &val {
-            dets.extend(detect_scenario(&model, scn, d)?);
+            dets.extend(detect_scenario(&model, scn, delay)?);
         }
-        let ms = (d as f64 * FRAME_SECONDS * 1e3).round() as u64;
         let metrics = score_scenarios(&model, &gts, &dets);
-        let extra = [("latency_ms", serde_json::json!(ms)), ("model", "streamlts".into())];
-        let mut names = vec![format!("latency{ms}")];
+        let (name, extra) = match delay {
+            Some(d) => {
+                let ms = (d as f64 * FRAME_SECONDS * 1e3).round() as u64;
+                (format!("latency{ms}"), ("latency_ms", serde_json::json!(ms)))
+            }
+            None => ("ego_only".to_string(), ("cooperators", serde_json::json!(false))),
+        };
+        let extra = [extra, ("model", "streamlts".into())];
+        let mut names = vec![name];
         if headline.is_none() {
             names.push(String::new());
         }
