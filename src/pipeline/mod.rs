@@ -59,6 +59,10 @@ pub struct Frame<'a> {
     pub record: &'a FrameRecord,
     pub rigs: &'a [SensorRig],
     pub store: &'a TrajectoryStore,
+    /// `store` as the run's trajectories.csv holds it (its values rounded as the file writes
+    /// them): what the detectors pose their points with, so the loop's detections are those
+    /// `tacood detect` computes from the dataset, byte for byte.
+    pub served: &'a TrajectoryStore,
 }
 
 impl Frame<'_> {
@@ -67,7 +71,7 @@ impl Frame<'_> {
         perception::frame_detector::LoopFrame {
             record: self.record,
             clouds: &self.scans.clouds,
-            store: self.store,
+            store: self.served,
         }
     }
 }
@@ -79,6 +83,8 @@ pub struct Pipeline<'s> {
     pub sc: &'s Scenario,
     source: Box<dyn TrafficSource>,
     pub recorder: Recorder,
+    /// The recorder's store as trajectories.csv serves it, kept up after every step.
+    served: sim::export::AsWritten,
     world: sim::world::World,
     /// Sensors placed so far, in the order their vehicles appeared (RSUs from the start).
     rigs: Vec<SensorRig>,
@@ -112,6 +118,7 @@ impl<'s> Pipeline<'s> {
         Ok(Pipeline {
             sc,
             recorder: Recorder::new(source.step_length()),
+            served: Default::default(),
             source,
             world,
             rigs: Vec::new(),
@@ -161,6 +168,7 @@ impl<'s> Pipeline<'s> {
     ) -> Result<(), LoopError> {
         let r = self.source.step()?;
         self.recorder.record(r);
+        self.served.extend(&self.recorder.store);
         self.place_rigs()?;
         let t_now = self.recorder.store.t_end;
         let step = self.recorder.store.step_length;
@@ -255,6 +263,7 @@ impl<'s> Pipeline<'s> {
                     record: &record,
                     rigs: &self.rigs,
                     store,
+                    served: self.served.store(),
                 })?;
                 self.frames += 1;
                 self.spare.extend(scans.clouds);

@@ -108,29 +108,19 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
         "--out",
         batch.to_str().unwrap(),
     ]);
-    // Same frames, boxes and scores; since the fused inference kernels (point MLP, conv
-    // epilogues) the two paths agree to f32 rounding (1e-7 m seen), not byte for byte: why is
-    // open (issue 12's note).
-    let read = |p: &Path| -> Vec<serde_json::Value> {
-        let text = std::fs::read_to_string(p).unwrap();
-        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-    };
-    let (b, o) = (read(&batch), read(&out.join("detections.jsonl")));
-    assert_eq!(b.len(), o.len(), "online and batch frames differ");
-    for (b, o) in b.iter().zip(&o) {
-        assert_eq!(b["frame"], o["frame"]);
-        let nums = |v: &serde_json::Value| -> Vec<f64> {
-            let mut out: Vec<f64> =
-                v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-            for bx in v["boxes"].as_array().unwrap() {
-                out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
-            }
-            out
-        };
-        let (nb, no) = (nums(b), nums(o));
-        assert_eq!(nb.len(), no.len(), "frame {}: online and batch box counts differ", b["frame"]);
-        let err = nb.iter().zip(&no).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        assert!(err < 1e-4, "frame {}: online and batch detections differ by {err}", b["frame"]);
+    // The loop detects exactly what `tacood detect` computes from the dataset it wrote, byte
+    // for byte: the detectors pose their points with the trajectories as trajectories.csv
+    // holds them (the recorder's store rounded as the file writes it). With the unrounded
+    // store, the ego's centre (SUMO's front - l/2) lay 1e-14 m off the file's 4 decimals, the
+    // points on the sensor's y axis (x ~ 0) moved by 1e-14 m, some f64 voxel means then
+    // rounded the f32 offsets `x - mean` one ulp apart, and about 1 box in 291 differed by 1e-7.
+    let (b, o) = (
+        std::fs::read_to_string(&batch).unwrap(),
+        std::fs::read_to_string(out.join("detections.jsonl")).unwrap(),
+    );
+    assert_eq!(b.lines().count(), o.lines().count(), "online and batch frames differ");
+    for (b, o) in b.lines().zip(o.lines()) {
+        assert_eq!(b, o, "online and batch detections differ");
     }
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);

@@ -17,7 +17,8 @@ use std::path::PathBuf;
 use std::io::Write as _;
 use std::path::Path;
 pub use trajectories::{
-    parse_trajectories_csv, read_trajectories_csv, trajectories_csv, write_trajectories_csv,
+    parse_trajectories_csv, read_trajectories_csv, sample_as_written, trajectories_csv,
+    write_trajectories_csv, AsWritten,
 };
 
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, fsync, rename.

@@ -6,6 +6,103 @@ use crate::trajectory::{ObjectClass, ObjectInfo, Sample, Track, TrajectoryStore}
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Decimals `trajectories_csv` writes: times (whole milliseconds), box centres, yaw, box sizes,
+/// speed.
+const T_DECIMALS: usize = 3;
+const XYZ_DECIMALS: usize = 4;
+const YAW_DECIMALS: usize = 6;
+const SIZE_DECIMALS: usize = 3;
+const SPEED_DECIMALS: usize = 4;
+/// The step length of a file whose objects have one row each.
+const DEFAULT_STEP: f64 = 0.05;
+
+/// `v` written with `decimals` and read back.
+fn written(v: f64, decimals: usize) -> f64 {
+    format!("{v:.decimals$}").parse().expect("a formatted finite number parses")
+}
+
+/// A time read from the file (seconds of at most 3 decimals) as the store holds it.
+fn whole_ms(t: f64) -> f64 {
+    (t * 1000.0).round() / 1000.0
+}
+
+/// `s` as `trajectories.csv` serves it: the row `trajectories_csv` writes, read back as
+/// `parse_trajectories_csv` reads it.
+pub fn sample_as_written(s: &Sample) -> Sample {
+    Sample {
+        t: whole_ms(written(s.t, T_DECIMALS)),
+        x: written(s.x, XYZ_DECIMALS),
+        y: written(s.y, XYZ_DECIMALS),
+        z: written(s.z, XYZ_DECIMALS),
+        yaw: written(s.yaw, YAW_DECIMALS),
+        speed: written(s.speed, SPEED_DECIMALS),
+    }
+}
+
+/// The trajectories as `trajectories.csv` serves them, kept up to a growing store: what
+/// `read_trajectories_csv` of the file `trajectories_csv(store)` gives, without writing it.
+/// Online consumers that must see what a dataset's reader sees (the loop's detectors posing
+/// their points) read this rather than the recorder's store, whose values the file rounds.
+#[derive(Debug, Clone)]
+pub struct AsWritten {
+    store: TrajectoryStore,
+    /// The smallest sample interval so far (the reader's step length).
+    min_step: f64,
+}
+
+impl Default for AsWritten {
+    fn default() -> Self {
+        let mut store = TrajectoryStore::new(DEFAULT_STEP);
+        (store.t_start, store.t_end) = (f64::INFINITY, f64::NEG_INFINITY);
+        AsWritten { store, min_step: f64::INFINITY }
+    }
+}
+
+impl AsWritten {
+    pub fn store(&self) -> &TrajectoryStore {
+        &self.store
+    }
+
+    /// Takes in every track and sample of `store` beyond those already taken, as written.
+    /// `store` must only have grown since the last call (the recorder appends), so calling this
+    /// after each step keeps `self` equal to the file of the run so far.
+    pub fn extend(&mut self, store: &TrajectoryStore) {
+        let served = &mut self.store;
+        for tr in &store.tracks {
+            let slot = tr.info.id as usize - 1;
+            let i = &tr.info;
+            let info = ObjectInfo {
+                id: i.id,
+                name: i.id.to_string(),
+                class: i.class,
+                vclass: String::new(),
+                type_id: String::new(),
+                length: written(i.length, SIZE_DECIMALS),
+                width: written(i.width, SIZE_DECIMALS),
+                height: written(i.height, SIZE_DECIMALS),
+            };
+            if served.tracks.len() <= slot {
+                served
+                    .tracks
+                    .resize_with(slot + 1, || Track { info: info.clone(), samples: Vec::new() });
+            }
+            let mine = &mut served.tracks[slot];
+            mine.info = info;
+            let from = mine.samples.len();
+            for s in &tr.samples[from..] {
+                let s = sample_as_written(s);
+                if let Some(prev) = mine.samples.last() {
+                    self.min_step = self.min_step.min(s.t - prev.t);
+                }
+                served.t_start = served.t_start.min(s.t);
+                served.t_end = served.t_end.max(s.t);
+                mine.samples.push(s);
+            }
+        }
+        served.step_length = if self.min_step.is_finite() { self.min_step } else { DEFAULT_STEP };
+    }
+}
+
 /// `trajectories.csv` as conventions.md defines it: `t,id,class,x,y,z,yaw,l,w,h,speed`,
 /// one row per object per step, (x, y, z) the box centre, times in milliseconds; rows ordered by
 /// time (as written), then id.
@@ -14,7 +111,7 @@ pub fn trajectories_csv(store: &TrajectoryStore) -> String {
     for tr in &store.tracks {
         for (i, s) in tr.samples.iter().enumerate() {
             // The written time: two times that round to one millisecond are ordered by id.
-            let t = format!("{:.3}", s.t).parse().unwrap_or(s.t);
+            let t = format!("{:.*}", T_DECIMALS, s.t).parse().unwrap_or(s.t);
             rows.push((t, tr.info.id, i));
         }
     }
@@ -26,17 +123,26 @@ pub fn trajectories_csv(store: &TrajectoryStore) -> String {
         let inf = &tr.info;
         writeln!(
             out,
-            "{:.3},{},{},{:.4},{:.4},{:.4},{:.6},{:.3},{:.3},{:.3},{:.4}",
+            "{:.*},{},{},{:.*},{:.*},{:.*},{:.*},{:.*},{:.*},{:.*},{:.*}",
+            T_DECIMALS,
             s.t,
             id,
             inf.class.as_str(),
+            XYZ_DECIMALS,
             s.x,
+            XYZ_DECIMALS,
             s.y,
+            XYZ_DECIMALS,
             s.z,
+            YAW_DECIMALS,
             s.yaw,
+            SIZE_DECIMALS,
             inf.length,
+            SIZE_DECIMALS,
             inf.width,
+            SIZE_DECIMALS,
             inf.height,
+            SPEED_DECIMALS,
             s.speed
         )
         .unwrap();
@@ -119,7 +225,7 @@ pub fn parse_trajectories_csv(text: &str, path: &Path) -> Result<TrajectoryStore
             ));
         }
         let sample = Sample {
-            t: ms / 1000.0,
+            t: whole_ms(t),
             x: num(3, "x")?,
             y: num(4, "y")?,
             z: num(5, "z")?,
@@ -166,7 +272,7 @@ pub fn parse_trajectories_csv(text: &str, path: &Path) -> Result<TrajectoryStore
         .iter()
         .flat_map(|t| t.samples.windows(2).map(|w| w[1].t - w[0].t))
         .fold(f64::INFINITY, f64::min);
-    let mut store = TrajectoryStore::new(if step.is_finite() { step } else { 0.05 });
+    let mut store = TrajectoryStore::new(if step.is_finite() { step } else { DEFAULT_STEP });
     store.t_start =
         tracks.iter().filter_map(|t| t.samples.first()).map(|s| s.t).fold(f64::INFINITY, f64::min);
     store.t_end = tracks
@@ -223,6 +329,55 @@ mod tests {
         let text = trajectories_csv(&store);
         let ids: Vec<&str> = text.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
         assert_eq!(ids, ["1", "2"], "{text}");
+    }
+
+    /// `AsWritten`, extended step by step, holds bit for bit what the file of the store so far
+    /// reads back as (values the file rounds: a centre `front - l/2` 1e-14 off its 4 decimals,
+    /// times accumulated in steps of 0.05 s, sizes of more than 3 decimals).
+    #[test]
+    fn as_written_equals_the_file_read_back() {
+        let mut store = TrajectoryStore::new(0.05);
+        let mut served = AsWritten::default();
+        let info = |id| ObjectInfo {
+            id,
+            name: format!("veh{id}"),
+            class: ObjectClass::Car,
+            vclass: "passenger".into(),
+            type_id: "car".into(),
+            length: 4.6,
+            width: 1.854_321,
+            height: 1.5,
+        };
+        let mut t = 0.0;
+        for k in 0..30 {
+            t += 0.05;
+            let x = -11.401 - 4.6 / 2.0;
+            store.record(
+                t,
+                info,
+                "a",
+                Sample { t, x, y: 0.1 * t, z: 0.75, yaw: 0.3 * t, speed: 0.0 },
+            );
+            if k >= 10 && k != 20 {
+                let s = Sample { t, x: 3.0 * t, y: -7.123_456_7, z: 0.9, yaw: -3.1, speed: 7.7 };
+                store.record(t, info, "b", s);
+            }
+            served.extend(&store);
+            if k % 7 == 3 || k == 29 {
+                let text = trajectories_csv(&store);
+                let back = parse_trajectories_csv(&text, Path::new("t.csv")).unwrap();
+                let got = served.store();
+                assert_eq!(got.step_length.to_bits(), back.step_length.to_bits(), "step {k}");
+                assert_eq!((got.t_start, got.t_end), (back.t_start, back.t_end), "step {k}");
+                assert_eq!(got.tracks.len(), back.tracks.len());
+                for (a, b) in got.tracks.iter().zip(&back.tracks) {
+                    assert_eq!(a.info, b.info);
+                    assert_eq!(a.samples, b.samples, "step {k}");
+                }
+            }
+        }
+        // The recorder's values are not the file's: that is what `AsWritten` is for.
+        assert_ne!(store.tracks[0].samples[3], served.store().tracks[0].samples[3]);
     }
 
     #[test]
