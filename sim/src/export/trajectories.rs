@@ -356,7 +356,7 @@ mod tests {
                 t,
                 info,
                 "a",
-                Sample { t, x, y: 0.1 * t, z: 0.75, yaw: 0.3 * t, speed: 0.0 },
+                Sample { t, x, y: 0.123_456_78 * t, z: 0.75, yaw: 0.3 * t, speed: 0.0 },
             );
             if k >= 10 && k != 20 {
                 let s = Sample { t, x: 3.0 * t, y: -7.123_456_7, z: 0.9, yaw: -3.1, speed: 7.7 };
