@@ -108,9 +108,12 @@ fn the_shipped_single_frame_detector_runs_in_the_loop() {
         "--out",
         batch.to_str().unwrap(),
     ]);
-    // Same frames, boxes and scores; since the fused inference kernels (point MLP, conv
-    // epilogues) the two paths agree to f32 rounding (1e-7 m seen), not byte for byte: why is
-    // open (issue 12's note).
+    // The loop detects exactly what `tacood detect` computes from the dataset it wrote, byte
+    // for byte: the detectors pose their points with the trajectories as trajectories.csv
+    // holds them (the recorder's store rounded as the file writes it). With the unrounded
+    // store, the ego's centre (SUMO's front - l/2) lay 1e-14 m off the file's 4 decimals, the
+    // points on the sensor's y axis (x ~ 0) moved by 1e-14 m, some f64 voxel means then
+    // rounded the f32 offsets `x - mean` one ulp apart, and about 1 box in 291 differed by 1e-7.
     assert_same_detections(&batch, &out.join("detections.jsonl"));
     assert!(stdout.contains("SingleFrame"), "{stdout}");
     let m = metrics(&out);
@@ -234,28 +237,11 @@ fn streamlts_runs_in_the_loop() {
     assert_same_detections(&again, &run.join("detections.jsonl"));
 }
 
-/// Two detections files hold the same frames with the same boxes and scores (to 1e-4: the
-/// online and batch paths agree to f32 rounding, as the single-frame test says).
+/// Two detections files hold the same frames with the same boxes and scores, byte for byte.
 fn assert_same_detections(a: &Path, b: &Path) {
-    let read = |p: &Path| -> Vec<serde_json::Value> {
-        let text = std::fs::read_to_string(p).unwrap();
-        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-    };
-    let (a, b) = (read(a), read(b));
-    assert_eq!(a.len(), b.len(), "frame counts differ");
-    for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x["frame"], y["frame"]);
-        let nums = |v: &serde_json::Value| -> Vec<f64> {
-            let mut out: Vec<f64> =
-                v["scores"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-            for bx in v["boxes"].as_array().unwrap() {
-                out.extend(bx.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()));
-            }
-            out
-        };
-        let (nx, ny) = (nums(x), nums(y));
-        assert_eq!(nx.len(), ny.len(), "frame {}: box counts differ", x["frame"]);
-        let err = nx.iter().zip(&ny).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max);
-        assert!(err < 1e-4, "frame {}: detections differ by {err}", x["frame"]);
+    let (a, b) = (std::fs::read_to_string(a).unwrap(), std::fs::read_to_string(b).unwrap());
+    assert_eq!(a.lines().count(), b.lines().count(), "frame counts differ");
+    for (x, y) in a.lines().zip(b.lines()) {
+        assert_eq!(x, y, "detections differ");
     }
 }
