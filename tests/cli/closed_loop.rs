@@ -92,7 +92,7 @@ fn oracles_bound_the_time_alignment_problem_and_eval_rescores_identically() {
 /// detections for every frame and scores them. The bound is what the shipped model reaches on
 /// this short window with a margin (results/single_frame/README.md), far above an untrained
 /// head (which scores nothing above 0.5). Online detection equals batch detection: `tacood
-/// detect` over the point clouds the loop wrote gives the same detections (to f32 rounding).
+/// detect` over the point clouds the loop wrote gives the same detections, byte for byte.
 #[test]
 fn the_shipped_single_frame_detector_runs_in_the_loop() {
     let dir = tempfile::tempdir().unwrap();
