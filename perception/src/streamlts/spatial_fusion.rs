@@ -25,8 +25,9 @@ impl SharedQueries<'_> {
     }
 }
 
-/// The union of the agents' query cells: a cell per location, and per agent which of its rows
-/// sits there (None = zero padding).
+/// The union of the agents' query cells: a location per cell, its reference position (the
+/// ego's query there, else the best-scoring cooperator's), and per agent which of its rows sits
+/// there (None = zero padding).
 #[derive(Debug, Clone, PartialEq)]
 pub struct QueryUnion {
     pub centres: Vec<[f64; 2]>,
@@ -46,11 +47,34 @@ pub fn query_union(agents: &[SharedQueries], cell: f64) -> QueryUnion {
             }
         }
     }
-    let centres = cells.keys().map(|&(x, y)| [(x as f64 + 0.5) * cell, (y as f64 + 0.5) * cell]);
-    QueryUnion { centres: centres.collect(), rows: cells.into_values().collect() }
+    // Each location's reference position (what GQDet's codes are relative to): the ego's
+    // query there, else the best-scoring cooperator's. Not the cell's centre: the fused feature
+    // describes its queries relative to their own positions, and a cell centre up to 0.4 m away
+    // in x and y would be an offset the feature cannot know.
+    let rows: Vec<Vec<Option<usize>>> = cells.into_values().collect();
+    let centres = rows
+        .iter()
+        .map(|r| {
+            let (a, i) = match r[0] {
+                Some(i) => (0, i),
+                None => r
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(a, i)| i.map(|i| (a, i)))
+                    .max_by(|x, y| {
+                        agents[x.0].scores[x.1]
+                            .total_cmp(&agents[y.0].scores[y.1])
+                            .then(y.0.cmp(&x.0))
+                    })
+                    .expect("a cell holds at least one query"),
+            };
+            agents[a].centres[i]
+        })
+        .collect();
+    QueryUnion { centres, rows }
 }
 
-/// The fused queries and GQDet's outputs at the union's cell centres.
+/// The fused queries and GQDet's outputs at the union's reference positions.
 pub struct FusedQueries {
     pub union: QueryUnion,
     /// `[U, D]`.
@@ -122,7 +146,8 @@ mod tests {
             SharedQueries { features: &coop_f, centres: &coop_c, scores: &[0.7, 0.2, 0.6] },
         ];
         let un = query_union(&agents, 0.8);
-        let want = [[0.4, 0.4], [5.2, 5.2], [9.2, 9.2]];
+        // Each location sits at the ego's query there, else at the best cooperator's.
+        let want = [[0.1, 0.1], [5.0, 5.0], [9.0, 9.0]];
         assert!(
             un.centres.len() == 3
                 && (0..3).all(|i| (0..2).all(|k| (un.centres[i][k] - want[i][k]).abs() < 1e-9))
