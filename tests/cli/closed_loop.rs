@@ -158,35 +158,25 @@ fn online_generate_writes_the_batch_dataset_byte_for_byte() {
     }
 }
 
-/// StreamLTS in the loop (`perception.model: streamlts`), its fusion layers as initialised
-/// (the backbone and RoI head from the shipped single-frame weights; this tests the plumbing,
-/// not a quality): every frame gets a detection line, the frames hold the ego and its
-/// cooperators, and the loop's speed is reported.
+/// StreamLTS in the loop (`perception.model: streamlts`) from the shipped weights (no
+/// `perception.weights`): every frame gets a detection line, the frames hold the ego and its
+/// cooperators, the loop's speed is reported, and the AP is what the shipped model reaches on
+/// this window with a margin (68.1 measured; an untrained fusion scores near 0).
 #[test]
 fn streamlts_runs_in_the_loop() {
-    use perception::streamlts::model::StreamLts;
     let dir = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let (_, store) = StreamLts::from_single_frame(
-        &root.join("perception/config/streamlts_cpu.yaml"),
-        &root.join("perception/weights/single_frame_cpu.safetensors"),
-        3,
-    )
-    .unwrap();
-    let weights = dir.path().join("model.safetensors");
+    let weights = root.join("perception/weights/streamlts_cpu.safetensors");
     let config = root.join("perception/config/streamlts_cpu.yaml");
-    perception::streamlts::online::save(&store, &config, &weights).unwrap();
     let out = dir.path().join("run");
-    let w = format!("perception.weights={}", weights.display());
-    let mut args = short_run(
-        &out,
-        &["--set", "perception.model=streamlts", "--set", &w, "--set", "output.points=true"],
-    );
+    let mut args =
+        short_run(&out, &["--set", "perception.model=streamlts", "--set", "output.points=true"]);
     args.extend(["--set".into(), "duration=17".into()]);
     tacood(&args);
     let m = metrics(&out);
     assert_eq!(m["model"], "streamlts");
     assert!(m["frames_per_second"].as_f64().unwrap() > 0.0, "{m}");
+    assert!(m["AP@0.5"].as_f64().unwrap() > 45.0, "{m}");
     let dets = std::fs::read_to_string(out.join("detections.jsonl")).unwrap();
     let n = m["num_frames"].as_u64().unwrap();
     assert!(n >= 15, "{m}");

@@ -17,6 +17,10 @@
 //! - `model`: `StreamLts` = backbone + RoI head per agent, TempFusion, SpatialFusion; `detect`.
 //! - `bench`: frames of an ego and cooperators timed (`tacood bench streamlts`).
 //! - `online`: the model in the loop (`perception.model: streamlts`), memory carried by it.
+//! - `sequence_data`: generated scenarios through the frozen front end once (queries and global
+//!   tokens per agent and frame, targets, ground truth); delayed cooperators; detection in order.
+//! - `training`: sequence training of the fusion on those frames and held-out scoring per
+//!   latency (`tacood train` with a StreamLTS config).
 //! - `synthetic_sequences`, `time_experiment`: moving boxes with per-point times and the
 //!   experiment testing whether TempFusion uses them (results/streamlts_synthetic).
 
