@@ -60,6 +60,41 @@ impl From<candle_core::Error> for DetectorError {
     }
 }
 
+/// Create the run folder `out` and keep a copy of the run's `config` in it (`config.yaml`);
+/// an error names the path it failed on.
+pub fn prepare_run_folder(config: &Path, out: &Path) -> Result<(), (PathBuf, std::io::Error)> {
+    std::fs::create_dir_all(out).map_err(|e| (out.to_path_buf(), e))?;
+    let text = std::fs::read(config).map_err(|e| (config.to_path_buf(), e))?;
+    let copy = out.join("config.yaml");
+    atomic_write(&copy, &text).map_err(|e| (copy, e))
+}
+
+impl TrainReport {
+    /// The report of a run whose call logged `rows` (none when it resumed a finished run).
+    pub fn of_run(
+        resumed_from: Option<u64>,
+        trainer: &Trainer,
+        rows: &[crate::train::log::LogRow],
+        num_parameters: usize,
+        metrics: Metrics,
+        plot: PathBuf,
+    ) -> TrainReport {
+        TrainReport {
+            resumed_from,
+            steps_done: trainer.step(),
+            first_loss: rows.first().map(|r| r.total),
+            last_loss: rows.last().map(|r| r.total),
+            seconds_per_step: (!rows.is_empty())
+                .then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
+            peak_rss_bytes: peak_rss_bytes(),
+            num_parameters,
+            metrics,
+            log: trainer.log_path(),
+            plot,
+        }
+    }
+}
+
 pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let mut cfg = DetectorConfig::from_yaml_file(&opts.config)?;
     if let Some(n) = opts.steps {
@@ -69,10 +104,8 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
         let path = path.to_path_buf();
         move |source| DetectorError::Io { path, source }
     };
-    std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
-    let copy = opts.out.join("config.yaml");
-    let text = std::fs::read(&opts.config).map_err(io(&opts.config))?;
-    atomic_write(&copy, &text).map_err(io(&copy))?;
+    prepare_run_folder(&opts.config, &opts.out)
+        .map_err(|(path, source)| DetectorError::Io { path, source })?;
 
     let device = Device::Cpu;
     let store = ParamStore::new(cfg.train.seed);
@@ -123,19 +156,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let metrics_path = opts.out.join("metrics.json");
     metrics.write_json(&metrics_path, &[]).map_err(io(&metrics_path))?;
 
-    Ok(TrainReport {
-        resumed_from,
-        steps_done: trainer.step(),
-        first_loss: rows.first().map(|r| r.total),
-        last_loss: rows.last().map(|r| r.total),
-        seconds_per_step: (!rows.is_empty())
-            .then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
-        peak_rss_bytes: peak_rss_bytes(),
-        num_parameters: store.num_parameters(),
-        metrics,
-        log: trainer.log_path(),
-        plot,
-    })
+    Ok(TrainReport::of_run(resumed_from, &trainer, &rows, store.num_parameters(), metrics, plot))
 }
 
 #[cfg(test)]

@@ -22,13 +22,11 @@ use crate::detector::{TrainOptions, TrainReport};
 use crate::eval::{write_detections, EvalRange, FrameDetections, GtFrame, Metrics};
 use crate::heads::center_head::CenterLossConfig;
 use crate::train::log::plot_losses;
-use crate::train::memory::peak_rss_bytes;
 use crate::train::{Losses, Objective, TrainConfig, TrainError, Trainer};
 use candle_core::Device;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
-use sim::export::atomic_write;
 use std::path::{Path, PathBuf};
 
 /// Seconds between revolutions of the generated datasets (10 Hz): a latency of `d` frames is
@@ -242,10 +240,8 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
         let path = path.to_path_buf();
         move |source| SequenceError::Io { path, source }
     };
-    std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
-    let copy = opts.out.join("config.yaml");
-    let text = std::fs::read(&opts.config).map_err(io(&opts.config))?;
-    atomic_write(&copy, &text).map_err(io(&copy))?;
+    crate::detector::training::prepare_run_folder(&opts.config, &opts.out)
+        .map_err(|(path, source)| SequenceError::Io { path, source })?;
 
     let device = Device::Cpu;
     let (model, store) = StreamLts::from_single_frame(
@@ -318,17 +314,13 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
         }
         headline.get_or_insert(metrics);
     }
-    Ok(TrainReport {
+    let metrics = headline.expect("eval_latency_frames is not empty");
+    Ok(TrainReport::of_run(
         resumed_from,
-        steps_done: trainer.step(),
-        first_loss: rows.first().map(|r| r.total),
-        last_loss: rows.last().map(|r| r.total),
-        seconds_per_step: (!rows.is_empty())
-            .then(|| rows.iter().map(|r| r.seconds).sum::<f64>() / rows.len() as f64),
-        peak_rss_bytes: peak_rss_bytes(),
-        num_parameters: trainable.num_parameters(),
-        metrics: headline.expect("eval_latency_frames is not empty"),
-        log: trainer.log_path(),
+        &trainer,
+        &rows,
+        trainable.num_parameters(),
+        metrics,
         plot,
-    })
+    ))
 }
