@@ -259,23 +259,30 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
         trainer.init_from_weights()?;
     }
     let seq = &cfg.sequence;
-    let train_scenarios = cache_folders(&model, &seq.train, "training", opts.progress)?;
-    let wins = windows(&train_scenarios, seq.window);
-    if wins.is_empty() {
-        let folders = seq.train.iter().map(|p| p.display().to_string()).collect::<Vec<_>>();
-        return Err(SequenceError::NoWindow { window: seq.window, folders: folders.join(", ") });
-    }
-    let objective = SequenceObjective {
-        fusion: &model.fusion,
-        scenarios: &train_scenarios,
-        windows: wins,
-        window: seq.window,
-        delays: &seq.latency_frames,
-        loss: &cfg.loss,
-        memory_frames: model.config.streamlts.temp_fusion.frames,
+    // A finished run (resumed to redo its scoring) needs no training frames.
+    let rows = if trainer.step() < cfg.train.steps {
+        let train_scenarios = cache_folders(&model, &seq.train, "training", opts.progress)?;
+        let wins = windows(&train_scenarios, seq.window);
+        if wins.is_empty() {
+            let folders = seq.train.iter().map(|p| p.display().to_string()).collect::<Vec<_>>();
+            return Err(SequenceError::NoWindow {
+                window: seq.window,
+                folders: folders.join(", "),
+            });
+        }
+        let objective = SequenceObjective {
+            fusion: &model.fusion,
+            scenarios: &train_scenarios,
+            windows: wins,
+            window: seq.window,
+            delays: &seq.latency_frames,
+            loss: &cfg.loss,
+            memory_frames: model.config.streamlts.temp_fusion.frames,
+        };
+        trainer.train_until(&objective, cfg.train.steps, opts.progress)?
+    } else {
+        Vec::new()
     };
-    let rows = trainer.train_until(&objective, cfg.train.steps, opts.progress)?;
-    drop(train_scenarios);
     let plot = opts.out.join("loss.png");
     plot_losses(&trainer.log_path(), &plot)?;
     let weights = opts.out.join("streamlts.safetensors");
