@@ -40,6 +40,7 @@ streamlts:
     relative_motion: true      # false: TempFusion without its relative-motion attention (ours)
   detach_memory: true
   union_cell: 0.8
+  spatial_keys: zero_padded   # trained so (stage 1 and 2); stage 3 masks absent agents' keys
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1

@@ -1,4 +1,4 @@
-# StreamLTS stage 2 (the shipped perception/weights/streamlts_cpu.safetensors): stage 1's
+# StreamLTS stage 2 (shipped until stage 3, streamlts_cpu_stage3.yaml): stage 1's
 # weights (this file's model trained by streamlts_cpu.yaml into out/streamlts/full, 5000
 # steps) fine-tuned 2500 steps after GQDet's reference positions became the queries' own
 # (spatial_fusion.rs; they were the union cells' centres). Run by results/streamlts/train.sh.
@@ -45,6 +45,7 @@ streamlts:
     relative_motion: true      # false: TempFusion without its relative-motion attention (ours)
   detach_memory: true
   union_cell: 0.8
+  spatial_keys: zero_padded   # trained so (stage 1 and 2); stage 3 masks absent agents' keys
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1

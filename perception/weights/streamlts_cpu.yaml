@@ -1,7 +1,8 @@
-# StreamLTS stage 2 (the shipped perception/weights/streamlts_cpu.safetensors): stage 1's
-# weights (this file's model trained by streamlts_cpu.yaml into out/streamlts/full, 5000
-# steps) fine-tuned 2500 steps after GQDet's reference positions became the queries' own
-# (spatial_fusion.rs; they were the union cells' centres). Run by results/streamlts/train.sh.
+# StreamLTS stage 3 (the shipped perception/weights/streamlts_cpu.safetensors): stage 2's
+# weights (streamlts_cpu_stage2.yaml, into out/streamlts/stage2) fine-tuned 2000 steps after
+# SpatialFusion's attention stopped reading absent agents as zero rows (`spatial_keys: masked`:
+# a car only a cooperator sees arrived at a quarter of its feature with 4 agents, below GQDet's
+# threshold). Run by results/streamlts/train.sh stage3.
 #
 # StreamLTS sized for 2 CPU cores (streamlts.md "Sizes"). `backbone:` and `head:` (the RoI
 # head) are those of the single-frame detector, so `StreamLts::from_single_frame` loads
@@ -45,6 +46,7 @@ streamlts:
     relative_motion: true      # false: TempFusion without its relative-motion attention (ours)
   detach_memory: true
   union_cell: 0.8
+  spatial_keys: masked
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1
@@ -61,7 +63,7 @@ loss:
   min_radius: 0.8
 train:
   seed: 1
-  steps: 2500
+  steps: 2000
   batch_size: 1
   schedule:
     peak_lr: 0.0005
@@ -70,7 +72,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: out/streamlts/full/streamlts.safetensors
+  init_from: out/streamlts/stage2/streamlts.safetensors
 sequence:
   single_frame_weights: perception/weights/single_frame_cpu.safetensors
   window: 4

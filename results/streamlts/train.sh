@@ -1,30 +1,45 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|no_tempfusion|frame_wise|no_global_attention ...]
-# `full` (stage 1, perception/config/streamlts_cpu.yaml) then `stage2`
-# (perception/config/streamlts_cpu_stage2.yaml, from full's weights) made the shipped model.
+# Usage: results/streamlts/train.sh [full|stage2|stage3|no_tempfusion|frame_wise|no_global_attention ...]
+# `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
+# (perception/config/streamlts_cpu_stage2.yaml, from full's weights) and `stage3`
+# (perception/config/streamlts_cpu_stage3.yaml, from stage 2's) made the shipped model.
 # Each run resumes from its latest checkpoint when its folder under out/streamlts/ has one.
 # The datasets: results/single_frame/README.md (out/single_frame/s{1,2}/train, s8/val).
+# STEPS=N trains every named run (full included) for N steps from scratch instead of the config's
+# 5,000, with the shipped model's SpatialFusion (`spatial_keys: masked`), into
+# out/streamlts/steps<N>/<run>: the schedule the Table 2 ablations were compared on.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-cargo build --release --quiet
+# TACOOD_BIN=path runs that binary instead (a copy keeps a long queue of runs on one build).
+bin=${TACOOD_BIN:-./target/release/tacood}
+[ -z "${TACOOD_BIN:-}" ] && cargo build --release --quiet
 base=perception/config/streamlts_cpu.yaml
-mkdir -p out/streamlts/configs
+root=out/streamlts
+[ -n "${STEPS:-}" ] && root=out/streamlts/steps$STEPS
+mkdir -p "$root/configs"
 for run in "${@:-full}"; do
-  cfg=out/streamlts/configs/$run.yaml
+  cfg=$root/configs/$run.yaml
   case $run in
     full) cp "$base" "$cfg" ;;
     stage2) cp perception/config/streamlts_cpu_stage2.yaml "$cfg" ;;
+    stage3) cp perception/config/streamlts_cpu_stage3.yaml "$cfg" ;;
     no_tempfusion) sed 's/^    temp_fusion: true /    temp_fusion: false/' "$base" > "$cfg" ;;
     frame_wise) sed 's/^    time: point_wise /    time: frame_wise/' "$base" > "$cfg" ;;
     no_global_attention) sed 's/^    global_attention: true /    global_attention: false/' "$base" > "$cfg" ;;
     no_training_latency) sed 's/^  latency_frames: \[0, 1, 2\]/  latency_frames: [0]/' "$base" > "$cfg" ;;
     *) echo "unknown run $run" >&2; exit 2 ;;
   esac
-  if cmp -s "$base" "$cfg" && [ "$run" != full ] && [ "$run" != stage2 ]; then echo "$run: the switch was not found in $base" >&2; exit 2; fi
-  out=out/streamlts/$run
+  if cmp -s "$base" "$cfg" && [ "$run" != full ] && [ "$run" != stage2 ] && [ "$run" != stage3 ]; then echo "$run: the switch was not found in $base" >&2; exit 2; fi
+  if [ -n "${STEPS:-}" ]; then
+    case $run in stage*) echo "$run has its own schedule; STEPS does not apply" >&2; exit 2 ;; esac
+    sed -i "s/^  steps: 5000$/  steps: $STEPS/; s/^  spatial_keys: zero_padded .*$/  spatial_keys: masked/" "$cfg"
+    grep -q "^  spatial_keys: masked$" "$cfg" || { echo "$run: could not set spatial_keys: masked in $cfg" >&2; exit 2; }
+    grep -q "^  steps: $STEPS$" "$cfg" || { echo "$run: could not set steps: $STEPS in $cfg" >&2; exit 2; }
+  fi
+  out=$root/$run
   resume=()
   [ -d "$out/checkpoints" ] && resume=(--resume)
-  ./target/release/tacood train --config "$cfg" --out "$out" "${resume[@]}"
+  "$bin" train --config "$cfg" --out "$out" "${resume[@]}"
 done

@@ -104,6 +104,23 @@ pub struct StreamSection {
     /// Side of the SpatialFusion union's cells, metres (the P^l stride: 2 voxels).
     #[serde(default = "default_cell")]
     pub union_cell: f64,
+    /// Which agents SpatialFusion's attention reads at a location (`masked`, the default).
+    #[serde(default)]
+    pub spatial_keys: SpatialKeys,
+}
+
+/// The keys of SpatialFusion's per-location attention.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SpatialKeys {
+    /// Only the agents with a query at the location (ours): where the ego has none, its zero
+    /// query weighs the cooperators that see the object equally, and a single cooperator's
+    /// feature passes whole.
+    #[default]
+    Masked,
+    /// Every agent, absent ones as zero rows (streamlts.md step 7 as written): where only one of
+    /// N agents sees an object its feature arrives divided by N.
+    ZeroPadded,
 }
 
 fn yes() -> bool {

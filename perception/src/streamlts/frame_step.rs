@@ -2,7 +2,7 @@
 //! pushed afterwards), SpatialFusion of all agents' outputs at the ego, and the losses of the
 //! frame against its time-aligned boxes.
 
-use super::config::{Ablations, TempFusionConfig};
+use super::config::{Ablations, SpatialKeys, TempFusionConfig};
 use super::frame_map::FrameMap;
 use super::memory::MemoryState;
 use super::spatial_fusion::{FusedQueries, SharedQueries, SpatialFusion};
@@ -42,18 +42,25 @@ pub struct StreamFusion {
 }
 
 impl StreamFusion {
-    /// Parameters under `temp_fusion.*` and `spatial_fusion.*`; `cell` the union's cell side.
+    /// Parameters under `temp_fusion.*` and `spatial_fusion.*`; `cell` the union's cell side,
+    /// `keys` the agents its attention reads.
     pub fn new(
         vb: VarBuilder,
         cfg: &TempFusionConfig,
         flags: Ablations,
-        local_channels: usize,
-        global_channels: usize,
+        (local_channels, global_channels): (usize, usize),
         cell: f64,
+        keys: SpatialKeys,
     ) -> Result<Self> {
         Ok(StreamFusion {
             temp: TempFusion::new(vb.pp("temp_fusion"), cfg, local_channels, global_channels)?,
-            spatial: SpatialFusion::new(vb.pp("spatial_fusion"), cfg.d_model, &cfg.qdet, cell)?,
+            spatial: SpatialFusion::new(
+                vb.pp("spatial_fusion"),
+                cfg.d_model,
+                &cfg.qdet,
+                cell,
+                keys,
+            )?,
             flags,
             k_q: cfg.k_q,
         })
@@ -167,9 +174,9 @@ mod tests {
             store.var_builder(&Device::Cpu),
             &cfg,
             Ablations::default(),
-            8,
-            6,
+            (8, 6),
             0.8,
+            SpatialKeys::Masked,
         )
         .unwrap();
         let boxes = [
@@ -282,9 +289,9 @@ mod tests {
             store.var_builder(&Device::Cpu),
             &cfg,
             Ablations::default(),
-            8,
-            6,
+            (8, 6),
             0.8,
+            SpatialKeys::Masked,
         )
         .unwrap();
         let mut memory = MemoryState::new(cfg.frames);

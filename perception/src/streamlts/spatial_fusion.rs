@@ -1,8 +1,10 @@
 //! SpatialFusion at the ego (streamlts.md step 7): the union of every agent's query cells,
 //! each agent's TempFusion features zero-padded onto it, and per cell a parameter-free
 //! attention across agents, `softmax(q k^T / sqrt(d)) v` with q = the ego's feature and
-//! k = v = all agents' features there; GQDet detects on the result.
+//! k = v = the agents' features there (only the agents present there, unless the config asks
+//! for the zero-padded keys of streamlts.md as written); GQDet detects on the result.
 
+use super::config::SpatialKeys;
 use crate::heads::center_head::{CenterHead, CenterHeadConfig, HeadOutput};
 use crate::nn::softmax_last_dim;
 use candle_core::{DType, Result, Tensor};
@@ -84,24 +86,31 @@ pub struct FusedQueries {
 
 pub struct SpatialFusion {
     cell: f64,
+    keys: SpatialKeys,
     gqdet: CenterHead,
 }
 
 impl SpatialFusion {
-    pub fn new(vb: VarBuilder, d_model: usize, qdet: &CenterHeadConfig, cell: f64) -> Result<Self> {
-        Ok(SpatialFusion { cell, gqdet: CenterHead::new(d_model, qdet, vb.pp("gqdet"))? })
+    pub fn new(
+        vb: VarBuilder,
+        d_model: usize,
+        qdet: &CenterHeadConfig,
+        cell: f64,
+        keys: SpatialKeys,
+    ) -> Result<Self> {
+        Ok(SpatialFusion { cell, keys, gqdet: CenterHead::new(d_model, qdet, vb.pp("gqdet"))? })
     }
 
     /// `agents[0]` is the ego.
     pub fn forward(&self, agents: &[SharedQueries]) -> Result<FusedQueries> {
         let union = query_union(agents, self.cell);
-        let features = fuse(agents, &union)?;
+        let features = fuse(agents, &union, self.keys)?;
         Ok(FusedQueries { head: self.gqdet.forward(&features)?, features, union })
     }
 }
 
 /// The per-location attention across agents, `[U, D]`.
-pub fn fuse(agents: &[SharedQueries], union: &QueryUnion) -> Result<Tensor> {
+pub fn fuse(agents: &[SharedQueries], union: &QueryUnion, keys: SpatialKeys) -> Result<Tensor> {
     let first = agents.first().ok_or_else(|| candle_core::Error::msg("no agent to fuse"))?;
     let (dev, d) = (first.features.device(), first.features.dims()[1]);
     let u = union.centres.len();
@@ -119,8 +128,19 @@ pub fn fuse(agents: &[SharedQueries], union: &QueryUnion) -> Result<Tensor> {
         .collect::<Result<Vec<_>>>()?;
     let kv = Tensor::stack(&padded, 1)?; // [U, N, D]
     let q = padded[0].unsqueeze(1)?; // [U, 1, D]
-    let scores = (q.matmul(&kv.transpose(1, 2)?.contiguous()?)? / (d as f64).sqrt())?;
-    let w = softmax_last_dim(&scores.to_dtype(DType::F32)?)?;
+    let mut scores = (q.matmul(&kv.transpose(1, 2)?.contiguous()?)? / (d as f64).sqrt())?
+        .to_dtype(DType::F32)?;
+    if keys == SpatialKeys::Masked {
+        // An absent agent's key gets -1e9: its softmax weight is exactly 0.
+        let n = agents.len();
+        let bias: Vec<f32> = union
+            .rows
+            .iter()
+            .flat_map(|r| r.iter().map(|i| if i.is_some() { 0.0 } else { -1e9 }))
+            .collect();
+        scores = scores.broadcast_add(&Tensor::from_vec(bias, (u, 1, n), dev)?)?;
+    }
+    let w = softmax_last_dim(&scores)?;
     w.matmul(&kv)?.squeeze(1)
 }
 
@@ -153,7 +173,8 @@ mod tests {
                 && (0..3).all(|i| (0..2).all(|k| (un.centres[i][k] - want[i][k]).abs() < 1e-9))
         );
         assert_eq!(un.rows, vec![vec![Some(0), Some(0)], vec![Some(1), None], vec![None, Some(2)]]);
-        let f: Vec<Vec<f32>> = fuse(&agents, &un).unwrap().to_vec2().unwrap();
+        let f: Vec<Vec<f32>> =
+            fuse(&agents, &un, SpatialKeys::ZeroPadded).unwrap().to_vec2().unwrap();
         // Cell 0: both agents agree: the same feature.
         assert!((f[0][0] - 4.0).abs() < 1e-5 && f[0][1].abs() < 1e-5);
         // Cell 1: the ego's feature against a zero pad: softmax([2, 0]/sqrt 2) weights.
@@ -161,6 +182,12 @@ mod tests {
         assert!((f[1][0] - w).abs() < 1e-5 && (f[1][1] - w).abs() < 1e-5, "{:?}", f[1]);
         // Cell 2: only the cooperator sees it; the ego's zero query weighs both equally.
         assert!((f[2][1] - 1.5).abs() < 1e-5 && f[2][0].abs() < 1e-5);
+        // Masked keys: the absent agent takes no weight. Cell 0 is unchanged, cell 1 is the
+        // ego's own feature, cell 2 the cooperator's whole.
+        let m: Vec<Vec<f32>> = fuse(&agents, &un, SpatialKeys::Masked).unwrap().to_vec2().unwrap();
+        assert!((m[0][0] - 4.0).abs() < 1e-5 && m[0][1].abs() < 1e-5);
+        assert!((m[1][0] - 1.0).abs() < 1e-5 && (m[1][1] - 1.0).abs() < 1e-5, "{:?}", m[1]);
+        assert!((m[2][1] - 3.0).abs() < 1e-5 && m[2][0].abs() < 1e-5, "{:?}", m[2]);
         assert_eq!(agents[1].bytes(), 3 * (2 + 2) * 4);
     }
 }

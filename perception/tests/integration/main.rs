@@ -6,3 +6,4 @@ mod support;
 
 mod frame_dataset;
 mod fuzz_seeded;
+mod streamlts_physical;
