@@ -1,6 +1,7 @@
 //! The dataset's PCD writer thread: the caller encodes a frame's point clouds and hands them
-//! over; this thread checksums and writes each (`export::write_unsynced`: a temporary, then a
-//! rename, no fsync), then appends the frame's lines to `manifest.jsonl`, while the caller
+//! over in page-aligned buffers; this thread checksums and writes them, a frame's files side by
+//! side (`export::write_unsynced`: a temporary written with direct I/O where the filesystem
+//! takes it, then a rename, no fsync), then appends the frame's lines to `manifest.jsonl`, while the caller
 //! steps the traffic and casts the next frame. `finish` waits for it and returns every entry
 //! in frame order; the dataset writer then syncs the filesystem once, before frames.jsonl.
 //!
@@ -9,6 +10,7 @@
 //! checksum match that line (a file whose bytes never reached the disk is cast again).
 
 use super::manifest::{self, Entry};
+use crate::export::pages::PageBuf;
 use std::collections::HashSet;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -19,7 +21,7 @@ pub(super) enum Item {
     /// Recorded by an interrupted writer and read back (not written again).
     Keep(Entry),
     /// `file` (relative to the scenario folder) to write with these bytes.
-    Write { file: String, bytes: Vec<u8> },
+    Write { file: String, bytes: PageBuf },
 }
 
 /// The first failure: the file and the error.
@@ -33,7 +35,7 @@ const QUEUE: usize = 4;
 pub(super) struct Background {
     frames: Option<mpsc::SyncSender<Vec<Item>>>,
     /// Written buffers handed back for the next frames' encoding.
-    spare: mpsc::Receiver<Vec<u8>>,
+    spare: mpsc::Receiver<PageBuf>,
     thread: Option<std::thread::JoinHandle<Result<Vec<Entry>, Failure>>>,
 }
 
@@ -50,7 +52,7 @@ impl Background {
     }
 
     /// A buffer to encode into (one the thread has finished with, else a new one).
-    pub(super) fn buffer(&self) -> Vec<u8> {
+    pub(super) fn buffer(&self) -> PageBuf {
         self.spare.try_recv().unwrap_or_default()
     }
 
@@ -92,15 +94,17 @@ fn run(
     dir: &Path,
     mut log: std::fs::File,
     queue: mpsc::Receiver<Vec<Item>>,
-    give_back: mpsc::Sender<Vec<u8>>,
+    give_back: mpsc::Sender<PageBuf>,
 ) -> Result<Vec<Entry>, Failure> {
     let mut entries = Vec::new();
     let mut folders: HashSet<PathBuf> = HashSet::new();
     for items in queue {
-        let mut new = Vec::new();
+        // The frame's entries in order: kept, or the index of a write.
+        let mut order = Vec::new();
+        let mut writes = Vec::new();
         for item in items {
             match item {
-                Item::Keep(e) => entries.push(e),
+                Item::Keep(e) => order.push(Ok(e)),
                 Item::Write { file, bytes } => {
                     let path = dir.join(&file);
                     let folder = path.parent().unwrap_or(dir).to_path_buf();
@@ -108,18 +112,41 @@ fn run(
                         std::fs::create_dir_all(&folder).map_err(|e| (folder.clone(), e))?;
                         folders.insert(folder);
                     }
-                    let entry = Entry::of(file, &bytes);
-                    crate::export::write_unsynced(&path, &bytes).map_err(|e| (path, e))?;
-                    new.push(entry.clone());
-                    entries.push(entry);
-                    let _ = give_back.send(bytes);
+                    order.push(Err(writes.len()));
+                    writes.push((file, path, bytes));
                 }
             }
+        }
+        // The frame's files side by side, each checksummed and written by a thread of its own:
+        // with direct I/O each write waits for the disk, which takes several at once.
+        let written: Vec<Result<Entry, Failure>> = std::thread::scope(|s| {
+            let handles: Vec<_> = writes
+                .into_iter()
+                .map(|(file, path, bytes)| {
+                    let give_back = &give_back;
+                    s.spawn(move || {
+                        let entry = Entry::of(file, bytes.as_slice());
+                        crate::export::write_unsynced(&path, bytes.as_slice())
+                            .map_err(|e| (path, e))?;
+                        let _ = give_back.send(bytes);
+                        Ok(entry)
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+        let mut new = Vec::new();
+        for w in written {
+            new.push(w?);
         }
         if !new.is_empty() {
             let path = dir.join(manifest::FILE);
             log.write_all(crate::jsonl::to_string(&new).as_bytes()).map_err(|e| (path, e))?;
         }
+        entries.extend(order.into_iter().map(|e| e.unwrap_or_else(|i| new[i].clone())));
     }
     Ok(entries)
 }

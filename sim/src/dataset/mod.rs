@@ -6,8 +6,9 @@
 //! cast again, when its size and checksum are those `manifest.jsonl` recorded as it was written
 //! (then it is the same by determinism); any other is cast again.
 //!
-//! The PCDs are written by a thread of their own (`background`), each renamed into place
-//! without an fsync of its own; `DiskWriter::finish` syncs the filesystem once, after the last
+//! The PCDs are written by a thread of their own (`background`; direct I/O where the
+//! filesystem takes it, see `export::write_unsynced`), each renamed into place without an
+//! fsync of its own; `DiskWriter::finish` syncs the filesystem once, after the last
 //! PCD and before frames.jsonl, so frames.jsonl only exists when every file it names is on the
 //! disk. (A crash before that leaves no frames.jsonl, and the resume verifies each PCD.)
 
@@ -274,7 +275,7 @@ impl DiskWriter {
                 .map(|(file, pts, kept)| match kept {
                     Ok(e) => background::Item::Keep(e),
                     Err(mut bytes) => {
-                        pcd::encode_into(pts, &mut bytes);
+                        pcd::encode_pages(pts, &mut bytes);
                         background::Item::Write { file, bytes }
                     }
                 })

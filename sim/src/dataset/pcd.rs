@@ -18,26 +18,45 @@ pub fn encode(points: &[Point]) -> Vec<u8> {
     out
 }
 
+fn header(n: usize) -> String {
+    format!(
+        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n{FIELDS}\nSIZE 4 4 4 4 8 2 4\nTYPE F F F F F U I\nCOUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    )
+}
+
+fn record(p: &Point) -> [u8; RECORD] {
+    let mut r = [0u8; RECORD];
+    r[0..4].copy_from_slice(&p.xyz[0].to_le_bytes());
+    r[4..8].copy_from_slice(&p.xyz[1].to_le_bytes());
+    r[8..12].copy_from_slice(&p.xyz[2].to_le_bytes());
+    r[12..16].copy_from_slice(&p.intensity.to_le_bytes());
+    r[16..24].copy_from_slice(&p.t.to_le_bytes());
+    r[24..26].copy_from_slice(&p.ring.to_le_bytes());
+    r[26..30].copy_from_slice(&(p.object as i32).to_le_bytes());
+    r
+}
+
 /// `encode` into `out` (cleared first; a buffer reused across files needs no fresh pages):
 /// the header, then each point's 30 bytes assembled on the stack and appended in one copy.
 pub fn encode_into(points: &[Point], out: &mut Vec<u8>) {
-    let n = points.len();
-    let header = format!(
-        "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n{FIELDS}\nSIZE 4 4 4 4 8 2 4\nTYPE F F F F F U I\nCOUNT 1 1 1 1 1 1 1\nWIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
-    );
+    let header = header(points.len());
     out.clear();
-    out.reserve(header.len() + n * RECORD);
+    out.reserve(header.len() + points.len() * RECORD);
     out.extend_from_slice(header.as_bytes());
     for p in points {
-        let mut r = [0u8; RECORD];
-        r[0..4].copy_from_slice(&p.xyz[0].to_le_bytes());
-        r[4..8].copy_from_slice(&p.xyz[1].to_le_bytes());
-        r[8..12].copy_from_slice(&p.xyz[2].to_le_bytes());
-        r[12..16].copy_from_slice(&p.intensity.to_le_bytes());
-        r[16..24].copy_from_slice(&p.t.to_le_bytes());
-        r[24..26].copy_from_slice(&p.ring.to_le_bytes());
-        r[26..30].copy_from_slice(&(p.object as i32).to_le_bytes());
-        out.extend_from_slice(&r);
+        out.extend_from_slice(&record(p));
+    }
+}
+
+/// `encode` into page-aligned storage (the dataset writer's, written with direct I/O): the
+/// same bytes, each record stored into its place in the buffer.
+pub fn encode_pages(points: &[Point], out: &mut crate::export::pages::PageBuf) {
+    let header = header(points.len());
+    let bytes = out.resize(header.len() + points.len() * RECORD);
+    let (head, data) = bytes.split_at_mut(header.len());
+    head.copy_from_slice(header.as_bytes());
+    for (p, r) in points.iter().zip(data.chunks_exact_mut(RECORD)) {
+        r.copy_from_slice(&record(p));
     }
 }
 
@@ -98,6 +117,11 @@ mod tests {
         let mut buf = encode(&[p, p, p]);
         encode_into(&[p], &mut buf);
         assert_eq!(buf, encode(&[p]));
+        let mut pages = crate::export::pages::PageBuf::default();
+        encode_pages(&[p; 300], &mut pages);
+        assert_eq!(pages.as_slice(), encode(&[p; 300]));
+        encode_pages(&[p, p], &mut pages);
+        assert_eq!(pages.as_slice(), encode(&[p, p]));
     }
 
     /// A point count whose data size overflows is an error, not a panic (an overflow in debug builds).

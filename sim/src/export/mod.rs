@@ -6,6 +6,7 @@
 pub mod carla;
 pub mod cosense3d;
 pub mod opv2v;
+pub mod pages;
 pub mod roster;
 #[cfg(test)]
 mod tests;
@@ -30,10 +31,11 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 /// `atomic_write` without its fsync (and without creating the folder, which must exist): a
 /// temporary file, then a rename, so a process that dies mid-write leaves no partial file
-/// under `path`. The bytes reach the disk when the kernel writes them back, so after a power
-/// loss `path` may be empty or torn. Only for files that every reader verifies before using
-/// them (the dataset's PCDs, checked against `manifest.jsonl`) and whose writer makes them
-/// durable in one batch (`sync_filesystem`) before it marks them complete.
+/// under `path`. The data's writeback is started at once (`start_writeback`) but not waited
+/// for, so after a power loss before a sync `path` may be empty or torn. Only for files that
+/// every reader verifies before using them (the dataset's PCDs, checked against
+/// `manifest.jsonl`) and whose writer makes them durable in one batch (`BatchSync`) before it
+/// marks them complete.
 pub fn write_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_and_rename(path, bytes, false)
 }
@@ -48,7 +50,11 @@ fn parent(path: &Path) -> &Path {
 fn write_and_rename(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
     let (tmp, mut file) = tempfile_in(parent(path), path)?;
     let _registered = crate::cleanup::register(&tmp);
-    let written = file.write_all(bytes).and_then(|_| if sync { file.sync_all() } else { Ok(()) });
+    let written = if sync {
+        file.write_all(bytes).and_then(|_| file.sync_all())
+    } else {
+        write_direct(&mut file, bytes).map(|_| start_writeback(&file))
+    };
     drop(file);
     // On any failure (a full disk while writing, a failed rename) the temporary goes too.
     let done = written.and_then(|_| std::fs::rename(&tmp, path));
@@ -56,6 +62,59 @@ fn write_and_rename(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()
         let _ = std::fs::remove_file(&tmp);
     }
     done
+}
+
+/// Write `bytes` to `file` (new, empty), its whole aligned pages with direct I/O where `bytes`
+/// starts on a page (`pages::PageBuf`) and the filesystem takes it (Linux `O_DIRECT`: the disk
+/// reads them from `bytes`, with no copy into the page cache, and the write returns once they
+/// are on the device, though not yet flushed from its cache), the rest (the last partial page,
+/// or all of it elsewhere) through the page cache. Where direct I/O is refused (`EINVAL`: not
+/// supported, or a larger alignment needed) it goes on through the page cache.
+fn write_direct(file: &mut std::fs::File, bytes: &[u8]) -> std::io::Result<()> {
+    let mut done = 0;
+    #[cfg(target_os = "linux")]
+    if bytes.as_ptr() as usize % pages::ALIGN == 0 && bytes.len() >= pages::ALIGN {
+        use std::os::fd::AsRawFd;
+        let fd = file.as_raw_fd();
+        // SAFETY: fcntl on a descriptor open for the call; it reads and sets its status flags.
+        let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+        if flags >= 0 && unsafe { libc::fcntl(fd, libc::F_SETFL, flags | libc::O_DIRECT) } == 0 {
+            let whole = bytes.len() - bytes.len() % pages::ALIGN;
+            while done < whole {
+                match std::io::Write::write(file, &bytes[done..whole]) {
+                    Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+                    Ok(n) => done += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) => break,
+                    Err(e) => return Err(e),
+                }
+            }
+            // SAFETY: as above; back to the flags the file was opened with.
+            if unsafe { libc::fcntl(fd, libc::F_SETFL, flags) } != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+    }
+    file.write_all(&bytes[done..])
+}
+
+/// Start writing `file`'s data back to the disk without waiting for it (Linux:
+/// `sync_file_range(SYNC_FILE_RANGE_WRITE)`; elsewhere nothing). The kernel would otherwise
+/// keep the data dirty until the page cache holds a tenth of memory or for minutes
+/// (`vm.dirty_background_ratio`, `vm.dirty_expire_centisecs`), leaving gigabytes for the
+/// batch's one sync to write while nothing else runs; started here, the disk works while the
+/// next frames are cast. It promises nothing: an error is ignored, since the kernel records
+/// a writeback error for the sync that follows (`BatchSync::sync`) to report.
+fn start_writeback(file: &std::fs::File) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: the descriptor is open for the call; the kernel only reads it.
+        let _ =
+            unsafe { libc::sync_file_range(file.as_raw_fd(), 0, 0, libc::SYNC_FILE_RANGE_WRITE) };
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = file;
 }
 
 /// Makes durable, in one batch, what `write_unsynced` wrote: files' data, their names
@@ -170,5 +229,30 @@ mod atomic_tests {
         let names: Vec<_> =
             std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), 1, "{names:?}");
+    }
+
+    /// From page-aligned storage (whole pages with direct I/O where the filesystem takes it,
+    /// the rest through the page cache) every size is written exactly, with no temporary left.
+    #[test]
+    fn aligned_writes_are_exact() {
+        let d = tempfile::tempdir().unwrap();
+        let mut buf = pages::PageBuf::default();
+        for (i, len) in [0, 1, 4095, 4096, 4097, 3 * 4096 + 5, 2 << 20].into_iter().enumerate() {
+            let bytes = buf.resize(len);
+            for (k, b) in bytes.iter_mut().enumerate() {
+                *b = (k * 7 + i) as u8;
+            }
+            let p = d.path().join(format!("{len}.pcd"));
+            write_unsynced(&p, buf.as_slice()).unwrap();
+            assert_eq!(std::fs::read(&p).unwrap(), buf.as_slice(), "{len} bytes");
+        }
+        // Replacing a longer file leaves none of its bytes.
+        let p = d.path().join("4097.pcd");
+        buf.resize(10).fill(1);
+        write_unsynced(&p, buf.as_slice()).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), [1; 10]);
+        let names: Vec<_> =
+            std::fs::read_dir(d.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 7, "{names:?}");
     }
 }
