@@ -1,9 +1,10 @@
-//! The dataset's PCD writer thread: the caller encodes a frame's point clouds and hands them
-//! over in page-aligned buffers; this thread checksums and writes them, a frame's files side by
-//! side (`export::write_unsynced`: a temporary written with direct I/O where the filesystem
-//! takes it, then a rename, no fsync), then appends the frame's lines to `manifest.jsonl`, while the caller
-//! steps the traffic and casts the next frame. `finish` waits for it and returns every entry
-//! in frame order; the dataset writer then syncs the filesystem once, before frames.jsonl.
+//! The dataset's PCD writer thread: the caller encodes a frame's point clouds into page-aligned
+//! buffers and hands them over; this thread gives them to `WRITERS` threads that checksum and
+//! write several files at once (`export::write_unsynced`: a temporary, written with direct I/O
+//! where the filesystem takes it, then a rename, no fsync), and appends each frame's lines to
+//! `manifest.jsonl` in frame order, while the caller steps the traffic and casts the next
+//! frame. `finish` waits for it and returns every entry in frame order; the dataset writer
+//! then syncs the filesystem once, before frames.jsonl.
 //!
 //! A crash at any point leaves the folder resumable: a manifest line is appended only after
 //! its file has been renamed into place, and a resume reads a PCD back only when its size and
@@ -90,63 +91,162 @@ impl Drop for Background {
     }
 }
 
+/// Files written at once: the disk (direct I/O, so each write waits for it) takes several
+/// requests at a time; a frame holds 1 to 4 files, so the next frame's files start while the
+/// last of one are still being written.
+const WRITERS: usize = 4;
+
+/// Frames whose files are being written at once, at most (their buffers are held meanwhile).
+const IN_FLIGHT: usize = 2;
+
+/// A file to write: its frame (in the order received), its place among the frame's writes.
+struct Job {
+    frame: usize,
+    slot: usize,
+    file: String,
+    path: PathBuf,
+    bytes: PageBuf,
+}
+
+/// A frame whose files are being written: its entries in order (kept, or the slot of a write)
+/// and the writes' entries as they finish.
+struct Pending {
+    order: Vec<Result<Entry, usize>>,
+    done: Vec<Option<Entry>>,
+    left: usize,
+}
+
 fn run(
     dir: &Path,
     mut log: std::fs::File,
     queue: mpsc::Receiver<Vec<Item>>,
     give_back: mpsc::Sender<PageBuf>,
 ) -> Result<Vec<Entry>, Failure> {
-    let mut entries = Vec::new();
-    let mut folders: HashSet<PathBuf> = HashSet::new();
-    for items in queue {
-        // The frame's entries in order: kept, or the index of a write.
-        let mut order = Vec::new();
-        let mut writes = Vec::new();
-        for item in items {
-            match item {
-                Item::Keep(e) => order.push(Ok(e)),
-                Item::Write { file, bytes } => {
-                    let path = dir.join(&file);
-                    let folder = path.parent().unwrap_or(dir).to_path_buf();
-                    if !folders.contains(&folder) {
-                        std::fs::create_dir_all(&folder).map_err(|e| (folder.clone(), e))?;
-                        folders.insert(folder);
+    let (jobs, job_queue) = mpsc::sync_channel::<Job>(WRITERS);
+    let job_queue = std::sync::Mutex::new(job_queue);
+    let (report, reports) = mpsc::channel::<(usize, usize, Result<Entry, Failure>)>();
+    std::thread::scope(|s| {
+        for _ in 0..WRITERS {
+            let (job_queue, report, give_back) = (&job_queue, report.clone(), give_back.clone());
+            s.spawn(move || loop {
+                let job = job_queue.lock().unwrap_or_else(|e| e.into_inner()).recv();
+                let Ok(Job { frame, slot, file, path, bytes }) = job else { return };
+                // A panic is reported as the job's failure (the coordinator waits for a report).
+                let write = std::panic::AssertUnwindSafe(|| {
+                    let entry = Entry::of(file, bytes.as_slice());
+                    let written = crate::export::write_unsynced(&path, bytes.as_slice());
+                    let _ = give_back.send(bytes);
+                    written.map(|_| entry).map_err(|e| (path.clone(), e))
+                });
+                let written = std::panic::catch_unwind(write).unwrap_or_else(|_| {
+                    Err((path.clone(), std::io::Error::other("the PCD writer panicked")))
+                });
+                let _ = report.send((frame, slot, written));
+            });
+        }
+        drop(report);
+        // Dropping `jobs` (on return) ends the writers once they finish what they hold.
+        let mut coordinator = Coordinator {
+            log: &mut log,
+            dir,
+            entries: Vec::new(),
+            pending: Default::default(),
+            first: 0,
+        };
+        let mut folders: HashSet<PathBuf> = HashSet::new();
+        for (frame, items) in queue.into_iter().enumerate() {
+            let mut pending = Pending { order: Vec::new(), done: Vec::new(), left: 0 };
+            let mut writes = Vec::new();
+            for item in items {
+                match item {
+                    Item::Keep(e) => pending.order.push(Ok(e)),
+                    Item::Write { file, bytes } => {
+                        let path = dir.join(&file);
+                        let folder = path.parent().unwrap_or(dir).to_path_buf();
+                        if !folders.contains(&folder) {
+                            std::fs::create_dir_all(&folder).map_err(|e| (folder.clone(), e))?;
+                            folders.insert(folder);
+                        }
+                        let slot = writes.len();
+                        pending.order.push(Err(slot));
+                        writes.push(Job { frame, slot, file, path, bytes });
                     }
-                    order.push(Err(writes.len()));
-                    writes.push((file, path, bytes));
                 }
             }
+            pending.done = vec![None; writes.len()];
+            pending.left = writes.len();
+            coordinator.pending.push_back(pending);
+            // A frame with nothing to write (all resumed) is complete already.
+            coordinator.flush()?;
+            for job in writes {
+                if jobs.send(job).is_err() {
+                    return Err((
+                        PathBuf::new(),
+                        std::io::Error::other("the PCD writers have stopped"),
+                    ));
+                }
+            }
+            while let Ok(r) = reports.try_recv() {
+                coordinator.record(r)?;
+            }
+            while coordinator.pending.len() > IN_FLIGHT {
+                coordinator.wait(&reports)?;
+            }
         }
-        // The frame's files side by side, each checksummed and written by a thread of its own:
-        // with direct I/O each write waits for the disk, which takes several at once.
-        let written: Vec<Result<Entry, Failure>> = std::thread::scope(|s| {
-            let handles: Vec<_> = writes
-                .into_iter()
-                .map(|(file, path, bytes)| {
-                    let give_back = &give_back;
-                    s.spawn(move || {
-                        let entry = Entry::of(file, bytes.as_slice());
-                        crate::export::write_unsynced(&path, bytes.as_slice())
-                            .map_err(|e| (path, e))?;
-                        let _ = give_back.send(bytes);
-                        Ok(entry)
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-                .collect()
-        });
-        let mut new = Vec::new();
-        for w in written {
-            new.push(w?);
+        drop(jobs);
+        while !coordinator.pending.is_empty() {
+            coordinator.wait(&reports)?;
         }
-        if !new.is_empty() {
-            let path = dir.join(manifest::FILE);
-            log.write_all(crate::jsonl::to_string(&new).as_bytes()).map_err(|e| (path, e))?;
+        Ok(coordinator.entries)
+    })
+}
+
+/// Puts the writers' reports back in frame order: a frame's lines go to manifest.jsonl once
+/// all its files and those of every frame before it are in place.
+struct Coordinator<'a> {
+    log: &'a mut std::fs::File,
+    dir: &'a Path,
+    entries: Vec<Entry>,
+    /// The frames received and not yet complete, from frame number `first` on.
+    pending: std::collections::VecDeque<Pending>,
+    first: usize,
+}
+
+impl Coordinator<'_> {
+    fn wait(
+        &mut self,
+        reports: &mpsc::Receiver<(usize, usize, Result<Entry, Failure>)>,
+    ) -> Result<(), Failure> {
+        match reports.recv() {
+            Ok(r) => self.record(r),
+            Err(_) => Err((PathBuf::new(), std::io::Error::other("the PCD writers have stopped"))),
         }
-        entries.extend(order.into_iter().map(|e| e.unwrap_or_else(|i| new[i].clone())));
     }
-    Ok(entries)
+
+    fn record(
+        &mut self,
+        (frame, slot, written): (usize, usize, Result<Entry, Failure>),
+    ) -> Result<(), Failure> {
+        let p = &mut self.pending[frame - self.first];
+        p.done[slot] = Some(written?);
+        p.left -= 1;
+        self.flush()
+    }
+
+    /// Append the lines of the complete frames at the front.
+    fn flush(&mut self) -> Result<(), Failure> {
+        while self.pending.front().is_some_and(|p| p.left == 0) {
+            let Some(p) = self.pending.pop_front() else { break };
+            self.first += 1;
+            let new: Vec<Entry> = p.done.into_iter().flatten().collect();
+            if !new.is_empty() {
+                let path = self.dir.join(manifest::FILE);
+                self.log
+                    .write_all(crate::jsonl::to_string(&new).as_bytes())
+                    .map_err(|e| (path, e))?;
+            }
+            self.entries.extend(p.order.into_iter().map(|e| e.unwrap_or_else(|i| new[i].clone())));
+        }
+        Ok(())
+    }
 }
