@@ -71,31 +71,45 @@ fn write_and_rename(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()
 /// or all of it elsewhere) through the page cache. Where direct I/O is refused (`EINVAL`: not
 /// supported, or a larger alignment needed) it goes on through the page cache.
 fn write_direct(file: &mut std::fs::File, bytes: &[u8]) -> std::io::Result<()> {
+    let done = direct_pages(file, bytes)?;
+    file.write_all(&bytes[done..])
+}
+
+/// The whole pages of `write_direct` (its direct I/O): how many bytes were written.
+#[cfg(target_os = "linux")]
+fn direct_pages(file: &mut std::fs::File, bytes: &[u8]) -> std::io::Result<usize> {
+    use std::os::fd::AsRawFd;
+    if !(bytes.as_ptr() as usize).is_multiple_of(pages::ALIGN) || bytes.len() < pages::ALIGN {
+        return Ok(0);
+    }
+    let fd = file.as_raw_fd();
+    // SAFETY: fcntl on a descriptor open for the call; it reads the status flags.
+    let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+    // SAFETY: as above; it sets them.
+    if flags < 0 || unsafe { libc::fcntl(fd, libc::F_SETFL, flags | libc::O_DIRECT) } != 0 {
+        return Ok(0);
+    }
+    let whole = bytes.len() - bytes.len() % pages::ALIGN;
     let mut done = 0;
-    #[cfg(target_os = "linux")]
-    if bytes.as_ptr() as usize % pages::ALIGN == 0 && bytes.len() >= pages::ALIGN {
-        use std::os::fd::AsRawFd;
-        let fd = file.as_raw_fd();
-        // SAFETY: fcntl on a descriptor open for the call; it reads and sets its status flags.
-        let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
-        if flags >= 0 && unsafe { libc::fcntl(fd, libc::F_SETFL, flags | libc::O_DIRECT) } == 0 {
-            let whole = bytes.len() - bytes.len() % pages::ALIGN;
-            while done < whole {
-                match std::io::Write::write(file, &bytes[done..whole]) {
-                    Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
-                    Ok(n) => done += n,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) if e.raw_os_error() == Some(libc::EINVAL) => break,
-                    Err(e) => return Err(e),
-                }
-            }
-            // SAFETY: as above; back to the flags the file was opened with.
-            if unsafe { libc::fcntl(fd, libc::F_SETFL, flags) } != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
+    while done < whole {
+        match std::io::Write::write(file, &bytes[done..whole]) {
+            Ok(0) => return Err(std::io::ErrorKind::WriteZero.into()),
+            Ok(n) => done += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) if e.raw_os_error() == Some(libc::EINVAL) => break,
+            Err(e) => return Err(e),
         }
     }
-    file.write_all(&bytes[done..])
+    // SAFETY: as above; back to the flags the file was opened with.
+    if unsafe { libc::fcntl(fd, libc::F_SETFL, flags) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(done)
+}
+
+#[cfg(not(target_os = "linux"))]
+fn direct_pages(_: &mut std::fs::File, _: &[u8]) -> std::io::Result<usize> {
+    Ok(0)
 }
 
 /// Start writing `file`'s data back to the disk without waiting for it (Linux:
