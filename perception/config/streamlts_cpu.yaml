@@ -41,6 +41,7 @@ streamlts:
   detach_memory: true
   union_cell: 0.8
   spatial_keys: zero_padded   # trained so (stage 1 and 2); stage 3 masks absent agents' keys
+  yaw_reference: absolute     # query: QDet yaw relative to each query's RoI heading
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|no_tempfusion|frame_wise|no_global_attention ...]
+# Usage: results/streamlts/train.sh [full|stage2|stage3|no_tempfusion|frame_wise|no_global_attention|
+#   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
+#   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
 # (perception/config/streamlts_cpu_stage2.yaml, from full's weights) and `stage3`
 # (perception/config/streamlts_cpu_stage3.yaml, from stage 2's) made the shipped model.
@@ -29,6 +31,7 @@ for run in "${@:-full}"; do
     frame_wise) sed 's/^    time: point_wise /    time: frame_wise/' "$base" > "$cfg" ;;
     no_global_attention) sed 's/^    global_attention: true /    global_attention: false/' "$base" > "$cfg" ;;
     no_training_latency) sed 's/^  latency_frames: \[0, 1, 2\]/  latency_frames: [0]/' "$base" > "$cfg" ;;
+    yaw_query) sed 's/^  yaw_reference: absolute .*$/  yaw_reference: query/' "$base" > "$cfg" ;;
     *) echo "unknown run $run" >&2; exit 2 ;;
   esac
   if cmp -s "$base" "$cfg" && [ "$run" != full ] && [ "$run" != stage2 ] && [ "$run" != stage3 ]; then echo "$run: the switch was not found in $base" >&2; exit 2; fi

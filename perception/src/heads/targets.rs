@@ -73,7 +73,22 @@ pub fn assign(
     min_radius: f64,
     kind: TargetKind,
 ) -> Targets {
+    assign_relative(queries, None, boxes, min_radius, kind)
+}
+
+/// `assign`, the yaw of each code taken relative to its query's reference heading
+/// `ref_yaws[i]` when given (`decode_head` adds it back).
+pub fn assign_relative(
+    queries: &[[f64; 2]],
+    ref_yaws: Option<&[f64]>,
+    boxes: &[LabeledBox],
+    min_radius: f64,
+    kind: TargetKind,
+) -> Targets {
     let n = queries.len();
+    if let Some(r) = ref_yaws {
+        assert_eq!(r.len(), n, "one reference heading per query");
+    }
     let mut t =
         Targets { cls: vec![0.0; n], reg: vec![0.0; n * CODE_LEN], reg_valid: vec![0.0; n] };
     let dist = |g: &LabeledBox, q: &[f64; 2]| (g.bbox.x - q[0]).hypot(g.bbox.y - q[1]);
@@ -85,7 +100,11 @@ pub fn assign(
             .min_by(|a, b| a.1.total_cmp(&b.1));
         let Some((g, d)) = nearest else { continue };
         t.reg_valid[i] = 1.0;
-        t.reg[i * CODE_LEN..(i + 1) * CODE_LEN].copy_from_slice(&encode(&g.bbox, g.velocity, *q));
+        let mut b = g.bbox;
+        if let Some(r) = ref_yaws {
+            b.yaw = sim::geometry::wrap_angle(b.yaw - r[i]);
+        }
+        t.reg[i * CODE_LEN..(i + 1) * CODE_LEN].copy_from_slice(&encode(&b, g.velocity, *q));
         t.cls[i] = match kind {
             TargetKind::Footprint => 1.0,
             TargetKind::Gaussian => {
@@ -153,5 +172,31 @@ mod tests {
         };
         let t = assign(&[[0.0, 0.0], [0.8, 0.8]], &[tiny], 0.8, TargetKind::Gaussian);
         assert_eq!((t.cls[0], t.reg_valid), (1.0, vec![1.0, 1.0]));
+    }
+
+    /// Relative yaw codes: a query whose reference heading is its box's has the code of yaw 0
+    /// (bin 0, zero offsets); one whose reference is a quarter turn off has that of -pi/2; every
+    /// other value of the code is the absolute one's.
+    #[test]
+    fn relative_codes_take_the_yaw_from_each_reference() {
+        use super::super::box_coding::{decode, group};
+        let b = [car(0.0, 0.0, 2.5)];
+        let q = [[0.3, 0.1], [-0.5, 0.2]];
+        let refs = [2.5, 2.5 + std::f64::consts::FRAC_PI_2];
+        let abs = assign(&q, &b, 0.8, TargetKind::Gaussian);
+        let rel = assign_relative(&q, Some(&refs), &b, 0.8, TargetKind::Gaussian);
+        assert_eq!((&abs.cls, &abs.reg_valid), (&rel.cls, &rel.reg_valid));
+        let code = |t: &Targets, i: usize| t.reg[i * CODE_LEN..(i + 1) * CODE_LEN].to_vec();
+        let c0 = code(&rel, 0);
+        assert!((c0[group::DIR_SCORE.start] - 1.0).abs() < 1e-6);
+        assert!(c0[group::DIR_COS.start].abs() < 1e-6 && c0[group::DIR_SIN.start].abs() < 1e-6);
+        for i in 0..2 {
+            let (ra, rr) = (decode(&code(&abs, i), q[i]).0, decode(&code(&rel, i), q[i]).0);
+            assert!((ra.yaw - 2.5).abs() < 1e-5, "absolute yaw {}", ra.yaw);
+            let want = sim::geometry::wrap_angle(2.5 - refs[i]);
+            assert!(sim::geometry::angle_diff(rr.yaw, want).abs() < 1e-5, "{} vs {want}", rr.yaw);
+            assert_eq!(code(&abs, i)[..6], code(&rel, i)[..6]);
+            assert_eq!(code(&abs, i)[18..], code(&rel, i)[18..]);
+        }
     }
 }

@@ -107,6 +107,24 @@ pub struct StreamSection {
     /// Which agents SpatialFusion's attention reads at a location (`masked`, the default).
     #[serde(default)]
     pub spatial_keys: SpatialKeys,
+    /// What LQDet's and GQDet's yaw codes are relative to (`absolute`, the default).
+    #[serde(default)]
+    pub yaw_reference: YawReference,
+}
+
+/// The heading LQDet and GQDet regress from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum YawReference {
+    /// The box's yaw in the model frame (streamlts.md: QDet codes as the RoI head's): the
+    /// fused feature must carry the heading, and the sine position embedding lets the heads
+    /// learn a heading per place instead.
+    #[default]
+    Absolute,
+    /// The yaw relative to each query's reference heading: a current query's RoI box, a memory
+    /// query's box when it was pushed (re-projected), a fused location's row's (ours). Untrained
+    /// codes keep the RoI head's heading.
+    Query,
 }
 
 /// The keys of SpatialFusion's per-location attention.

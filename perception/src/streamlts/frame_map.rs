@@ -70,6 +70,13 @@ impl FrameMap {
         self.r.map(|row| row[0] * v[0] + row[1] * v[1] + row[2] * v[2])
     }
 
+    /// A BEV heading (yaw, radians) turned by the linear part: the direction of the mapped unit
+    /// vector (a reflection mirrors it).
+    pub fn apply_yaw(&self, yaw: f64) -> f64 {
+        let v = self.apply_vector([yaw.cos(), yaw.sin(), 0.0]);
+        v[1].atan2(v[0])
+    }
+
     /// The 3x4 matrix `[R | t]`, row-major (the `E` the MTA encodes).
     pub fn rows_3x4(&self) -> [f64; 12] {
         let mut out = [0.0; 12];

@@ -2,7 +2,7 @@
 //! pushed afterwards), SpatialFusion of all agents' outputs at the ego, and the losses of the
 //! frame against its time-aligned boxes.
 
-use super::config::{Ablations, SpatialKeys, TempFusionConfig};
+use super::config::{Ablations, SpatialKeys, TempFusionConfig, YawReference};
 use super::frame_map::FrameMap;
 use super::memory::MemoryState;
 use super::spatial_fusion::{FusedQueries, SharedQueries, SpatialFusion};
@@ -10,7 +10,7 @@ use super::temp_fusion::{
     decode_rows, memory_frame, CurrentQueries, GlobalTokens, TempFusion, TempFusionOutput,
 };
 use crate::heads::center_head::{CenterHead, CenterLossConfig, HeadOutput};
-use crate::heads::targets::{assign, LabeledBox};
+use crate::heads::targets::{assign_relative, LabeledBox};
 use crate::train::Losses;
 use candle_core::Result;
 use candle_nn::VarBuilder;
@@ -43,17 +43,19 @@ pub struct StreamFusion {
 
 impl StreamFusion {
     /// Parameters under `temp_fusion.*` and `spatial_fusion.*`; `cell` the union's cell side,
-    /// `keys` the agents its attention reads.
+    /// `keys` the agents its attention reads, `yaw` what the QDet heads' yaw codes are
+    /// relative to.
     pub fn new(
         vb: VarBuilder,
         cfg: &TempFusionConfig,
         flags: Ablations,
         (local_channels, global_channels): (usize, usize),
         cell: f64,
-        keys: SpatialKeys,
+        (keys, yaw): (SpatialKeys, YawReference),
     ) -> Result<Self> {
         Ok(StreamFusion {
-            temp: TempFusion::new(vb.pp("temp_fusion"), cfg, local_channels, global_channels)?,
+            temp: TempFusion::new(vb.pp("temp_fusion"), cfg, local_channels, global_channels)?
+                .with_yaw_reference(yaw),
             spatial: SpatialFusion::new(
                 vb.pp("spatial_fusion"),
                 cfg.d_model,
@@ -99,7 +101,12 @@ impl StreamFusion {
         let shared: Vec<SharedQueries> = local
             .iter()
             .zip(&scores)
-            .map(|(o, s)| SharedQueries { features: &o.features, centres: &o.centres, scores: s })
+            .map(|(o, s)| SharedQueries {
+                features: &o.features,
+                centres: &o.centres,
+                scores: s,
+                ref_yaws: o.ref_yaws.as_deref(),
+            })
             .collect();
         let shared_bytes =
             shared.iter().enumerate().map(|(i, s)| if i == 0 { 0 } else { s.bytes() }).collect();
@@ -122,8 +129,8 @@ pub fn frame_losses(
     cfg: &CenterLossConfig,
     local_agents: usize,
 ) -> Result<Losses> {
-    let head_loss = |head: &HeadOutput, centres: &[[f64; 2]]| {
-        let t = assign(centres, boxes, cfg.min_radius, cfg.targets);
+    let head_loss = |head: &HeadOutput, centres: &[[f64; 2]], refs: Option<&[f64]>| {
+        let t = assign_relative(centres, refs, boxes, cfg.min_radius, cfg.targets);
         CenterHead::loss(head, &t, cfg)
     };
     let mut losses = Losses::default();
@@ -131,12 +138,16 @@ pub fn frame_losses(
         .local
         .iter()
         .take(local_agents)
-        .map(|o| head_loss(&o.head, &o.centres))
+        .map(|o| head_loss(&o.head, &o.centres, o.ref_yaws.as_deref()))
         .collect::<Result<Vec<_>>>()?;
     if !local.is_empty() {
         losses.extend_prefixed("lqdet", Losses::mean(&local)?);
     }
-    losses.extend_prefixed("gqdet", head_loss(&out.fused.head, &out.fused.union.centres)?);
+    let fused = &out.fused;
+    losses.extend_prefixed(
+        "gqdet",
+        head_loss(&fused.head, &fused.union.centres, fused.union.ref_yaws.as_deref())?,
+    );
     Ok(losses)
 }
 
@@ -176,7 +187,7 @@ mod tests {
             Ablations::default(),
             (8, 6),
             0.8,
-            SpatialKeys::Masked,
+            (SpatialKeys::Masked, YawReference::Query),
         )
         .unwrap();
         let boxes = [
@@ -219,6 +230,7 @@ mod tests {
                                 DType::F32,
                             ),
                             taus: (0..cfg.k_roi).map(|i| now - 0.008 * i as f64).collect(),
+                            yaws: (0..cfg.k_roi).map(|i| 0.1 * i as f64).collect(),
                             centres,
                         },
                         global: Some(GlobalTokens {
@@ -241,7 +253,8 @@ mod tests {
         // The newest frame's queries: 12 current + 6 memory rows of t-1 per agent.
         assert_eq!(out.local[0].centres.len(), cfg.k_roi + cfg.k_q);
         assert_eq!(memory.get("agent0").unwrap().len(), 3);
-        assert_eq!(out.shared_bytes, vec![0, (cfg.k_roi + cfg.k_q) * (16 + 2) * 4]);
+        // Per query: its feature, position and reference heading, f32.
+        assert_eq!(out.shared_bytes, vec![0, (cfg.k_roi + cfg.k_q) * (16 + 2 + 1) * 4]);
         // The global-attention switch: with it off, the global tokens do not matter.
         let probe = |f: &StreamFusion, scale: f64| {
             let mut m = MemoryState::new(cfg.frames);
@@ -251,6 +264,7 @@ mod tests {
                     features: crate::nn::seeded::randn(7, 0.0, 1.0, (cfg.k_roi, 8), DType::F32),
                     centres: (0..cfg.k_roi).map(|i| [i as f64, 0.0]).collect(),
                     taus: vec![2.95; cfg.k_roi],
+                    yaws: vec![0.0; cfg.k_roi],
                 },
                 global: Some(GlobalTokens {
                     features: (crate::nn::seeded::randn(8, 0.0, 1.0, (cfg.k_g, 6), DType::F32)
@@ -291,7 +305,7 @@ mod tests {
             Ablations::default(),
             (8, 6),
             0.8,
-            SpatialKeys::Masked,
+            (SpatialKeys::Masked, YawReference::Absolute),
         )
         .unwrap();
         let mut memory = MemoryState::new(cfg.frames);
@@ -312,6 +326,7 @@ mod tests {
                     ),
                     centres: (0..cfg.k_roi).map(|i| [2.0 * i as f64 - 10.0, 3.0]).collect(),
                     taus: (0..cfg.k_roi).map(|i| now - 0.1 * i as f64 / cfg.k_roi as f64).collect(),
+                    yaws: vec![0.0; cfg.k_roi],
                 },
                 global: None,
                 model_to_world: FrameMap::from_pose(&pose),
@@ -335,5 +350,76 @@ mod tests {
         }
         assert!(max_lag <= 0.1 + 1e-9, "an entry is {max_lag} s older than its frame");
         assert!(oldest <= 0.1 * cfg.frames as f64 + 0.1 + 1e-9, "oldest entry {oldest} s");
+    }
+
+    /// With `YawReference::Query` the headings LQDet and GQDet decode are relative to their
+    /// queries': turning every query's RoI heading by 0.4 rad (features, positions and times
+    /// unchanged) turns every decoded box, memory rows and fused ones included, by exactly
+    /// 0.4 over a 3-frame window and changes nothing else; with absolute codes nothing turns.
+    #[test]
+    fn relative_yaw_codes_turn_with_their_references() {
+        use super::super::temp_fusion::decode_head;
+        let cfg = tiny_config();
+        for yaw in [YawReference::Query, YawReference::Absolute] {
+            let store = ParamStore::new(11);
+            let fusion = StreamFusion::new(
+                store.var_builder(&Device::Cpu),
+                &cfg,
+                Ablations::default(),
+                (8, 6),
+                0.8,
+                (SpatialKeys::Masked, yaw),
+            )
+            .unwrap();
+            let run = |turn: f64| {
+                let mut memory = MemoryState::new(cfg.frames);
+                let mut last = None;
+                for k in 0..3u64 {
+                    let now = 4.0 + 0.1 * k as f64;
+                    let agents: Vec<AgentQueries> = (0..2u64)
+                        .map(|a| AgentQueries {
+                            agent: format!("agent{a}"),
+                            current: CurrentQueries {
+                                features: crate::nn::seeded::randn(
+                                    500 + 10 * k + a,
+                                    0.0,
+                                    1.0,
+                                    (cfg.k_roi, 8),
+                                    DType::F32,
+                                ),
+                                centres: (0..cfg.k_roi)
+                                    .map(|i| [1.1 * i as f64 - 6.0, 0.7 * a as f64])
+                                    .collect(),
+                                taus: vec![now - 0.05; cfg.k_roi],
+                                yaws: (0..cfg.k_roi).map(|i| 0.5 * i as f64 - 2.0 + turn).collect(),
+                            },
+                            global: None,
+                            model_to_world: FrameMap::from_pose(&sim::geometry::Pose {
+                                x: 1.5 * k as f64,
+                                yaw: 0.1 * k as f64,
+                                ..Default::default()
+                            }),
+                        })
+                        .collect();
+                    last = Some(fusion.step(&agents, now, &mut memory, true).unwrap());
+                }
+                let out = last.unwrap();
+                let u = &out.fused.union;
+                let mut rows = decode_rows(&out.local[0]).unwrap();
+                rows.extend(
+                    decode_head(&out.fused.head, &u.centres, u.ref_yaws.as_deref()).unwrap(),
+                );
+                (rows, out.local[0].num_current)
+            };
+            let ((a, current), (b, _)) = (run(0.0), run(0.4));
+            assert!(a.len() > current, "the window's last frame reads memory rows");
+            for (x, y) in a.iter().zip(&b) {
+                let d = sim::geometry::angle_diff(x.bbox.yaw, y.bbox.yaw);
+                let want = if yaw == YawReference::Query { 0.4 } else { 0.0 };
+                assert!((d - want).abs() < 1e-6, "{yaw:?}: turned by {d}");
+                assert!((0..3).all(|i| (x.centre[i] - y.centre[i]).abs() < 1e-9));
+                assert_eq!(x.score, y.score);
+            }
+        }
     }
 }

@@ -46,6 +46,8 @@ pub struct MemoryFrame {
     pub velocities: Vec<[f64; 2]>,
     /// Query timestamps, absolute seconds.
     pub taus: Vec<f64>,
+    /// Predicted headings (BEV yaw), world frame.
+    pub yaws: Vec<f64>,
     /// Embeddings `[K, D]` (detached or not, as the caller chose).
     pub embeddings: Tensor,
 }
@@ -73,6 +75,8 @@ pub struct MemoryView {
     pub ages: Vec<f64>,
     /// The entries' query timestamps (absolute seconds), whatever the age mode.
     pub taus: Vec<f64>,
+    /// Headings in the current model frame.
+    pub yaws: Vec<f64>,
     /// The relative pose `P_now^-1 P_then` (3x4, row-major), the same for every entry.
     pub relative_pose: [f64; 12],
     pub embeddings: Tensor,
@@ -130,6 +134,7 @@ impl MemoryQueue {
                         .collect(),
                     ages: f.taus.iter().map(|&tau| mode.age(now, tau, f.frame_time)).collect(),
                     taus: f.taus.clone(),
+                    yaws: f.yaws.iter().map(|&y| world_to_now.apply_yaw(y)).collect(),
                     relative_pose: rel.rows_3x4(),
                     embeddings: f.embeddings.clone(),
                 }
@@ -193,6 +198,7 @@ mod tests {
             velocities: vec![[10.0, 0.0]; k],
             observed: centres.clone(),
             centres,
+            yaws: vec![0.0; k],
             taus,
             embeddings: Tensor::zeros((k, 4), DType::F32, &Device::Cpu).unwrap(),
         }
@@ -251,8 +257,10 @@ mod tests {
             let world = m1.apply_point(x1);
             let vw = m1.apply_vector([v1[0], v1[1], 0.0]);
             let mut q = MemoryQueue::new(2);
+            let y1: f64 = rng.random_range(-3.1..3.1);
             let mut f = frame(1.0, m1, vec![world], vec![0.95]);
             f.velocities = vec![[vw[0], vw[1]]];
+            f.yaws = vec![m1.apply_yaw(y1)];
             q.push(f);
             let view = &q.view(1.1, &m2, AgeMode::PointWise)[0];
             // Independently: un-augment, sensor 1 -> world (sim's pose), world -> sensor 2,
@@ -263,6 +271,15 @@ mod tests {
             let want = am.apply_point(s2);
             let got = view.centres[0];
             assert!((0..3).all(|i| (got[i] - want[i]).abs() < 1e-8), "{got:?} vs {want:?}");
+            // A heading: the direction from the centre to a point 1 m ahead of it, both taken
+            // the same way (BEV; roll and pitch tilt it by well under a degree).
+            let ahead = [x1[0] + y1.cos(), x1[1] + y1.sin(), x1[2]];
+            let a2 = am.apply_point(
+                p2.inverse_transform_point(p1.transform_point(am.inverse().apply_point(ahead))),
+            );
+            let want_yaw = (a2[1] - want[1]).atan2(a2[0] - want[0]);
+            let dy = sim::geometry::angle_diff(view.yaws[0], want_yaw);
+            assert!(dy.abs() < 0.01, "yaw {} vs {want_yaw}", view.yaws[0]);
             // Velocity: the same linear maps, as a BEV vector in the world (its vertical part,
             // from roll and pitch, is not kept).
             let dv = am.inverse().apply_vector([v1[0], v1[1], 0.0]);

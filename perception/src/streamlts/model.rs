@@ -92,7 +92,7 @@ impl StreamLts {
                 config.streamlts.ablations,
                 (b.local_channels, b.global_channels),
                 config.streamlts.union_cell,
-                config.streamlts.spatial_keys,
+                (config.streamlts.spatial_keys, config.streamlts.yaw_reference),
             )?,
             config: config.clone(),
             device: vb.device().clone(),
@@ -160,8 +160,8 @@ impl StreamLts {
         let head = self.roi_head.forward(local.features())?;
         let scores: Vec<f32> = head.cls.to_vec1()?;
         let pick = top_k(&scores, tf.k_roi);
+        let dec = decode_head(&head, &centres, None)?;
         let query_centres: Vec<[f64; 2]> = if self.fusion.flags.roi_regression {
-            let dec = decode_head(&head, &centres)?;
             pick.iter().map(|&i| [dec[i].centre[0], dec[i].centre[1]]).collect()
         } else {
             pick.iter().map(|&i| centres[i]).collect()
@@ -177,6 +177,7 @@ impl StreamLts {
             features: rows(local.features(), &pick)?,
             centres: query_centres,
             taus,
+            yaws: pick.iter().map(|&i| dec[i].bbox.yaw).collect(),
         };
         // Global tokens ranked by their feature norm (P~g has no head of its own to score it).
         let norms: Vec<f32> = global.features().sqr()?.sum(1)?.to_vec1()?;
@@ -232,7 +233,8 @@ impl StreamLts {
     /// NMS, by descending score.
     pub fn fused_detections(&self, out: &FrameOutput) -> Result<Vec<(Box3, f64)>> {
         let nms = self.config.inference.nms();
-        let rows = decode_head(&out.fused.head, &out.fused.union.centres)?;
+        let u = &out.fused.union;
+        let rows = decode_head(&out.fused.head, &u.centres, u.ref_yaws.as_deref())?;
         let keep: Vec<usize> =
             (0..rows.len()).filter(|&i| rows[i].score > nms.score_threshold).collect();
         let boxes: Vec<Box3> = keep.iter().map(|&i| rows[i].bbox).collect();

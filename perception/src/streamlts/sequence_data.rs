@@ -32,6 +32,8 @@ pub struct CachedAgent {
     pub features: Vec<f32>,
     pub centres: Vec<[f64; 2]>,
     pub taus: Vec<f64>,
+    /// The RoI head's headings of the queries.
+    pub yaws: Vec<f64>,
     /// `[G, C_global]` row-major.
     pub global_features: Vec<f32>,
     pub global_centres: Vec<[f64; 2]>,
@@ -137,6 +139,7 @@ pub fn cache_scenario(
                     features: feats(&current.features)?,
                     centres: current.centres,
                     taus: current.taus,
+                    yaws: current.yaws,
                     global_features: feats(&global.features)?,
                     global_centres: global.centres,
                 });
@@ -229,6 +232,10 @@ fn to_queries(
             features: Tensor::from_slice(&a.features, (k, c), device)?,
             centres: moved(&a.centres),
             taus: a.taus.clone(),
+            yaws: match map {
+                None => a.yaws.clone(),
+                Some(m) => a.yaws.iter().map(|&y| m.apply_yaw(y)).collect(),
+            },
         },
         global: Some(GlobalTokens {
             features: Tensor::from_slice(&a.global_features, (g, cg), device)?,
@@ -278,6 +285,7 @@ mod tests {
             agent: name.into(),
             features: vec![feature; centres.len() * 3],
             taus: vec![tau; centres.len()],
+            yaws: vec![0.0; centres.len()],
             global_features: vec![feature; 2],
             global_centres: vec![[1.0, 2.0]],
             centres,

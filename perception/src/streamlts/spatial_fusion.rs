@@ -18,12 +18,15 @@ pub struct SharedQueries<'a> {
     pub centres: &'a [[f64; 2]],
     /// LQDet scores: where several of the agent's queries fall into one cell, the best stays.
     pub scores: &'a [f64],
+    /// Reference headings of the rows when QDet's yaw codes are relative (shared with them).
+    pub ref_yaws: Option<&'a [f64]>,
 }
 
 impl SharedQueries<'_> {
     /// What the agent sends the ego per frame: per query its features and BEV position, f32.
     pub fn bytes(&self) -> usize {
-        self.centres.len() * (self.features.dims()[1] + 2) * std::mem::size_of::<f32>()
+        let per_query = self.features.dims()[1] + 2 + usize::from(self.ref_yaws.is_some());
+        self.centres.len() * per_query * std::mem::size_of::<f32>()
     }
 }
 
@@ -33,6 +36,9 @@ impl SharedQueries<'_> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct QueryUnion {
     pub centres: Vec<[f64; 2]>,
+    /// The reference heading of each location (that of the row it sits at), where the agents'
+    /// codes have references.
+    pub ref_yaws: Option<Vec<f64>>,
     pub rows: Vec<Vec<Option<usize>>>,
 }
 
@@ -54,7 +60,7 @@ pub fn query_union(agents: &[SharedQueries], cell: f64) -> QueryUnion {
     // describes its queries relative to their own positions, and a cell centre up to 0.4 m away
     // in x and y would be an offset the feature cannot know.
     let rows: Vec<Vec<Option<usize>>> = cells.into_values().collect();
-    let centres = rows
+    let reference: Vec<(usize, usize)> = rows
         .iter()
         .map(|r| {
             let (a, i) = match r[0] {
@@ -70,10 +76,15 @@ pub fn query_union(agents: &[SharedQueries], cell: f64) -> QueryUnion {
                     })
                     .expect("a cell holds at least one query"),
             };
-            agents[a].centres[i]
+            (a, i)
         })
         .collect();
-    QueryUnion { centres, rows }
+    let centres = reference.iter().map(|&(a, i)| agents[a].centres[i]).collect();
+    let ref_yaws = agents
+        .iter()
+        .all(|q| q.ref_yaws.is_some())
+        .then(|| reference.iter().map(|&(a, i)| agents[a].ref_yaws.expect("checked")[i]).collect());
+    QueryUnion { centres, ref_yaws, rows }
 }
 
 /// The fused queries and GQDet's outputs at the union's reference positions.
@@ -162,8 +173,18 @@ mod tests {
         // the third is a cell the ego lacks.
         let coop_c = [[0.3, 0.5], [0.2, 0.2], [9.0, 9.0]];
         let agents = [
-            SharedQueries { features: &ego_f, centres: &ego_c, scores: &[0.9, 0.8] },
-            SharedQueries { features: &coop_f, centres: &coop_c, scores: &[0.7, 0.2, 0.6] },
+            SharedQueries {
+                features: &ego_f,
+                centres: &ego_c,
+                scores: &[0.9, 0.8],
+                ref_yaws: Some(&[0.5, 1.0]),
+            },
+            SharedQueries {
+                features: &coop_f,
+                centres: &coop_c,
+                scores: &[0.7, 0.2, 0.6],
+                ref_yaws: Some(&[-0.5, -1.0, 2.0]),
+            },
         ];
         let un = query_union(&agents, 0.8);
         // Each location sits at the ego's query there, else at the best cooperator's.
@@ -173,6 +194,8 @@ mod tests {
                 && (0..3).all(|i| (0..2).all(|k| (un.centres[i][k] - want[i][k]).abs() < 1e-9))
         );
         assert_eq!(un.rows, vec![vec![Some(0), Some(0)], vec![Some(1), None], vec![None, Some(2)]]);
+        // Each location's reference heading is that of the row it sits at.
+        assert_eq!(un.ref_yaws, Some(vec![0.5, 1.0, 2.0]));
         let f: Vec<Vec<f32>> =
             fuse(&agents, &un, SpatialKeys::ZeroPadded).unwrap().to_vec2().unwrap();
         // Cell 0: both agents agree: the same feature.
@@ -188,6 +211,6 @@ mod tests {
         assert!((m[0][0] - 4.0).abs() < 1e-5 && m[0][1].abs() < 1e-5);
         assert!((m[1][0] - 1.0).abs() < 1e-5 && (m[1][1] - 1.0).abs() < 1e-5, "{:?}", m[1]);
         assert!((m[2][1] - 3.0).abs() < 1e-5 && m[2][0].abs() < 1e-5, "{:?}", m[2]);
-        assert_eq!(agents[1].bytes(), 3 * (2 + 2) * 4);
+        assert_eq!(agents[1].bytes(), 3 * (2 + 2 + 1) * 4);
     }
 }

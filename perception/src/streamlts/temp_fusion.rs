@@ -4,7 +4,7 @@
 //! get the initial features back as a residual, and LQDet detects on them; the top-K_q are
 //! what the agent pushes into its memory.
 
-use super::config::{Ablations, TempFusionConfig};
+use super::config::{Ablations, TempFusionConfig, YawReference};
 use super::decoder::{Embedded, HybridDecoderLayer};
 use super::encoding::{
     motion_vector, nerf, nerf_width, position_width, sine_position, sine_time, MOTION_LEN,
@@ -31,6 +31,9 @@ pub struct CurrentQueries {
     pub centres: Vec<[f64; 2]>,
     /// Query timestamps tau (absolute seconds), from the observing agent's azimuth table.
     pub taus: Vec<f64>,
+    /// The RoI head's heading of each query (model frame): its reference under
+    /// `YawReference::Query`.
+    pub yaws: Vec<f64>,
 }
 
 /// The current frame's global tokens (top-K_g cells of P^g).
@@ -51,6 +54,9 @@ pub struct TempFusionOutput {
     pub taus: Vec<f64>,
     /// Where each row's query was observed at its tau (a memory row keeps its entry's).
     pub observed: Vec<[f64; 2]>,
+    /// Each row's reference heading (a memory row's: its pushed box's, re-projected) when the
+    /// codes are relative to one (`YawReference::Query`); `None`: absolute yaw codes.
+    pub ref_yaws: Option<Vec<f64>>,
     /// LQDet.
     pub head: HeadOutput,
     /// How many of the rows are the current queries (the first ones).
@@ -71,6 +77,7 @@ pub struct TempFusion {
     decoder: HybridDecoderLayer,
     motion: MotionMatch,
     lqdet: CenterHead,
+    yaw_reference: YawReference,
 }
 
 impl TempFusion {
@@ -99,7 +106,14 @@ impl TempFusion {
             motion: MotionMatch::new(vb.pp("motion"), d, d)?,
             lqdet: CenterHead::new(d, &cfg.qdet, vb.pp("lqdet"))?,
             cfg: cfg.clone(),
+            yaw_reference: YawReference::Absolute,
         })
+    }
+
+    /// What LQDet's yaw codes are relative to (`Absolute` unless set).
+    pub fn with_yaw_reference(mut self, r: YawReference) -> Self {
+        self.yaw_reference = r;
+        self
     }
 
     pub fn config(&self) -> &TempFusionConfig {
@@ -142,8 +156,10 @@ impl TempFusion {
     ) -> Result<TempFusionOutput> {
         let dev = current.features.device().clone();
         let initial = self.roi_proj.forward(&current.features)?;
+        let relative = self.yaw_reference == YawReference::Query;
         if !flags.temp_fusion {
             return Ok(TempFusionOutput {
+                ref_yaws: relative.then(|| current.yaws.clone()),
                 head: self.lqdet.forward(&initial)?,
                 features: initial,
                 centres: current.centres.clone(),
@@ -179,9 +195,11 @@ impl TempFusion {
         let mut centres = current.centres.clone();
         let mut taus = current.taus.clone();
         let mut observed = current.centres.clone();
+        let mut ref_yaws = current.yaws.clone();
         let (q_feat, q_pos, q_init) = match mem.first() {
             Some((xy, pos, content, m)) => {
                 centres.extend_from_slice(xy);
+                ref_yaws.extend_from_slice(&m.yaws);
                 // A memory row keeps its entry's tau (in either age mode).
                 taus.extend_from_slice(&m.taus);
                 observed.extend(m.observed.iter().map(|c| [c[0], c[1]]));
@@ -249,7 +267,8 @@ impl TempFusion {
         }
         let head = self.lqdet.forward(&features)?;
         let num_current = current.centres.len();
-        Ok(TempFusionOutput { head, features, centres, taus, observed, num_current })
+        let ref_yaws = relative.then_some(ref_yaws);
+        Ok(TempFusionOutput { head, features, centres, taus, observed, ref_yaws, num_current })
     }
 }
 
@@ -264,16 +283,24 @@ pub struct RowDetection {
 
 /// Decoded LQDet boxes of every output row.
 pub fn decode_rows(out: &TempFusionOutput) -> Result<Vec<RowDetection>> {
-    decode_head(&out.head, &out.centres)
+    decode_head(&out.head, &out.centres, out.ref_yaws.as_deref())
 }
 
-/// Decoded boxes of a QDet head's rows relative to their query `centres`.
-pub fn decode_head(head: &HeadOutput, centres: &[[f64; 2]]) -> Result<Vec<RowDetection>> {
+/// Decoded boxes of a QDet head's rows relative to their query `centres`, and to their
+/// reference headings `ref_yaws` where the yaw codes are relative (`None`: absolute).
+pub fn decode_head(
+    head: &HeadOutput,
+    centres: &[[f64; 2]],
+    ref_yaws: Option<&[f64]>,
+) -> Result<Vec<RowDetection>> {
     let scores: Vec<f32> = candle_nn::ops::sigmoid(&head.cls)?.to_vec1()?;
     let codes: Vec<f32> = head.reg.flatten_all()?.to_vec1()?;
     Ok((0..scores.len())
         .map(|i| {
-            let (b, v) = decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], centres[i]);
+            let (mut b, v) = decode(&codes[i * CODE_LEN..(i + 1) * CODE_LEN], centres[i]);
+            if let Some(r) = ref_yaws {
+                b.yaw = sim::geometry::wrap_angle(b.yaw + r[i]);
+            }
             RowDetection { centre: [b.x, b.y, b.z], velocity: v, score: scores[i] as f64, bbox: b }
         })
         .collect())
@@ -315,6 +342,7 @@ pub fn memory_frame(
             })
             .collect(),
         taus: order.iter().map(|&i| out.taus[i]).collect(),
+        yaws: order.iter().map(|&i| model_to_world.apply_yaw(rows[i].bbox.yaw)).collect(),
         observed: order
             .iter()
             .map(|&i| model_to_world.apply_point([out.observed[i][0], out.observed[i][1], 0.0]))

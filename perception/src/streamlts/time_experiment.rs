@@ -118,6 +118,8 @@ impl TimeModel {
         let k = centres.len();
         Ok(CurrentQueries {
             features: self.front.forward(&Tensor::from_vec(feats, (k, FEATURES), &Device::Cpu)?)?,
+            // No RoI head here: the experiment's codes are absolute (`YawReference` default).
+            yaws: vec![0.0; k],
             centres,
             taus,
         })
@@ -447,7 +449,8 @@ mod age_path {
             boxes.push(LabeledBox { bbox, velocity: v });
         }
         let x = Tensor::from_vec(feats, (3, FEATURES), &Device::Cpu).unwrap();
-        let q = CurrentQueries { features: model.front.forward(&x).unwrap(), centres, taus };
+        let yaws = vec![0.0; centres.len()];
+        let q = CurrentQueries { features: model.front.forward(&x).unwrap(), centres, taus, yaws };
         (model.temp.forward(&q, None, &[], now, &model.flags).unwrap(), boxes, ages)
     }
 

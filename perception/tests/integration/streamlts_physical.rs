@@ -98,9 +98,14 @@ fn cast_scene_with(target: Motion, coop_phase: f64, latency: f64, walls: &[Box3]
     Scene { frames, store, target }
 }
 
+/// The shipped weights, or `TACOOD_STREAMLTS_WEIGHTS` (a `.safetensors` with its `.yaml`
+/// beside it) to hold a trained candidate to the same scenes.
 fn detector() -> StreamLtsDetector {
-    let w = Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/streamlts_cpu.safetensors");
-    StreamLtsDetector::load(&w).unwrap()
+    let w = match std::env::var_os("TACOOD_STREAMLTS_WEIGHTS") {
+        Some(p) => std::path::PathBuf::from(p),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/streamlts_cpu.safetensors"),
+    };
+    StreamLtsDetector::load(&w).unwrap_or_else(|e| panic!("{}: {e}", w.display()))
 }
 
 /// Every frame in order through the loop's detector, memory carried; `clouds` chooses what of
