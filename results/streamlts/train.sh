@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|no_tempfusion|frame_wise|no_global_attention|
+# Usage: results/streamlts/train.sh [full|stage2|stage3|stage3q|no_tempfusion|frame_wise|no_global_attention|
 #   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
 #   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
@@ -20,6 +20,12 @@ bin=${TACOOD_BIN:-./target/release/tacood}
 base=perception/config/streamlts_cpu.yaml
 root=out/streamlts
 [ -n "${STEPS:-}" ] && root=out/streamlts/steps$STEPS
+# SEED=N (with STEPS) trains with `train.seed: N` into out/streamlts/steps<N>_seed<S>/<run>: a
+# second draw of initialisation and data order, to see how far runs differ by chance.
+if [ -n "${SEED:-}" ]; then
+  [ -n "${STEPS:-}" ] || { echo "SEED needs STEPS" >&2; exit 2; }
+  root=${root}_seed$SEED
+fi
 mkdir -p "$root/configs"
 for run in "${@:-full}"; do
   cfg=$root/configs/$run.yaml
@@ -27,6 +33,7 @@ for run in "${@:-full}"; do
     full) cp "$base" "$cfg" ;;
     stage2) cp perception/config/streamlts_cpu_stage2.yaml "$cfg" ;;
     stage3) cp perception/config/streamlts_cpu_stage3.yaml "$cfg" ;;
+    stage3q) cp perception/config/streamlts_cpu_stage3q.yaml "$cfg" ;;
     no_tempfusion) sed 's/^    temp_fusion: true /    temp_fusion: false/' "$base" > "$cfg" ;;
     frame_wise) sed 's/^    time: point_wise /    time: frame_wise/' "$base" > "$cfg" ;;
     no_global_attention) sed 's/^    global_attention: true /    global_attention: false/' "$base" > "$cfg" ;;
@@ -34,12 +41,16 @@ for run in "${@:-full}"; do
     yaw_query) sed 's/^  yaw_reference: absolute .*$/  yaw_reference: query/' "$base" > "$cfg" ;;
     *) echo "unknown run $run" >&2; exit 2 ;;
   esac
-  if cmp -s "$base" "$cfg" && [ "$run" != full ] && [ "$run" != stage2 ] && [ "$run" != stage3 ]; then echo "$run: the switch was not found in $base" >&2; exit 2; fi
+  if cmp -s "$base" "$cfg" && [ "$run" != full ] && [ "${run#stage}" = "$run" ]; then echo "$run: the switch was not found in $base" >&2; exit 2; fi
   if [ -n "${STEPS:-}" ]; then
     case $run in stage*) echo "$run has its own schedule; STEPS does not apply" >&2; exit 2 ;; esac
     sed -i "s/^  steps: 5000$/  steps: $STEPS/; s/^  spatial_keys: zero_padded .*$/  spatial_keys: masked/" "$cfg"
     grep -q "^  spatial_keys: masked$" "$cfg" || { echo "$run: could not set spatial_keys: masked in $cfg" >&2; exit 2; }
     grep -q "^  steps: $STEPS$" "$cfg" || { echo "$run: could not set steps: $STEPS in $cfg" >&2; exit 2; }
+    if [ -n "${SEED:-}" ]; then
+      sed -i "s/^  seed: 1$/  seed: $SEED/" "$cfg"
+      grep -q "^  seed: $SEED$" "$cfg" || { echo "$run: could not set seed: $SEED in $cfg" >&2; exit 2; }
+    fi
   fi
   out=$root/$run
   resume=()

@@ -174,22 +174,28 @@ mod tests {
         }
     }
 
+    /// The fusion of `tiny_config` in a store seeded by `seed` (8 local, 6 global channels).
+    fn tiny_fusion(seed: u64, yaw: YawReference) -> (ParamStore, StreamFusion) {
+        let store = ParamStore::new(seed);
+        let fusion = StreamFusion::new(
+            store.var_builder(&Device::Cpu),
+            &tiny_config(),
+            Ablations::default(),
+            (8, 6),
+            0.8,
+            (SpatialKeys::Masked, yaw),
+        )
+        .unwrap();
+        (store, fusion)
+    }
+
     /// A 4-frame window of two agents (random features, queries around two boxes, the ego
     /// driving), loss on the newest frame only, memory detached: every trainable parameter
     /// of TempFusion and SpatialFusion receives a non-zero gradient.
     #[test]
     fn every_parameter_gets_a_gradient_in_one_window() {
-        let store = ParamStore::new(5);
         let cfg = tiny_config();
-        let mut fusion = StreamFusion::new(
-            store.var_builder(&Device::Cpu),
-            &cfg,
-            Ablations::default(),
-            (8, 6),
-            0.8,
-            (SpatialKeys::Masked, YawReference::Query),
-        )
-        .unwrap();
+        let (store, mut fusion) = tiny_fusion(5, YawReference::Query);
         let boxes = [
             LabeledBox {
                 bbox: Box3 { x: 5.0, y: 2.0, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.3 },
@@ -297,17 +303,8 @@ mod tests {
     /// keep its old time and be read ever older).
     #[test]
     fn memory_entries_are_never_older_than_their_frames() {
-        let store = ParamStore::new(9);
         let cfg = tiny_config();
-        let fusion = StreamFusion::new(
-            store.var_builder(&Device::Cpu),
-            &cfg,
-            Ablations::default(),
-            (8, 6),
-            0.8,
-            (SpatialKeys::Masked, YawReference::Absolute),
-        )
-        .unwrap();
+        let (_store, fusion) = tiny_fusion(9, YawReference::Absolute);
         let mut memory = MemoryState::new(cfg.frames);
         let mut max_lag = 0f64;
         let mut oldest = 0f64;
@@ -361,16 +358,7 @@ mod tests {
         use super::super::temp_fusion::decode_head;
         let cfg = tiny_config();
         for yaw in [YawReference::Query, YawReference::Absolute] {
-            let store = ParamStore::new(11);
-            let fusion = StreamFusion::new(
-                store.var_builder(&Device::Cpu),
-                &cfg,
-                Ablations::default(),
-                (8, 6),
-                0.8,
-                (SpatialKeys::Masked, yaw),
-            )
-            .unwrap();
+            let (_store, fusion) = tiny_fusion(11, yaw);
             let run = |turn: f64| {
                 let mut memory = MemoryState::new(cfg.frames);
                 let mut last = None;

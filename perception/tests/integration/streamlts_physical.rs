@@ -190,8 +190,9 @@ fn describe(scene: &Scene, dets: &[Vec<(Box3, f64)>], what: &str) {
 #[test]
 #[ignore = "a model target the shipped weights miss: the fused box is found (score 0.59-0.72) but \
             TempFusion's LQDet turns its yaw 77-84 degrees off (the RoI head had it within 13), \
-            IoU 0.25, recall 0; ego-only 0, points removed 0 and the no-wall control 1.0 hold \
-            (results/streamlts/README.md, 'Physical tests')"]
+            IoU 0.25, recall 0; ego-only 0, points removed 0 and the no-wall control 1.0 hold; \
+            relative yaw codes (stage 3q, not shipped: AP@0.7 halves) pass it \
+            (results/streamlts/README.md, 'Physical tests', 'Relative yaw codes')"]
 fn a_car_hidden_by_a_wall_is_found_through_the_cooperator_only() {
     let started = std::time::Instant::now();
     let parked = || -> Motion { Box::new(|_| (22.0, 0.0, FRAC_PI_2)) };
