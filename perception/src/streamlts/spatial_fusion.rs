@@ -23,7 +23,8 @@ pub struct SharedQueries<'a> {
 }
 
 impl SharedQueries<'_> {
-    /// What the agent sends the ego per frame: per query its features and BEV position, f32.
+    /// What the agent sends the ego per frame: per query its features, BEV position and (with
+    /// relative yaw codes) reference heading, f32.
     pub fn bytes(&self) -> usize {
         let per_query = self.features.dims()[1] + 2 + usize::from(self.ref_yaws.is_some());
         self.centres.len() * per_query * std::mem::size_of::<f32>()
