@@ -144,6 +144,17 @@ impl CoordSet {
         (Self { coords, index }, rows)
     }
 
+    /// A builder over the whole box `[0, extent)` with a dense table (`None` when the box has
+    /// more than `DENSE_MAX` cells): cells are inserted one at a time, each getting the row of
+    /// its first occurrence, without a pass to find the bounding box first.
+    pub fn grid_builder(extent: [u32; 4]) -> Option<GridBuilder> {
+        let volume = extent.iter().try_fold(1usize, |v, &e| v.checked_mul(e as usize))?;
+        (volume <= DENSE_MAX).then(|| GridBuilder {
+            dense: Dense { min: [0; 4], extent, rows: vec![u32::MAX; volume] },
+            coords: Vec::new(),
+        })
+    }
+
     pub fn len(&self) -> usize {
         self.coords.len()
     }
@@ -171,6 +182,39 @@ impl CoordSet {
     }
 }
 
+/// `CoordSet::grid_builder`'s state.
+#[derive(Debug)]
+pub struct GridBuilder {
+    dense: Dense,
+    coords: Vec<Coord>,
+}
+
+impl GridBuilder {
+    /// The row of `c` (a new one when `c` is new); `None` when `c` lies outside the box.
+    #[inline]
+    pub fn insert(&mut self, c: Coord) -> Option<u32> {
+        let at = self.dense.slot(&c)?;
+        let slot = &mut self.dense.rows[at];
+        if *slot == u32::MAX {
+            *slot = self.coords.len() as u32;
+            self.coords.push(c);
+        }
+        Some(*slot)
+    }
+
+    pub fn len(&self) -> usize {
+        self.coords.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.coords.is_empty()
+    }
+
+    pub fn finish(self) -> CoordSet {
+        CoordSet { coords: self.coords, index: Index::Dense(self.dense) }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -183,6 +227,37 @@ mod tests {
         assert_eq!(s.get(&[0, 1, 2, 3]), Some(0));
         assert_eq!(s.get(&[1, 1, 2, 3]), Some(2));
         assert_eq!(s.get(&[0, 0, 0, 0]), None);
+    }
+
+    /// A grid builder gives the rows and lookups `with_rows` gives.
+    #[test]
+    fn grid_builder_matches_with_rows() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let cells: Vec<Coord> = (0..4000)
+            .map(|_| {
+                let b = rng.random_range(0..2);
+                [b, rng.random_range(0..30), rng.random_range(0..20), rng.random_range(0..4)]
+            })
+            .collect();
+        let (set, rows) = CoordSet::with_rows(&cells);
+        let mut g = CoordSet::grid_builder([2, 30, 20, 4]).unwrap();
+        let grid_rows: Vec<u32> = cells.iter().map(|&c| g.insert(c).unwrap()).collect();
+        assert_eq!(g.insert([0, 30, 0, 0]), None, "outside the box");
+        assert_eq!(g.insert([0, -1, 0, 0]), None, "outside the box");
+        let built = g.finish();
+        assert_eq!(grid_rows, rows);
+        assert_eq!(built.coords(), set.coords());
+        for _ in 0..5000 {
+            let c = [
+                rng.random_range(-1..3),
+                rng.random_range(-3..33),
+                rng.random_range(-3..23),
+                rng.random_range(-1..5),
+            ];
+            assert_eq!(built.get(&c), set.get(&c), "{c:?}");
+        }
+        assert!(CoordSet::grid_builder([1, 1 << 12, 1 << 12, 2]).is_none(), "too large a box");
     }
 
     /// The dense table and the hash map give the same rows for every cell, inside and outside

@@ -333,6 +333,93 @@ fn voxelize_features_and_mean() {
     );
 }
 
+/// The voxeliser's one-pass table (a grid small enough) and its fallback (a grid too large for
+/// a table over all of it) both give, bit for bit, what a plain map-based voxeliser gives:
+/// voxels in order of first point, each point's voxel, and the features with f64 means.
+#[test]
+fn voxelize_matches_a_plain_map_reference() {
+    fn reference(
+        grid: &voxelize::VoxelGrid,
+        clouds: &[&[[f32; 4]]],
+    ) -> (Vec<Coord>, Vec<u32>, Vec<f32>) {
+        let dims = grid.dims();
+        let (mut rows, mut coords, mut point_voxel) = (BTreeMap::new(), Vec::new(), Vec::new());
+        let mut kept = Vec::new();
+        for (b, cloud) in clouds.iter().enumerate() {
+            for p in cloud.iter() {
+                let v: [f32; 3] =
+                    std::array::from_fn(|a| (p[a] - grid.range[a]) / grid.voxel_size[a]);
+                if !(0..3).all(|a| v[a] >= 0.0 && (v[a].floor() as i32) < dims[a]) {
+                    continue;
+                }
+                let c = [b as i32, v[0] as i32, v[1] as i32, v[2] as i32];
+                let r = *rows.entry(c).or_insert_with(|| {
+                    coords.push(c);
+                    coords.len() as u32 - 1
+                });
+                point_voxel.push(r);
+                kept.push(*p);
+            }
+        }
+        let mut sums = vec![[0f64; 4]; coords.len()];
+        for (p, &r) in kept.iter().zip(&point_voxel) {
+            for a in 0..3 {
+                sums[r as usize][a] += f64::from(p[a]);
+            }
+            sums[r as usize][3] += 1.0;
+        }
+        let mut f = Vec::new();
+        for (p, &r) in kept.iter().zip(&point_voxel) {
+            let s = sums[r as usize];
+            for (a, &x) in p[..3].iter().enumerate() {
+                f.push((x - grid.range[a]) / (grid.range[a + 3] - grid.range[a]));
+            }
+            f.push(p[3]);
+            for a in 0..3 {
+                f.push((f64::from(p[a]) - s[a] / s[3]) as f32);
+            }
+        }
+        (coords, point_voxel, f)
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let clouds: Vec<Vec<[f32; 4]>> = (0..2)
+        .map(|_| {
+            (0..20000)
+                .map(|_| {
+                    // Clustered so voxels hold several points, some points outside the range.
+                    let c = [rng.random_range(-12..12) as f32, rng.random_range(-12..12) as f32];
+                    [
+                        c[0] + rng.random_range(-0.3..0.3),
+                        c[1] + rng.random_range(-0.3..0.3),
+                        rng.random_range(-3.5..1.5),
+                        rng.random_range(0.0..1.0),
+                    ]
+                })
+                .collect()
+        })
+        .collect();
+    let refs: Vec<&[[f32; 4]]> = clouds.iter().map(|c| c.as_slice()).collect();
+    let grids = [
+        voxelize::VoxelGrid { range: [-10.0, -10.0, -3.0, 10.0, 10.0, 1.0], voxel_size: [0.4; 3] },
+        // 2 x 1000 x 1000 x 200 cells: no table over the whole grid.
+        voxelize::VoxelGrid { range: [-10.0, -10.0, -3.0, 10.0, 10.0, 1.0], voxel_size: [0.02; 3] },
+    ];
+    for grid in &grids {
+        let v = voxelize::voxelize(grid, &refs);
+        let (coords, point_voxel, features) = reference(grid, &refs);
+        assert!(point_voxel.len() > 20000 && point_voxel.len() < 40000, "some points dropped");
+        assert!(coords.len() < point_voxel.len(), "voxels shared");
+        assert_eq!(v.cache.set(CoordKey::voxel(1)).unwrap().coords(), &coords[..]);
+        assert_eq!(v.assignment.point_voxel, point_voxel);
+        assert_eq!(
+            v.assignment.counts.iter().map(|&n| n as usize).sum::<usize>(),
+            point_voxel.len()
+        );
+        let same = v.point_features.iter().zip(&features).all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same && v.point_features.len() == features.len());
+    }
+}
+
 #[test]
 fn scatter_mean_forward_and_gradient() {
     let a = Arc::new(scatter_mean::Assignment::new(vec![1, 0, 1, 1], 3));

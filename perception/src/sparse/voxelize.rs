@@ -85,38 +85,82 @@ impl Voxelized {
 /// Voxelises `clouds` (one per batch entry, points `[x, y, z, intensity]`), dropping points
 /// outside the range. Voxels are numbered in order of their first point.
 pub fn voxelize(grid: &VoxelGrid, clouds: &[&[[f32; 4]]]) -> Voxelized {
-    let total: usize = clouds.iter().map(|c| c.len()).sum();
-    let mut cells = Vec::with_capacity(total);
-    let mut kept = Vec::with_capacity(total);
     let dims = grid.dims();
-    for (b, cloud) in clouds.iter().enumerate() {
-        for p in cloud.iter() {
-            if let Some(c) = grid.cell_within([p[0], p[1], p[2]], dims) {
-                cells.push([b as i32, c[0], c[1], c[2]]);
-                kept.push(*p);
+    let extent = [clouds.len() as u32, dims[0] as u32, dims[1] as u32, dims[2] as u32];
+    let total: usize = clouds.iter().map(|c| c.len()).sum();
+    let mut point_voxel = Vec::with_capacity(total);
+    let (mut sums, mut counts): (Vec<[f64; 3]>, Vec<u32>) = (Vec::new(), Vec::new());
+    let set = match CoordSet::grid_builder(extent) {
+        // One pass: each kept point's voxel (new ones numbered as they come) and the voxel's
+        // running sums, in input order.
+        Some(mut builder) => {
+            for (b, cloud) in clouds.iter().enumerate() {
+                for p in cloud.iter() {
+                    let Some(c) = grid.cell_within([p[0], p[1], p[2]], dims) else { continue };
+                    let v = builder.insert([b as i32, c[0], c[1], c[2]]).expect("inside its grid");
+                    if v as usize == sums.len() {
+                        sums.push([0.0; 3]);
+                        counts.push(0);
+                    }
+                    let s = &mut sums[v as usize];
+                    for a in 0..3 {
+                        s[a] += f64::from(p[a]);
+                    }
+                    counts[v as usize] += 1;
+                    point_voxel.push(v);
+                }
             }
+            builder.finish()
         }
-    }
-    let (set, point_voxel) = CoordSet::with_rows(&cells);
-    let assignment = Assignment::new(point_voxel, set.len());
-    let mut sums = vec![[0f64; 3]; set.len()];
-    for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
-        for (s, &c) in sums[v as usize].iter_mut().zip(&p[..3]) {
-            *s += f64::from(c);
+        // A grid too large for a table over all of it: hash or bounded table by the cells.
+        None => {
+            let mut cells = Vec::with_capacity(total);
+            for (b, cloud) in clouds.iter().enumerate() {
+                for p in cloud.iter() {
+                    if let Some(c) = grid.cell_within([p[0], p[1], p[2]], dims) {
+                        cells.push([b as i32, c[0], c[1], c[2]]);
+                    }
+                }
+            }
+            let (set, rows) = CoordSet::with_rows(&cells);
+            point_voxel = rows;
+            (sums, counts) = (vec![[0.0; 3]; set.len()], vec![0; set.len()]);
+            let kept = clouds.iter().flat_map(|c| c.iter()).filter(|p| inside(grid, p, dims));
+            for (p, &v) in kept.zip(&point_voxel) {
+                for a in 0..3 {
+                    sums[v as usize][a] += f64::from(p[a]);
+                }
+                counts[v as usize] += 1;
+            }
+            set
         }
+    };
+    let means: Vec<[f64; 3]> =
+        sums.iter().zip(&counts).map(|(s, &n)| s.map(|s| s / f64::from(n))).collect();
+    let scale: [f32; 3] = std::array::from_fn(|a| grid.range[a + 3] - grid.range[a]);
+    let mut point_features = Vec::with_capacity(point_voxel.len() * POINT_FEATURES);
+    let kept = clouds.iter().flat_map(|c| c.iter()).filter(|p| inside(grid, p, dims));
+    for (p, &v) in kept.zip(&point_voxel) {
+        let mean = &means[v as usize];
+        point_features.extend_from_slice(&[
+            (p[0] - grid.range[0]) / scale[0],
+            (p[1] - grid.range[1]) / scale[1],
+            (p[2] - grid.range[2]) / scale[2],
+            p[3],
+            (f64::from(p[0]) - mean[0]) as f32,
+            (f64::from(p[1]) - mean[1]) as f32,
+            (f64::from(p[2]) - mean[2]) as f32,
+        ]);
     }
-    let mut point_features = Vec::with_capacity(kept.len() * POINT_FEATURES);
-    for (p, &v) in kept.iter().zip(&assignment.point_voxel) {
-        let n = f64::from(assignment.counts[v as usize]);
-        let mean = sums[v as usize].map(|s| s / n);
-        point_features
-            .extend((0..3).map(|a| (p[a] - grid.range[a]) / (grid.range[a + 3] - grid.range[a])));
-        point_features.push(p[3]);
-        point_features.extend((0..3).map(|a| (f64::from(p[a]) - mean[a]) as f32));
-    }
+    let assignment = Assignment { point_voxel, counts };
     Voxelized {
         cache: MapCache::new(CoordKey::voxel(1), set),
         assignment: Arc::new(assignment),
         point_features,
     }
+}
+
+#[inline]
+fn inside(grid: &VoxelGrid, p: &[f32; 4], dims: [i32; 3]) -> bool {
+    grid.cell_within([p[0], p[1], p[2]], dims).is_some()
 }

@@ -198,10 +198,18 @@ impl StreamLts {
         memory: &mut MemoryState,
         train: bool,
     ) -> Result<(FrameOutput, Vec<RoiOutput>)> {
+        // At inference the agents' front ends are independent and run side by side (each
+        // agent's result is the same bits as alone: no kernel's split depends on the load).
+        let fronts = if train {
+            frame.agents.iter().enumerate().map(|(i, a)| self.front_end(a, i == 0)).collect()
+        } else {
+            use rayon::prelude::*;
+            frame.agents.par_iter().map(|a| self.front_end(a, false)).collect::<Result<Vec<_>>>()
+        }?;
         let mut queries = Vec::with_capacity(frame.agents.len());
         let mut rois = Vec::with_capacity(frame.agents.len());
-        for (i, a) in frame.agents.iter().enumerate() {
-            let (mut current, mut global, roi) = self.front_end(a, train && i == 0)?;
+        for (i, (a, (mut current, mut global, roi))) in frame.agents.iter().zip(fronts).enumerate()
+        {
             if !(train && i == 0) {
                 current.features = current.features.detach();
                 global.features = global.features.detach();
