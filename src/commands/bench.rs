@@ -112,14 +112,22 @@ fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
     let det = online::StreamLtsDetector::load(&weights)?;
     let agents = 3;
     eprintln!("timing StreamLTS: {agents} agents, {} frames after 3 warm-up frames ...", a.reps);
-    let mut t = bench::time_frames(&det.model, agents, 3, a.reps)?;
-    t.sort_by(f64::total_cmp);
+    let times = bench::time_frames(&det.model, agents, 3, a.reps)?;
+    let sorted = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let t = sorted(&times.total);
     let median = t[t.len() / 2];
+    let fe = sorted(&times.front_ends)[t.len() / 2];
+    let rest: Vec<f64> = times.total.iter().zip(&times.front_ends).map(|(a, b)| a - b).collect();
+    let rest = sorted(&rest)[t.len() / 2];
     let fps = 1.0 / median;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let tf = &det.model.config.streamlts.temp_fusion;
     let report = format!(
-        "# StreamLTS inference\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {}\n- model: {} (K_roi {}, K_q {}, T {}, d_model {}), backbone and RoI head from {}\n- input: an ego and {} cooperators, each a 64-beam, 2048-column scan of the bench's street scene, memory carried (full from the 4th frame)\n- timing: the median of {} frames after 3 warm-up frames; range {:.1}-{:.1} ms\n\n| per frame (all agents: front ends, TempFusion, SpatialFusion, NMS) | ms |\n|---|---|\n| median | {:.1} |\n\nstreamlts_frames_per_second={:.2}\n",
+        "# StreamLTS inference\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {}\n- model: {} (K_roi {}, K_q {}, T {}, d_model {}), backbone and RoI head from {}\n- input: an ego and {} cooperators, each a 64-beam, 2048-column scan of the bench's street scene, memory carried (full from the 4th frame)\n- timing: the median of {} frames after 3 warm-up frames; range {:.1}-{:.1} ms\n\n| per frame, median | ms |\n|---|---|\n| the agents' front ends (voxelise, backbone, RoI head, top-K; side by side), timed again alone | {:.1} |\n| the rest (TempFusion per agent, SpatialFusion, GQDet, NMS): per frame, total minus front ends | {:.1} |\n| total (the frame, as `tacood run` runs it) | {:.1} |\n\nstreamlts_frames_per_second={:.2}\n",
         machine(),
         date(),
         a.threads,
@@ -133,6 +141,8 @@ fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
         a.reps,
         t[0] * 1e3,
         t[t.len() - 1] * 1e3,
+        fe * 1e3,
+        rest * 1e3,
         median * 1e3,
         fps,
     );
@@ -493,7 +503,20 @@ fn machine() -> String {
         .map(|kib| kib / 1024.0 / 1024.0)
         .unwrap_or(0.0);
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0);
-    format!("{cpu}, {cores} cores, {mem_gib:.0} GiB, no GPU")
+    format!("{cpu} ({}), {cores} cores, {mem_gib:.0} GiB, no GPU", isa_name())
+}
+
+/// What the CPU offers, as the figures' machine lines name it (the kernels' own choice, capped
+/// by `TACOOD_ISA`, is printed where a bench uses it).
+fn isa_name() -> &'static str {
+    use sim::isa::Isa;
+    if Isa::V4.cpu_has() {
+        "AVX-512"
+    } else if Isa::V3.cpu_has() {
+        "AVX2, no AVX-512"
+    } else {
+        "no AVX2"
+    }
 }
 
 fn date() -> String {

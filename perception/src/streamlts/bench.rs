@@ -11,13 +11,24 @@ use sim::geometry::Pose;
 use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 
-/// Seconds per frame of `frames` frames (after `warmup` untimed ones) of `agents` agents.
+/// Seconds per timed frame.
+#[derive(Debug, Clone, Default)]
+pub struct FrameTimes {
+    /// The whole frame: every agent's front end, TempFusion, SpatialFusion, NMS.
+    pub total: Vec<f64>,
+    /// The agents' front ends alone (voxelise, backbone, RoI head, top-K; side by side as in a
+    /// frame), run again on the same inputs right after the frame.
+    pub front_ends: Vec<f64>,
+}
+
+/// Times `frames` frames (after `warmup` untimed ones) of `agents` agents.
 pub fn time_frames(
     model: &StreamLts,
     agents: usize,
     warmup: usize,
     frames: usize,
-) -> candle_core::Result<Vec<f64>> {
+) -> candle_core::Result<FrameTimes> {
+    use rayon::prelude::*;
     let scans = street_scans(1);
     let agents = agents.clamp(1, scans.len());
     let ids: Vec<String> = (0..agents).map(|i| format!("agent{i}")).collect();
@@ -36,7 +47,7 @@ pub fn time_frames(
         })
         .collect();
     let mut memory = model.new_memory();
-    let mut times = Vec::with_capacity(frames);
+    let mut times = FrameTimes::default();
     for k in 0..warmup + frames {
         let t = 5.0 + 0.1 * k as f64;
         let tables: Vec<AzimuthTimeTable> = scans[..agents]
@@ -64,7 +75,15 @@ pub fn time_frames(
         let start = Instant::now();
         model.detect(&inputs, &mut memory)?;
         if k >= warmup {
-            times.push(start.elapsed().as_secs_f64());
+            times.total.push(start.elapsed().as_secs_f64());
+            let start = Instant::now();
+            let fronts: Vec<_> = inputs
+                .agents
+                .par_iter()
+                .map(|a| model.front_end(a, false))
+                .collect::<candle_core::Result<_>>()?;
+            times.front_ends.push(start.elapsed().as_secs_f64());
+            drop(fronts);
         }
     }
     Ok(times)

@@ -4,7 +4,7 @@
 
 use super::config::{Ablations, SpatialKeys, TempFusionConfig, YawReference};
 use super::frame_map::FrameMap;
-use super::memory::MemoryState;
+use super::memory::{MemoryState, MemoryView};
 use super::spatial_fusion::{FusedQueries, SharedQueries, SpatialFusion};
 use super::temp_fusion::{
     decode_rows, memory_frame, CurrentQueries, GlobalTokens, TempFusion, TempFusionOutput,
@@ -94,6 +94,45 @@ impl StreamFusion {
             }
             local.push(out);
         }
+        self.fuse(present, local)
+    }
+
+    /// `step` at inference (memory detached): the agents' TempFusions, independent of each
+    /// other, run side by side; the same outputs and memory, bit for bit.
+    pub fn step_inference(
+        &self,
+        agents: &[AgentQueries],
+        now: f64,
+        memory: &mut MemoryState,
+    ) -> Result<FrameOutput> {
+        use rayon::prelude::*;
+        let present: Vec<&str> = agents.iter().map(|a| a.agent.as_str()).collect();
+        memory.retain_agents(&present);
+        let views: Vec<Vec<MemoryView>> = agents
+            .iter()
+            .map(|a| match self.flags.temp_fusion {
+                true => memory.queue(&a.agent).view(now, &a.model_to_world, self.flags.time),
+                false => Vec::new(),
+            })
+            .collect();
+        let local: Vec<TempFusionOutput> = agents
+            .par_iter()
+            .zip(&views)
+            .map(|(a, view)| {
+                self.temp.forward(&a.current, a.global.as_ref(), view, now, &self.flags)
+            })
+            .collect::<Result<_>>()?;
+        if self.flags.temp_fusion {
+            for (a, out) in agents.iter().zip(&local) {
+                let frame = memory_frame(out, self.k_q, now, &a.model_to_world, true)?;
+                memory.queue(&a.agent).push(frame);
+            }
+        }
+        self.fuse(present, local)
+    }
+
+    /// SpatialFusion of the agents' TempFusion outputs.
+    fn fuse(&self, present: Vec<&str>, local: Vec<TempFusionOutput>) -> Result<FrameOutput> {
         let scores: Vec<Vec<f64>> = local
             .iter()
             .map(|o| Ok(decode_rows(o)?.into_iter().map(|r| r.score).collect()))
@@ -349,6 +388,91 @@ mod tests {
         assert!(oldest <= 0.1 * cfg.frames as f64 + 0.1 + 1e-9, "oldest entry {oldest} s");
     }
 
+    /// Frame `k` of a window: `n` agents with seeded features, spread positions, one query time
+    /// a frame, RoI headings turned by `turn`, each agent's pose moving with `k`.
+    fn window_agents(cfg: &TempFusionConfig, k: u64, n: u64, turn: f64) -> Vec<AgentQueries> {
+        let now = 4.0 + 0.1 * k as f64;
+        (0..n)
+            .map(|a| AgentQueries {
+                agent: format!("agent{a}"),
+                current: CurrentQueries {
+                    features: crate::nn::seeded::randn(
+                        500 + 10 * k + a,
+                        0.0,
+                        1.0,
+                        (cfg.k_roi, 8),
+                        DType::F32,
+                    ),
+                    centres: (0..cfg.k_roi)
+                        .map(|i| [1.1 * i as f64 - 6.0, 0.7 * a as f64])
+                        .collect(),
+                    taus: vec![now - 0.05; cfg.k_roi],
+                    yaws: (0..cfg.k_roi).map(|i| 0.5 * i as f64 - 2.0 + turn).collect(),
+                },
+                global: None,
+                model_to_world: FrameMap::from_pose(&sim::geometry::Pose {
+                    x: 1.5 * k as f64,
+                    yaw: 0.1 * k as f64,
+                    ..Default::default()
+                }),
+            })
+            .collect()
+    }
+
+    /// `step_inference` (agents side by side) gives `step`'s outputs and memory bit for bit,
+    /// over a window long enough that memory rows are read, with global tokens.
+    #[test]
+    fn inference_step_equals_the_sequential_step() {
+        let cfg = tiny_config();
+        let (_store, fusion) = tiny_fusion(12, YawReference::Query);
+        let bits = |t: &candle_core::Tensor| -> Vec<u32> {
+            t.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|x| x.to_bits()).collect()
+        };
+        let (mut m1, mut m2) = (MemoryState::new(cfg.frames), MemoryState::new(cfg.frames));
+        for k in 0..4u64 {
+            let now = 4.0 + 0.1 * k as f64;
+            let agents: Vec<AgentQueries> = window_agents(&cfg, k, 3, 0.0)
+                .into_iter()
+                .map(|mut a| {
+                    a.global = Some(GlobalTokens {
+                        features: crate::nn::seeded::randn(900 + k, 0.0, 1.0, (4, 6), DType::F32),
+                        centres: (0..4).map(|i| [4.0 * i as f64 - 8.0, 3.0]).collect(),
+                    });
+                    a
+                })
+                .collect();
+            let a = fusion.step(&agents, now, &mut m1, true).unwrap();
+            let b = fusion.step_inference(&agents, now, &mut m2).unwrap();
+            assert_eq!(a.agents, b.agents);
+            for (x, y) in a.local.iter().zip(&b.local) {
+                assert_eq!(bits(&x.features), bits(&y.features));
+                assert_eq!(bits(&x.head.reg), bits(&y.head.reg));
+                assert_eq!(x.num_current, y.num_current);
+            }
+            assert_eq!(bits(&a.fused.head.cls), bits(&b.fused.head.cls));
+            assert_eq!(bits(&a.fused.head.reg), bits(&b.fused.head.reg));
+            assert_eq!(a.shared_bytes, b.shared_bytes);
+            if k == 3 {
+                assert!(a.local[0].num_current < a.local[0].centres.len(), "memory rows read");
+            }
+        }
+        for id in ["agent0", "agent1", "agent2"] {
+            let (q1, q2) = (m1.get(id).unwrap(), m2.get(id).unwrap());
+            let (v1, v2) = (
+                q1.view(4.4, &FrameMap::IDENTITY, super::super::memory::AgeMode::PointWise),
+                q2.view(4.4, &FrameMap::IDENTITY, super::super::memory::AgeMode::PointWise),
+            );
+            assert_eq!(v1.len(), v2.len());
+            for (x, y) in v1.iter().zip(&v2) {
+                assert_eq!(
+                    (&x.centres, &x.velocities, &x.ages),
+                    (&y.centres, &y.velocities, &y.ages)
+                );
+                assert_eq!(bits(&x.embeddings), bits(&y.embeddings));
+            }
+        }
+    }
+
     /// With `YawReference::Query` the headings LQDet and GQDet decode are relative to their
     /// queries': turning every query's RoI heading by 0.4 rad (features, positions and times
     /// unchanged) turns every decoded box, memory rows and fused ones included, by exactly
@@ -364,31 +488,7 @@ mod tests {
                 let mut last = None;
                 for k in 0..3u64 {
                     let now = 4.0 + 0.1 * k as f64;
-                    let agents: Vec<AgentQueries> = (0..2u64)
-                        .map(|a| AgentQueries {
-                            agent: format!("agent{a}"),
-                            current: CurrentQueries {
-                                features: crate::nn::seeded::randn(
-                                    500 + 10 * k + a,
-                                    0.0,
-                                    1.0,
-                                    (cfg.k_roi, 8),
-                                    DType::F32,
-                                ),
-                                centres: (0..cfg.k_roi)
-                                    .map(|i| [1.1 * i as f64 - 6.0, 0.7 * a as f64])
-                                    .collect(),
-                                taus: vec![now - 0.05; cfg.k_roi],
-                                yaws: (0..cfg.k_roi).map(|i| 0.5 * i as f64 - 2.0 + turn).collect(),
-                            },
-                            global: None,
-                            model_to_world: FrameMap::from_pose(&sim::geometry::Pose {
-                                x: 1.5 * k as f64,
-                                yaw: 0.1 * k as f64,
-                                ..Default::default()
-                            }),
-                        })
-                        .collect();
+                    let agents = window_agents(&cfg, k, 2, turn);
                     last = Some(fusion.step(&agents, now, &mut memory, true).unwrap());
                 }
                 let out = last.unwrap();

@@ -222,8 +222,13 @@ impl StreamLts {
             });
             rois.push(roi);
         }
-        let detach = self.config.streamlts.detach_memory || !train;
-        Ok((self.fusion.step(&queries, frame.t_aligned, memory, detach)?, rois))
+        let out = if train {
+            let detach = self.config.streamlts.detach_memory;
+            self.fusion.step(&queries, frame.t_aligned, memory, detach)?
+        } else {
+            self.fusion.step_inference(&queries, frame.t_aligned, memory)?
+        };
+        Ok((out, rois))
     }
 
     /// The frame's fused detections `(box, score)` in the model frame (the ego sensor frame at

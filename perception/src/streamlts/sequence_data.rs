@@ -264,7 +264,7 @@ pub fn detect_scenario(
             continue;
         }
         let queries = scn.frame_queries(k, delay, &Device::Cpu)?;
-        let step = model.fusion.step(&queries, f.t_aligned, &mut memory, true)?;
+        let step = model.fusion.step_inference(&queries, f.t_aligned, &mut memory)?;
         let found = model.fused_detections(&step)?;
         out.push(FrameDetections::new(
             f.frame,
