@@ -60,8 +60,46 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             ExitCode::from(commands::exit_code(&e))
         }
+    }
+}
+
+/// `e` and its causes joined by ": ", leaving out a cause whose text a message before it
+/// already holds (an error that prints its source, and also returns it as its source).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if msg.contains(&s) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&s);
+    }
+    msg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_chain;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("cannot read f.yaml: {source}")]
+    struct Read {
+        source: std::io::Error,
+    }
+
+    /// A cause the message already prints is not printed again; context and new causes are.
+    #[test]
+    fn error_chain_prints_each_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let e = anyhow::Error::new(Read { source: io }).context("loading the bench model");
+        assert_eq!(error_chain(&e), "loading the bench model: cannot read f.yaml: no such file");
+        let e = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(error_chain(&e), "outer: inner");
     }
 }

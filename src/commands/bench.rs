@@ -102,7 +102,9 @@ pub fn main(a: Args) -> anyhow::Result<()> {
 /// (`streamlts_frames_per_second=`) and a Markdown report.
 fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
     use perception::streamlts::{bench, model::StreamLts, online};
-    let config = PathBuf::from("perception/config/streamlts_cpu.yaml");
+    // The repository's config wherever the bench is started (as the shipped weights are found).
+    let config =
+        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/perception/config/streamlts_cpu.yaml"));
     let sf = PathBuf::from(sim::scenario::SHIPPED_SINGLE_FRAME_WEIGHTS);
     let (_, store) = StreamLts::from_single_frame(&config, &sf, 1)?;
     let dir = sim::cleanup::temp_folder("bench-weights")
