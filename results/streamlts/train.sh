@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|stage3q|stage3c|stage3ng|no_tempfusion|frame_wise|no_global_attention|
+# Usage: results/streamlts/train.sh [full|stage2|stage3|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
 #   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
 #   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
@@ -36,10 +36,17 @@ for run in "${@:-full}"; do
     stage3q) cp perception/config/streamlts_cpu_stage3q.yaml "$cfg" ;;
     # The shipped stage 3 fine-tuned 2000 more steps as it was trained (stage3c, the control)
     # and without global attention (stage3ng): what removing the untrained global tokens does.
-    stage3c|stage3ng)
+    # stage3h: the same with TempFusion's heading embedding (`streamlts.heading_embedding`,
+    # its layer new, from zero: `train.init_new`).
+    stage3c|stage3ng|stage3h)
       sed 's|^  init_from: out/streamlts/stage2/streamlts.safetensors$|  init_from: perception/weights/streamlts_cpu.safetensors|' \
         perception/config/streamlts_cpu_stage3.yaml > "$cfg"
       grep -q "^  init_from: perception/weights/streamlts_cpu.safetensors$" "$cfg" || { echo "$run: init_from not set" >&2; exit 2; }
+      if [ "$run" = stage3h ]; then
+        sed -i 's/^  spatial_keys: masked$/&\n  heading_embedding: true/; s|^  init_from: perception/weights/streamlts_cpu.safetensors$|&\n  init_new: [temp_fusion.heading]|' "$cfg"
+        grep -q "^  heading_embedding: true$" "$cfg" && grep -q "^  init_new: \[temp_fusion.heading\]$" "$cfg" \
+          || { echo "$run: heading_embedding / init_new not set" >&2; exit 2; }
+      fi
       if [ "$run" = stage3ng ]; then
         sed -i 's/^    global_attention: true /    global_attention: false/' "$cfg"
         grep -q "^    global_attention: false" "$cfg" || { echo "$run: global_attention not switched" >&2; exit 2; }

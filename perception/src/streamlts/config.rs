@@ -110,6 +110,12 @@ pub struct StreamSection {
     /// What LQDet's and GQDet's yaw codes are relative to (`absolute`, the default).
     #[serde(default)]
     pub yaw_reference: YawReference,
+    /// Whether TempFusion adds an embedding of each query's heading (`[cos, sin]` of its RoI
+    /// box's yaw; a memory row's pushed box's, re-projected) to its content (ours; the codes
+    /// stay as `yaw_reference` says). Its layer starts at zero, so weights trained without it
+    /// give the same outputs until it trains (`false`, the default).
+    #[serde(default)]
+    pub heading_embedding: bool,
 }
 
 /// The heading LQDet and GQDet regress from.

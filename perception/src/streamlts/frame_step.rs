@@ -68,6 +68,13 @@ impl StreamFusion {
         })
     }
 
+    /// With TempFusion's heading embedding (`streamlts.heading_embedding`), its parameters
+    /// under `temp_fusion.heading` of `vb` (the store `new` took).
+    pub fn with_heading_embedding(mut self, vb: VarBuilder) -> Result<Self> {
+        self.temp = self.temp.with_heading_embedding(vb.pp("temp_fusion"))?;
+        Ok(self)
+    }
+
     /// One frame at `now` (its `t_aligned`); `agents[0]` is the ego. Each agent's memory is
     /// read, then its top-K_q pushed (`detach`: without their graph). Agents absent from
     /// `agents` lose their memory.
@@ -417,6 +424,40 @@ mod tests {
                 }),
             })
             .collect()
+    }
+
+    /// The heading embedding starts at zero: the outputs equal the model's without it, bit for
+    /// bit. Once its layer is non-zero, turning the RoI headings (nothing else) changes LQDet's
+    /// outputs of the current rows, and of the memory rows after them, where without it
+    /// (absolute codes) nothing changes.
+    #[test]
+    fn heading_embedding_starts_silent_then_reads_the_heading() {
+        let cfg = tiny_config();
+        let run = |fusion: &StreamFusion, turn: f64| -> (Vec<u32>, usize) {
+            let mut memory = MemoryState::new(cfg.frames);
+            let mut last = None;
+            for k in 0..3u64 {
+                let agents = window_agents(&cfg, k, 2, turn);
+                last = Some(fusion.step(&agents, 4.0 + 0.1 * k as f64, &mut memory, true).unwrap());
+            }
+            let out = last.unwrap();
+            let bits = out.local[0].head.reg.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            (bits.iter().map(|x| x.to_bits()).collect(), out.local[0].num_current)
+        };
+        let (_plain_store, plain) = tiny_fusion(13, YawReference::Absolute);
+        let (store, with) = tiny_fusion(13, YawReference::Absolute);
+        let with = with.with_heading_embedding(store.var_builder(&Device::Cpu)).unwrap();
+        assert_eq!(run(&plain, 0.0), run(&with, 0.0), "a zero layer changes nothing");
+        assert_eq!(run(&plain, 0.0), run(&plain, 0.7), "without it the headings are not read");
+        let (_, w) =
+            store.vars().into_iter().find(|(n, _)| n == "temp_fusion.heading.weight").unwrap();
+        w.set(&crate::nn::seeded::randn(3, 0.0, 1.0, w.dims(), DType::F32)).unwrap();
+        let ((a, current), (b, _)) = (run(&with, 0.0), run(&with, 0.7));
+        let code = crate::heads::box_coding::CODE_LEN;
+        let (ra, rb): (Vec<_>, Vec<_>) = (a.chunks(code).collect(), b.chunks(code).collect());
+        let differ = |rows: std::ops::Range<usize>| rows.into_iter().any(|r| ra[r] != rb[r]);
+        assert!(differ(0..current), "current rows read their RoI headings");
+        assert!(ra.len() > current && differ(current..ra.len()), "memory rows change too");
     }
 
     /// `step_inference` (agents side by side) gives `step`'s outputs and memory bit for bit,

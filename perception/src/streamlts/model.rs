@@ -83,17 +83,24 @@ impl StreamLts {
     /// `temp_fusion.*` and `spatial_fusion.*`.
     pub fn new(config: &StreamLtsConfig, vb: VarBuilder) -> Result<Self> {
         let b = &config.backbone;
+        // Created in the order of the parameter names' listing: backbone, head, fusion.
+        let backbone = Backbone::new(vb.pp("backbone"), b)?;
+        let roi_head = CenterHead::new(b.local_channels, &config.head, vb.pp("head"))?;
+        let mut fusion = StreamFusion::new(
+            vb.clone(),
+            &config.streamlts.temp_fusion,
+            config.streamlts.ablations,
+            (b.local_channels, b.global_channels),
+            config.streamlts.union_cell,
+            (config.streamlts.spatial_keys, config.streamlts.yaw_reference),
+        )?;
+        if config.streamlts.heading_embedding {
+            fusion = fusion.with_heading_embedding(vb.clone())?;
+        }
         Ok(StreamLts {
-            backbone: Backbone::new(vb.pp("backbone"), b)?,
-            roi_head: CenterHead::new(b.local_channels, &config.head, vb.pp("head"))?,
-            fusion: StreamFusion::new(
-                vb.clone(),
-                &config.streamlts.temp_fusion,
-                config.streamlts.ablations,
-                (b.local_channels, b.global_channels),
-                config.streamlts.union_cell,
-                (config.streamlts.spatial_keys, config.streamlts.yaw_reference),
-            )?,
+            backbone,
+            roi_head,
+            fusion,
             config: config.clone(),
             device: vb.device().clone(),
         })

@@ -78,6 +78,8 @@ pub struct TempFusion {
     motion: MotionMatch,
     lqdet: CenterHead,
     yaw_reference: YawReference,
+    /// `[cos, sin]` of a query's heading -> its content (`with_heading_embedding`).
+    heading: Option<Linear>,
 }
 
 impl TempFusion {
@@ -107,7 +109,27 @@ impl TempFusion {
             lqdet: CenterHead::new(d, &cfg.qdet, vb.pp("lqdet"))?,
             cfg: cfg.clone(),
             yaw_reference: YawReference::Absolute,
+            heading: None,
         })
+    }
+
+    /// Adds the heading embedding, parameters `heading.{weight,bias}` under `vb` (the
+    /// TempFusion's own prefix), both initialised to zero.
+    pub fn with_heading_embedding(mut self, vb: VarBuilder) -> Result<Self> {
+        let d = self.cfg.d_model;
+        let zero = candle_nn::Init::Const(0.0);
+        let weight = vb.pp("heading").get_with_hints((d, 2), "weight", zero)?;
+        let bias = vb.pp("heading").get_with_hints(d, "bias", zero)?;
+        self.heading = Some(Linear::new(weight, Some(bias)));
+        Ok(self)
+    }
+
+    /// `content + heading([cos, sin] of yaws)` with the heading embedding, else `content`.
+    fn with_heading(&self, content: Tensor, yaws: &[f64]) -> Result<Tensor> {
+        let Some(h) = &self.heading else { return Ok(content) };
+        let cs: Vec<f32> = yaws.iter().flat_map(|y| [y.cos() as f32, y.sin() as f32]).collect();
+        let cs = Tensor::from_vec(cs, (yaws.len(), 2), content.device())?;
+        content + h.forward(&cs)?
     }
 
     /// What LQDet's yaw codes are relative to (`Absolute` unless set).
@@ -176,7 +198,8 @@ impl TempFusion {
             cur_ages.iter().map(|&a| motion_vector([0.0; 2], a, &IDENTITY_POSE)).collect();
         let (cur_pos, cur_c) =
             self.mta_positions(&current.centres, &cur_motion, &cur_ages, &dev)?;
-        let cur_target = self.mln_target.forward(&initial, &cur_c)?;
+        let cur_target =
+            self.with_heading(self.mln_target.forward(&initial, &cur_c)?, &current.yaws)?;
 
         // Memory frames: re-projected centres, their velocity, age and relative pose.
         let mut mem = Vec::with_capacity(memory.len());
@@ -189,7 +212,8 @@ impl TempFusion {
                 .map(|(v, &a)| motion_vector(*v, a, &m.relative_pose))
                 .collect();
             let (pos, c) = self.mta_positions(&xy, &motion, &m.ages, &dev)?;
-            let content = self.mln_memory.forward(&m.embeddings, &c)?;
+            let content =
+                self.with_heading(self.mln_memory.forward(&m.embeddings, &c)?, &m.yaws)?;
             mem.push((xy, pos, content, m));
         }
         let mut centres = current.centres.clone();

@@ -62,7 +62,22 @@ impl ParamStore {
 
     /// Overwrite every variable from `values`; each must be present with the same shape.
     pub fn load(&self, values: &HashMap<String, Tensor>) -> std::result::Result<(), String> {
+        self.load_except(values, |_| false).map(|_| ())
+    }
+
+    /// `load`, where a parameter for which `may_lack` holds and that `values` lacks keeps its
+    /// value; returns those names.
+    pub fn load_except(
+        &self,
+        values: &HashMap<String, Tensor>,
+        may_lack: impl Fn(&str) -> bool,
+    ) -> std::result::Result<Vec<String>, String> {
+        let mut kept = Vec::new();
         for (name, var) in self.vars() {
+            if may_lack(&name) && !values.contains_key(&name) {
+                kept.push(name);
+                continue;
+            }
             let t = values.get(&name).ok_or_else(|| format!("parameter `{name}` is missing"))?;
             if t.shape() != var.shape() {
                 return Err(format!(
@@ -74,7 +89,7 @@ impl ParamStore {
             var.set(&t.to_dtype(var.dtype()).map_err(|e| e.to_string())?)
                 .map_err(|e| e.to_string())?;
         }
-        Ok(())
+        Ok(kept)
     }
 
     fn init(
@@ -155,6 +170,31 @@ impl SimpleBackend for ParamStore {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A file lacking a parameter fails to load, unless `may_lack` names it: then it keeps its
+    /// value and is reported, and every other parameter is loaded.
+    #[test]
+    fn load_except_keeps_only_what_it_may_lack() {
+        let src = ParamStore::new(1);
+        let _ = candle_nn::linear(3, 2, src.var_builder(&Device::Cpu).pp("a")).unwrap();
+        let values: HashMap<String, Tensor> =
+            src.vars().into_iter().map(|(n, v)| (n, v.as_tensor().clone())).collect();
+        let dst = ParamStore::new(2);
+        let vb = dst.var_builder(&Device::Cpu);
+        let _ = candle_nn::linear(3, 2, vb.pp("a")).unwrap();
+        let new = candle_nn::linear(2, 2, vb.pp("new")).unwrap();
+        let before = new.weight().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert!(dst.load(&values).unwrap_err().contains("new."), "a missing parameter is an error");
+        let kept = dst.load_except(&values, |n| n.starts_with("new.")).unwrap();
+        assert_eq!(kept, vec!["new.bias".to_string(), "new.weight".to_string()]);
+        assert_eq!(new.weight().flatten_all().unwrap().to_vec1::<f32>().unwrap(), before);
+        let get = |s: &ParamStore, n: &str| {
+            let (_, v) = s.vars().into_iter().find(|(m, _)| m == n).unwrap();
+            v.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        };
+        assert_eq!(get(&dst, "a.weight"), get(&src, "a.weight"), "the rest is loaded");
+        assert!(dst.load_except(&values, |n| n.starts_with("a.")).is_err(), "only what it lacks");
+    }
 
     #[test]
     fn same_seed_same_values_whatever_the_creation_order() {

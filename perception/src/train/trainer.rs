@@ -44,6 +44,11 @@ pub struct TrainConfig {
     /// holds the weights).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<PathBuf>,
+    /// Name prefixes of parameters `init_from`'s file may lack (a layer added to a trained
+    /// model, e.g. `temp_fusion.heading`): they keep their initialisation. Each prefix must
+    /// name a parameter of the model; every other parameter must be in the file.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub init_new: Vec<String>,
 }
 
 fn default_clip() -> f64 {
@@ -88,7 +93,20 @@ impl Trainer {
         let bad = |what: String| super::TrainError::BadCheckpoint { path: path.clone(), what };
         let values = candle_core::safetensors::load(&path, &self.device)
             .map_err(|e| bad(format!("train.init_from: {e}")))?;
-        self.store.load(&values).map_err(|e| bad(format!("train.init_from: {e}")))
+        let names: Vec<String> = self.store.vars().into_iter().map(|(n, _)| n).collect();
+        if let Some(p) = self.cfg.init_new.iter().find(|p| !names.iter().any(|n| n.starts_with(*p)))
+        {
+            return Err(bad(format!("train.init_new: `{p}` is the prefix of no parameter")));
+        }
+        let new = |n: &str| self.cfg.init_new.iter().any(|p| n.starts_with(p.as_str()));
+        let kept = self
+            .store
+            .load_except(&values, new)
+            .map_err(|e| bad(format!("train.init_from: {e}")))?;
+        if !kept.is_empty() {
+            tracing::info!("train.init_new: {} left at their initialisation", kept.join(", "));
+        }
+        Ok(())
     }
 
     /// Continue from the latest checkpoint under `out`, if there is one; returns its step.
@@ -230,6 +248,7 @@ mod tests {
             grad_clip: 35.0,
             checkpoint_every: 4,
             init_from: None,
+            init_new: Vec::new(),
         };
         (Trainer::new(cfg, store, out, &Device::Cpu).unwrap(), Regression { mlp, xs })
     }
