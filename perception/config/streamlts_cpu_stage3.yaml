@@ -1,4 +1,5 @@
-# StreamLTS stage 3 (the shipped perception/weights/streamlts_cpu.safetensors): stage 2's
+# StreamLTS stage 3 (shipped until session 12, kept as
+# perception/weights/streamlts_cpu_stage3.safetensors, stage 4's start): stage 2's
 # weights (streamlts_cpu_stage2.yaml, into out/streamlts/stage2) fine-tuned 2000 steps after
 # SpatialFusion's attention stopped reading absent agents as zero rows (`spatial_keys: masked`:
 # a car only a cooperator sees arrived at a quarter of its feature with 4 agents, below GQDet's

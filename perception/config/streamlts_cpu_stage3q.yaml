@@ -1,5 +1,5 @@
 # StreamLTS stage 3q (an experiment, not shipped): the shipped stage 3 weights
-# (perception/weights/streamlts_cpu.safetensors, streamlts_cpu_stage3.yaml) fine-tuned 2000 steps
+# (perception/weights/streamlts_cpu_stage3.safetensors, streamlts_cpu_stage3.yaml) fine-tuned 2000 steps
 # with the QDet heads' yaw codes relative to each query's RoI heading (`yaw_reference: query`),
 # against LQDet's heading prior from the query's position (results/streamlts/README.md,
 # "Physical tests"). Run by results/streamlts/train.sh stage3q.
@@ -73,7 +73,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: perception/weights/streamlts_cpu.safetensors
+  init_from: perception/weights/streamlts_cpu_stage3.safetensors
 sequence:
   single_frame_weights: perception/weights/single_frame_cpu.safetensors
   window: 4

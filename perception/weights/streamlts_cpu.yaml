@@ -1,13 +1,10 @@
-# StreamLTS stage 3 (the shipped perception/weights/streamlts_cpu.safetensors): stage 2's
-# weights (streamlts_cpu_stage2.yaml, into out/streamlts/stage2) fine-tuned 2000 steps after
-# SpatialFusion's attention stopped reading absent agents as zero rows (`spatial_keys: masked`:
-# a car only a cooperator sees arrived at a quarter of its feature with 4 agents, below GQDet's
-# threshold). Run by results/streamlts/train.sh stage3.
-#
-# StreamLTS sized for 2 CPU cores (streamlts.md "Sizes"). `backbone:` and `head:` (the RoI
-# head) are those of the single-frame detector, so `StreamLts::from_single_frame` loads
-# perception/weights/single_frame_cpu.safetensors into them; TempFusion and SpatialFusion
-# start from their seeded initialisation. Every ablation flag is a switch of the code path.
+# StreamLTS stage 4 (the shipped perception/weights/streamlts_cpu.safetensors since session 12):
+# stage 3's weights (streamlts_cpu_stage3.yaml, into out/streamlts/stage3) trained 2000 more
+# steps with the same config (the cosine schedule run again from its warm-up). Stage 3 was still
+# undertrained: held-out AP@0.7 51.5 -> 59.2, static vehicles 61.1 -> 77.8. Run by
+# results/streamlts/train.sh stage4 (session 12 ran it as `stage3c`). It starts from the stage 3
+# weights kept in the repository (perception/weights/streamlts_cpu_stage3.safetensors, shipped
+# until session 12), since training on another CPU would not remake them bit for bit.
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -72,7 +69,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: out/streamlts/stage2/streamlts.safetensors
+  init_from: perception/weights/streamlts_cpu_stage3.safetensors
 sequence:
   single_frame_weights: perception/weights/single_frame_cpu.safetensors
   window: 4

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
+# Usage: results/streamlts/train.sh [full|stage2|stage3|stage4|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
 #   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
 #   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
 # (perception/config/streamlts_cpu_stage2.yaml, from full's weights) and `stage3`
-# (perception/config/streamlts_cpu_stage3.yaml, from stage 2's) made the shipped model.
+# (perception/config/streamlts_cpu_stage3.yaml, from stage 2's) and `stage4`
+# (perception/config/streamlts_cpu_stage4.yaml, from stage 3's weights kept in the repository)
+# made the shipped model.
 # Each run resumes from its latest checkpoint when its folder under out/streamlts/ has one.
 # The datasets: results/single_frame/README.md (out/single_frame/s{1,2}/train, s8/val).
 # STEPS=N trains every named run (full included) for N steps from scratch instead of the config's
@@ -34,16 +36,18 @@ for run in "${@:-full}"; do
     stage2) cp perception/config/streamlts_cpu_stage2.yaml "$cfg" ;;
     stage3) cp perception/config/streamlts_cpu_stage3.yaml "$cfg" ;;
     stage3q) cp perception/config/streamlts_cpu_stage3q.yaml "$cfg" ;;
-    # The shipped stage 3 fine-tuned 2000 more steps as it was trained (stage3c, the control)
-    # and without global attention (stage3ng): what removing the untrained global tokens does.
+    stage4) cp perception/config/streamlts_cpu_stage4.yaml "$cfg" ;;
+    # Stage 3 (perception/weights/streamlts_cpu_stage3.safetensors) trained 2000 more steps as
+    # it was trained (stage3c: what became stage 4) and without global attention (stage3ng):
+    # what removing the untrained global tokens does.
     # stage3h: the same with TempFusion's heading embedding (`streamlts.heading_embedding`,
     # its layer new, from zero: `train.init_new`).
     stage3c|stage3ng|stage3h)
-      sed 's|^  init_from: out/streamlts/stage2/streamlts.safetensors$|  init_from: perception/weights/streamlts_cpu.safetensors|' \
+      sed 's|^  init_from: out/streamlts/stage2/streamlts.safetensors$|  init_from: perception/weights/streamlts_cpu_stage3.safetensors|' \
         perception/config/streamlts_cpu_stage3.yaml > "$cfg"
-      grep -q "^  init_from: perception/weights/streamlts_cpu.safetensors$" "$cfg" || { echo "$run: init_from not set" >&2; exit 2; }
+      grep -q "^  init_from: perception/weights/streamlts_cpu_stage3.safetensors$" "$cfg" || { echo "$run: init_from not set" >&2; exit 2; }
       if [ "$run" = stage3h ]; then
-        sed -i 's/^  spatial_keys: masked$/&\n  heading_embedding: true/; s|^  init_from: perception/weights/streamlts_cpu.safetensors$|&\n  init_new: [temp_fusion.heading]|' "$cfg"
+        sed -i 's/^  spatial_keys: masked$/&\n  heading_embedding: true/; s|^  init_from: perception/weights/streamlts_cpu_stage3.safetensors$|&\n  init_new: [temp_fusion.heading]|' "$cfg"
         grep -q "^  heading_embedding: true$" "$cfg" && grep -q "^  init_new: \[temp_fusion.heading\]$" "$cfg" \
           || { echo "$run: heading_embedding / init_new not set" >&2; exit 2; }
       fi
