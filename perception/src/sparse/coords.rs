@@ -229,6 +229,12 @@ mod tests {
         assert_eq!(s.get(&[0, 0, 0, 0]), None);
     }
 
+    /// A cell drawn uniformly from `ranges` (batch, x, y, z).
+    fn random_cell(rng: &mut rand_chacha::ChaCha8Rng, ranges: [std::ops::Range<i32>; 4]) -> Coord {
+        use rand::Rng;
+        ranges.map(|r| rng.random_range(r))
+    }
+
     /// A grid builder gives the rows and lookups `with_rows` gives.
     #[test]
     fn grid_builder_matches_with_rows() {
@@ -249,12 +255,7 @@ mod tests {
         assert_eq!(grid_rows, rows);
         assert_eq!(built.coords(), set.coords());
         for _ in 0..5000 {
-            let c = [
-                rng.random_range(-1..3),
-                rng.random_range(-3..33),
-                rng.random_range(-3..23),
-                rng.random_range(-1..5),
-            ];
+            let c = random_cell(&mut rng, [-1..3, -3..33, -3..23, -1..5]);
             assert_eq!(built.get(&c), set.get(&c), "{c:?}");
         }
         assert!(CoordSet::grid_builder([1, 1 << 12, 1 << 12, 2]).is_none(), "too large a box");
@@ -264,18 +265,10 @@ mod tests {
     /// the bounding box (negative cells and the i32 extremes included).
     #[test]
     fn dense_and_hash_indexes_agree() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let cells: Vec<Coord> = (0..5000)
-            .map(|_| {
-                [
-                    rng.random_range(0..2),
-                    rng.random_range(-40..40),
-                    rng.random_range(-30..50),
-                    rng.random_range(-2..8),
-                ]
-            })
-            .collect();
+        let cells: Vec<Coord> =
+            (0..5000).map(|_| random_cell(&mut rng, [0..2, -40..40, -30..50, -2..8])).collect();
         let (dense, rows) = CoordSet::with_rows(&cells);
         assert!(dense.is_dense(), "a compact set gets a table");
         // Far-apart cells make the bounding box too large for a table.
@@ -289,12 +282,7 @@ mod tests {
             assert_eq!(dense.coords()[r as usize], *c);
         }
         for _ in 0..20000 {
-            let c = [
-                rng.random_range(-1..3),
-                rng.random_range(-45..45),
-                rng.random_range(-35..55),
-                rng.random_range(-4..10),
-            ];
+            let c = random_cell(&mut rng, [-1..3, -45..45, -35..55, -4..10]);
             let expect = hash.get(&c);
             assert_eq!(dense.get(&c), expect, "{c:?}");
         }
