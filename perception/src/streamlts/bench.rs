@@ -28,7 +28,6 @@ pub fn time_frames(
     warmup: usize,
     frames: usize,
 ) -> candle_core::Result<FrameTimes> {
-    use rayon::prelude::*;
     let scans = street_scans(1);
     let agents = agents.clamp(1, scans.len());
     let ids: Vec<String> = (0..agents).map(|i| format!("agent{i}")).collect();
@@ -77,11 +76,7 @@ pub fn time_frames(
         if k >= warmup {
             times.total.push(start.elapsed().as_secs_f64());
             let start = Instant::now();
-            let fronts: Vec<_> = inputs
-                .agents
-                .par_iter()
-                .map(|a| model.front_end(a, false))
-                .collect::<candle_core::Result<_>>()?;
+            let fronts = model.front_ends(&inputs, false)?;
             times.front_ends.push(start.elapsed().as_secs_f64());
             drop(fronts);
         }

@@ -197,6 +197,22 @@ impl StreamLts {
         Ok((current, global, RoiOutput { head, centres }))
     }
 
+    /// Every agent's `front_end`, the ego's with gradients when `train`. At inference the
+    /// agents are independent and run side by side (each agent's result is the same bits as
+    /// alone: no kernel's split depends on the load).
+    pub fn front_ends(
+        &self,
+        frame: &FrameInputs,
+        train: bool,
+    ) -> Result<Vec<(CurrentQueries, GlobalTokens, RoiOutput)>> {
+        if train {
+            frame.agents.iter().enumerate().map(|(i, a)| self.front_end(a, i == 0)).collect()
+        } else {
+            use rayon::prelude::*;
+            frame.agents.par_iter().map(|a| self.front_end(a, false)).collect()
+        }
+    }
+
     /// One frame: every agent's front end and TempFusion (its memory read and pushed), then
     /// SpatialFusion. Cooperators run without gradients; the ego only with `train`.
     pub fn forward(
@@ -205,14 +221,7 @@ impl StreamLts {
         memory: &mut MemoryState,
         train: bool,
     ) -> Result<(FrameOutput, Vec<RoiOutput>)> {
-        // At inference the agents' front ends are independent and run side by side (each
-        // agent's result is the same bits as alone: no kernel's split depends on the load).
-        let fronts = if train {
-            frame.agents.iter().enumerate().map(|(i, a)| self.front_end(a, i == 0)).collect()
-        } else {
-            use rayon::prelude::*;
-            frame.agents.par_iter().map(|a| self.front_end(a, false)).collect::<Result<Vec<_>>>()
-        }?;
+        let fronts = self.front_ends(frame, train)?;
         let mut queries = Vec::with_capacity(frame.agents.len());
         let mut rois = Vec::with_capacity(frame.agents.len());
         for (i, (a, (mut current, mut global, roi))) in frame.agents.iter().zip(fronts).enumerate()
