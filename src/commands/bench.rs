@@ -63,6 +63,10 @@ pub enum Target {
     /// StreamLTS (CPU config) frames of an ego and two cooperators on the bench's street
     /// scans, memory carried (also part of `perception`).
     Streamlts,
+    /// The front end of `--config` (its `backbone.kind`) in training mode on the bench's street
+    /// scans: forward and backward, parameters, map sizes and this process's peak memory. Run
+    /// once per config to compare front ends (results/baselines).
+    Backbone,
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
@@ -79,6 +83,15 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             let (line, report) = single_frame(&a)?;
             let path =
                 a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_single_frame.md"));
+            write_report(&path, &report)?;
+            println!("results: {}", path.display());
+            println!("{line}");
+            Ok(())
+        }
+        Target::Backbone => {
+            set_threads(a.threads)?;
+            let (line, report) = backbone(&a)?;
+            let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_backbone.md"));
             write_report(&path, &report)?;
             println!("results: {}", path.display());
             println!("{line}");
@@ -149,6 +162,38 @@ fn streamlts(a: &Args) -> anyhow::Result<(String, String)> {
         fps,
     );
     Ok((format!("streamlts_frames_per_second={fps:.2}"), report))
+}
+
+/// The front end of `--config` in training mode: the last line (`backbone_train_step_ms=`) and
+/// a Markdown report. The peak memory is this process's (`VmHWM`), which did nothing else.
+fn backbone(a: &Args) -> anyhow::Result<(String, String)> {
+    let cfg = perception::backbone::Config::from_yaml_file(&a.config)
+        .map_err(|e| super::BadInput(e.to_string()))?;
+    eprintln!("timing the {:?} front end of {} ...", cfg.kind, a.config.display());
+    let p = pb::profile_backbone(&cfg, a.reps)?;
+    let peak = perception::train::memory::peak_rss_bytes()
+        .map_or("n/a".to_string(), |b| format!("{:.1}", b as f64 / (1024.0 * 1024.0)));
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let t = p.timing;
+    let report = format!(
+        "# Front end in training mode\n\n- command: `{command}`\n- machine: {}\n- date: {}\n- threads: {}\n- config: {} (`backbone.kind: {}`, grid {:?}, voxel {:?})\n- input: the bench's street scans (batch of one scan), a fresh process\n- timing: the median of {} runs after a warm-up\n\n| | |\n|---|---|\n| trainable parameters | {} |\n| input cells (stride 1) | {} |\n| P^l cells (after DilationConv) | {} |\n| P~g cells | {} |\n| forward, ms (voxelise, maps, point MLP, encoder, DilationConv) | {:.1} |\n| forward + backward, ms | {:.1} |\n| peak memory of the process (VmHWM), MiB | {peak} |\n\nbackbone_train_step_ms={:.2}\n",
+        machine(),
+        date(),
+        a.threads,
+        a.config.display(),
+        format!("{:?}", cfg.kind).to_lowercase(),
+        cfg.grid.range,
+        cfg.grid.voxel_size,
+        a.reps,
+        p.parameters,
+        p.input_cells,
+        p.local_cells,
+        p.global_cells,
+        t.forward_ms,
+        t.total_ms,
+        t.total_ms,
+    );
+    Ok((format!("backbone_train_step_ms={:.2}", t.total_ms), report))
 }
 
 fn set_threads(threads: usize) -> anyhow::Result<()> {

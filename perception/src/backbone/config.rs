@@ -8,6 +8,9 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
+    /// Which front end encodes the voxels (`minkunet`, the default: StreamLTS's).
+    #[serde(default)]
+    pub kind: Kind,
     /// Range and voxel size (0.4 m in the paper; z range [-3, 1] m).
     pub grid: VoxelGrid,
     /// Output channels of the point MLP (the voxel features the encoder reads).
@@ -26,6 +29,22 @@ pub struct Config {
     pub dilation_convs: usize,
     /// Negative slope of every LeakyReLU.
     pub leaky_slope: f64,
+}
+
+/// The front end between the point MLP and DilationConv. The paper's Table 1 compares StreamLTS
+/// with other frameworks' front ends under the same TempFusion: these are ours of theirs, sparse.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Kind {
+    /// StreamLTS: the MinkUnet-like sparse 3-D encoder-decoder (`minkunet.rs`).
+    #[default]
+    Minkunet,
+    /// Fcooper's PointPillars front end: one z level (`grid.voxel_size` z spans the height
+    /// range), sparse 2-D convs at strides 1 to 8 (`pillars.rs`).
+    Pillars,
+    /// AttnFusion's VoxelNet front end: the sparse 3-D encoder without decoder or skips
+    /// (`voxelnet.rs`).
+    Voxelnet,
 }
 
 #[derive(Debug, Error)]
@@ -75,6 +94,12 @@ impl Config {
         }
         if self.z_levels(8) > 255 {
             return bad("grid", "too many z levels");
+        }
+        if self.kind == Kind::Pillars && self.z_levels(1) != 1 {
+            return bad(
+                "grid",
+                "kind: pillars needs one z level: voxel_size z at least the z range's height",
+            );
         }
         Ok(())
     }

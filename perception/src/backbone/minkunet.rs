@@ -47,15 +47,21 @@ impl Stage {
     }
 }
 
-/// A decoder step: transposed conv onto the skip's set, concatenation, a submanifold block.
+/// A decoder step: transposed conv onto the skip's set, concatenation, a submanifold block
+/// (also the top-down steps of the baselines' BEV network, `bev_rpn.rs`, in 2-D).
 #[derive(Debug, Clone)]
-struct UpStage {
-    up: ConvBlock,
-    fuse: ConvBlock,
+pub(super) struct UpStage {
+    pub(super) up: ConvBlock,
+    pub(super) fuse: ConvBlock,
 }
 
 impl UpStage {
-    fn forward(&self, x: &SparseTensor, skip: &SparseTensor, train: bool) -> Result<SparseTensor> {
+    pub(super) fn forward(
+        &self,
+        x: &SparseTensor,
+        skip: &SparseTensor,
+        train: bool,
+    ) -> Result<SparseTensor> {
         let u = self.up.forward_to(x, skip.key(), train)?;
         let cat = Tensor::cat(&[u.features(), skip.features()], 1)?;
         self.fuse.forward(&u.with_features(cat)?, train)

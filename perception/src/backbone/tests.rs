@@ -74,9 +74,37 @@ fn unknown_field_is_named() {
     assert!(e.contains("enc_chanels") && e.contains("m.yaml"), "{e}");
 }
 
+/// `small_config` with the encoder `kind` (pillars: one z level).
+fn config_of(kind: Kind) -> Config {
+    let mut cfg = small_config();
+    cfg.kind = kind;
+    if kind == Kind::Pillars {
+        cfg.grid.voxel_size[2] = 4.0;
+    }
+    cfg.validate(Path::new("test.yaml")).unwrap();
+    cfg
+}
+
+#[test]
+fn pillars_need_one_z_level() {
+    let mut cfg = small_config();
+    cfg.kind = Kind::Pillars;
+    let e = cfg.validate(Path::new("m.yaml")).unwrap_err().to_string();
+    assert!(
+        e.contains("m.yaml") && e.contains("backbone.grid") && e.contains("one z level"),
+        "{e}"
+    );
+}
+
 #[test]
 fn forward_shapes_and_every_parameter_gets_a_gradient() {
-    let cfg = small_config();
+    for kind in [Kind::Minkunet, Kind::Pillars, Kind::Voxelnet] {
+        forward_shapes_and_gradients(kind);
+    }
+}
+
+fn forward_shapes_and_gradients(kind: Kind) {
+    let cfg = config_of(kind);
     let clouds = scene(1);
     let refs: Vec<&[[f32; 4]]> = clouds.iter().map(|c| c.as_slice()).collect();
     let vox = voxelize(&cfg.grid, &refs);
@@ -115,16 +143,26 @@ fn forward_shapes_and_every_parameter_gets_a_gradient() {
             continue;
         }
         trainable += 1;
-        let g = grads.get(var.as_tensor()).unwrap_or_else(|| panic!("{name} has no gradient"));
+        let g = grads
+            .get(var.as_tensor())
+            .unwrap_or_else(|| panic!("{kind:?}: {name} has no gradient"));
         let n: f32 = g.abs().unwrap().sum_all().unwrap().to_scalar().unwrap();
-        assert!(n > 0.0, "{name} has an all-zero gradient");
+        assert!(n > 0.0, "{kind:?}: {name} has an all-zero gradient");
     }
-    assert!(trainable > 20, "only {trainable} parameters");
+    assert!(trainable > 20, "{kind:?}: only {trainable} parameters");
+    let prefix = format!("{kind:?}.").to_lowercase();
+    assert!(vars.keys().any(|n| n.starts_with(&prefix)), "{kind:?}: no parameter under {prefix}");
 }
 
 #[test]
 fn evaluation_is_deterministic() {
-    let cfg = small_config();
+    for kind in [Kind::Minkunet, Kind::Pillars, Kind::Voxelnet] {
+        evaluation_is_deterministic_with(kind);
+    }
+}
+
+fn evaluation_is_deterministic_with(kind: Kind) {
+    let cfg = config_of(kind);
     let clouds = scene(2);
     let refs: Vec<&[[f32; 4]]> = clouds.iter().map(|c| c.as_slice()).collect();
     let vm = VarMap::new();

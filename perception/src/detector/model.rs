@@ -152,10 +152,34 @@ mod tests {
     use crate::train::ParamStore;
     use std::path::Path;
 
+    /// The tiny config with the front end `kind` (pillars: one z level).
+    fn tiny_config(kind: crate::backbone::Kind) -> DetectorConfig {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let mut cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        cfg.backbone.kind = kind;
+        if kind == crate::backbone::Kind::Pillars {
+            let g = &mut cfg.backbone.grid;
+            g.voxel_size[2] = g.range[5] - g.range[2];
+        }
+        cfg.backbone.validate(&path).unwrap();
+        cfg
+    }
+
+    const KINDS: [crate::backbone::Kind; 3] = [
+        crate::backbone::Kind::Minkunet,
+        crate::backbone::Kind::Pillars,
+        crate::backbone::Kind::Voxelnet,
+    ];
+
     #[test]
     fn every_parameter_on_the_detection_path_gets_a_gradient() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
-        let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        for kind in KINDS {
+            every_parameter_gets_a_gradient_with(kind);
+        }
+    }
+
+    fn every_parameter_gets_a_gradient_with(kind: crate::backbone::Kind) {
+        let cfg = tiny_config(kind);
         let store = ParamStore::new(0);
         let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
         let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
@@ -173,12 +197,12 @@ mod tests {
             {
                 continue;
             }
-            let g = grads.get(&v).unwrap_or_else(|| panic!("{name} has no gradient"));
+            let g = grads.get(&v).unwrap_or_else(|| panic!("{kind:?}: {name} has no gradient"));
             let n = g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
-            assert!(n > 0.0, "{name} has a zero gradient");
+            assert!(n > 0.0, "{kind:?}: {name} has a zero gradient");
             checked += 1;
         }
-        assert!(checked > 20, "{checked} parameters checked");
+        assert!(checked > 20, "{kind:?}: {checked} parameters checked");
     }
 
     #[test]
@@ -204,8 +228,13 @@ mod tests {
     /// eval-mode forward decodes at the same cells.
     #[test]
     fn detect_equals_the_full_forward_at_the_kept_cells() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
-        let cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        for kind in KINDS {
+            detect_equals_the_full_forward_with(kind);
+        }
+    }
+
+    fn detect_equals_the_full_forward_with(kind: crate::backbone::Kind) {
+        let cfg = tiny_config(kind);
         let det = Detector::new(&cfg, ParamStore::new(3).var_builder(&Device::Cpu)).unwrap();
         let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
             panic!("synthetic config")

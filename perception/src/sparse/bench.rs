@@ -252,6 +252,45 @@ pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<Timin
     })
 }
 
+/// A backbone's size on the bench scans and its training-mode timing (`profile_backbone`).
+#[derive(Debug, Clone, Copy)]
+pub struct BackboneProfile {
+    pub parameters: usize,
+    /// Stride-1 input cells (voxels, or pillars for `kind: pillars`).
+    pub input_cells: usize,
+    /// Cells of P^l (after DilationConv) and of P~g.
+    pub local_cells: usize,
+    pub global_cells: usize,
+    pub timing: Timing,
+}
+
+/// `time_backbone` with the model's parameter count and its maps' sizes.
+pub fn profile_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<BackboneProfile> {
+    let scans = street_scans(1);
+    let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
+    let dev = Device::Cpu;
+    let vm = VarMap::new();
+    let net = crate::backbone::Backbone::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), cfg)?;
+    let vox = voxelize(&cfg.grid, &refs);
+    let out = net.forward(&vox, &dev, false)?;
+    // Trainable parameters: the norms' running statistics are not.
+    let parameters = vm
+        .data()
+        .lock()
+        .expect("the var map is not poisoned")
+        .iter()
+        .filter(|(name, _)| !name.contains("running_"))
+        .map(|(_, v)| v.elem_count())
+        .sum();
+    Ok(BackboneProfile {
+        parameters,
+        input_cells: vox.num_voxels(),
+        local_cells: out.local.len(),
+        global_cells: out.global.len(),
+        timing: time_backbone(cfg, reps)?,
+    })
+}
+
 /// Writes each case's map as `case{i}_{in,out,start}.npy` (int64) and `cases.json` into `dir`.
 pub fn export_cases(cases: &[ConvCase], dir: &Path) -> std::io::Result<()> {
     let mut meta = Vec::new();

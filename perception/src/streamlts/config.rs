@@ -107,6 +107,10 @@ pub struct StreamSection {
     /// Which agents SpatialFusion's attention reads at a location (`masked`, the default).
     #[serde(default)]
     pub spatial_keys: SpatialKeys,
+    /// How SpatialFusion combines the agents at a location (`attention`, StreamLTS's; `maxout`
+    /// is Fcooper's, the Table 1 baseline).
+    #[serde(default)]
+    pub spatial_fusion: SpatialFusionKind,
     /// What LQDet's and GQDet's yaw codes are relative to (`absolute`, the default).
     #[serde(default)]
     pub yaw_reference: YawReference,
@@ -131,6 +135,18 @@ pub enum YawReference {
     /// query's box when it was pushed (re-projected), a fused location's row's (ours). Untrained
     /// codes keep the RoI head's heading.
     Query,
+}
+
+/// SpatialFusion's per-location combination of the agents' features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SpatialFusionKind {
+    /// The ego's feature attends to the agents' there (streamlts.md step 7).
+    #[default]
+    Attention,
+    /// Fcooper's max-out: the element-wise maximum over the agents present there, with no
+    /// parameters and no preference for the ego (`spatial_keys` does not apply).
+    Maxout,
 }
 
 /// The keys of SpatialFusion's per-location attention.

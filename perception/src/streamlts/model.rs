@@ -97,6 +97,7 @@ impl StreamLts {
         if config.streamlts.heading_embedding {
             fusion = fusion.with_heading_embedding(vb.clone())?;
         }
+        fusion.spatial = fusion.spatial.with_kind(config.streamlts.spatial_fusion);
         Ok(StreamLts {
             backbone,
             roi_head,

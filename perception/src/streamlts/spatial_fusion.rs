@@ -2,9 +2,10 @@
 //! each agent's TempFusion features zero-padded onto it, and per cell a parameter-free
 //! attention across agents, `softmax(q k^T / sqrt(d)) v` with q = the ego's feature and
 //! k = v = the agents' features there (only the agents present there, unless the config asks
-//! for the zero-padded keys of streamlts.md as written); GQDet detects on the result.
+//! for the zero-padded keys of streamlts.md as written), or Fcooper's max-out over the agents
+//! there (`streamlts.spatial_fusion: maxout`, the Table 1 baseline); GQDet detects on the result.
 
-use super::config::SpatialKeys;
+use super::config::{SpatialFusionKind, SpatialKeys};
 use crate::heads::center_head::{CenterHead, CenterHeadConfig, HeadOutput};
 use crate::nn::softmax_last_dim;
 use candle_core::{DType, Result, Tensor};
@@ -12,6 +13,7 @@ use candle_nn::VarBuilder;
 use std::collections::BTreeMap;
 
 /// One agent's contribution: TempFusion's output rows in the ego's model frame.
+#[derive(Clone, Copy)]
 pub struct SharedQueries<'a> {
     /// `[K, D]`.
     pub features: &'a Tensor,
@@ -99,6 +101,7 @@ pub struct FusedQueries {
 pub struct SpatialFusion {
     cell: f64,
     keys: SpatialKeys,
+    kind: SpatialFusionKind,
     gqdet: CenterHead,
 }
 
@@ -110,15 +113,50 @@ impl SpatialFusion {
         cell: f64,
         keys: SpatialKeys,
     ) -> Result<Self> {
-        Ok(SpatialFusion { cell, keys, gqdet: CenterHead::new(d_model, qdet, vb.pp("gqdet"))? })
+        let gqdet = CenterHead::new(d_model, qdet, vb.pp("gqdet"))?;
+        Ok(SpatialFusion { cell, keys, kind: SpatialFusionKind::Attention, gqdet })
+    }
+
+    /// With `kind`'s combination of the agents (attention unless told).
+    pub fn with_kind(mut self, kind: SpatialFusionKind) -> Self {
+        self.kind = kind;
+        self
     }
 
     /// `agents[0]` is the ego.
     pub fn forward(&self, agents: &[SharedQueries]) -> Result<FusedQueries> {
         let union = query_union(agents, self.cell);
-        let features = fuse(agents, &union, self.keys)?;
+        let features = match self.kind {
+            SpatialFusionKind::Attention => fuse(agents, &union, self.keys)?,
+            SpatialFusionKind::Maxout => maxout(agents, &union)?,
+        };
         Ok(FusedQueries { head: self.gqdet.forward(&features)?, features, union })
     }
+}
+
+/// Each agent's rows gathered onto the union's locations, `pad` where it has none: `[U, D]` each.
+fn gather_onto(agents: &[SharedQueries], union: &QueryUnion, pad: f64) -> Result<Vec<Tensor>> {
+    let first = agents.first().ok_or_else(|| candle_core::Error::msg("no agent to fuse"))?;
+    let (dev, d) = (first.features.device(), first.features.dims()[1]);
+    let u = union.centres.len();
+    agents
+        .iter()
+        .enumerate()
+        .map(|(a, q)| {
+            let k = q.centres.len();
+            let pad_row = (Tensor::ones((1, d), q.features.dtype(), dev)? * pad)?;
+            let table = Tensor::cat(&[q.features, &pad_row], 0)?;
+            let idx: Vec<u32> = union.rows.iter().map(|r| r[a].unwrap_or(k) as u32).collect();
+            table.index_select(&Tensor::from_vec(idx, u, dev)?, 0)
+        })
+        .collect()
+}
+
+/// Fcooper's max-out: per location the element-wise maximum over the agents with a query
+/// there (an absent agent's row is padded far below any feature, so it never wins), `[U, D]`.
+pub fn maxout(agents: &[SharedQueries], union: &QueryUnion) -> Result<Tensor> {
+    let padded = gather_onto(agents, union, -1e30)?;
+    Tensor::stack(&padded, 1)?.max(1)
 }
 
 /// The per-location attention across agents, `[U, D]`.
@@ -127,17 +165,7 @@ pub fn fuse(agents: &[SharedQueries], union: &QueryUnion, keys: SpatialKeys) -> 
     let (dev, d) = (first.features.device(), first.features.dims()[1]);
     let u = union.centres.len();
     // Each agent's rows gathered onto the union, a zero row appended for the padding.
-    let padded = agents
-        .iter()
-        .enumerate()
-        .map(|(a, q)| {
-            let k = q.centres.len();
-            let zero = Tensor::zeros((1, d), q.features.dtype(), dev)?;
-            let table = Tensor::cat(&[q.features, &zero], 0)?;
-            let idx: Vec<u32> = union.rows.iter().map(|r| r[a].unwrap_or(k) as u32).collect();
-            table.index_select(&Tensor::from_vec(idx, u, dev)?, 0)
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let padded = gather_onto(agents, union, 0.0)?;
     let kv = Tensor::stack(&padded, 1)?; // [U, N, D]
     let q = padded[0].unsqueeze(1)?; // [U, 1, D]
     let mut scores = (q.matmul(&kv.transpose(1, 2)?.contiguous()?)? / (d as f64).sqrt())?
@@ -213,5 +241,39 @@ mod tests {
         assert!((m[1][0] - 1.0).abs() < 1e-5 && (m[1][1] - 1.0).abs() < 1e-5, "{:?}", m[1]);
         assert!((m[2][1] - 3.0).abs() < 1e-5 && m[2][0].abs() < 1e-5, "{:?}", m[2]);
         assert_eq!(agents[1].bytes(), 3 * (2 + 2 + 1) * 4);
+        // Max-out: cell 0 the element-wise maximum of both, cells 1 and 2 the one agent's row
+        // whole (the pad never wins, also where every feature is negative).
+        let x: Vec<Vec<f32>> = maxout(&agents, &un).unwrap().to_vec2().unwrap();
+        assert_eq!(x, vec![vec![4.0, 0.0], vec![1.0, 1.0], vec![0.0, 3.0]]);
+        let neg = (ego_f.clone() - 10.0).unwrap();
+        let agents_neg = [SharedQueries { features: &neg, ..agents[0] }, agents[1]];
+        let y: Vec<Vec<f32>> = maxout(&agents_neg, &un).unwrap().to_vec2().unwrap();
+        assert_eq!(y, vec![vec![4.0, 0.0], vec![-9.0, -9.0], vec![0.0, 3.0]]);
+    }
+
+    /// Max-out passes gradient to the winning agent's element only.
+    #[test]
+    fn maxout_gradient_goes_to_the_maximum() {
+        let ego = candle_core::Var::from_tensor(&t(&[[1.0, 5.0]])).unwrap();
+        let coop = candle_core::Var::from_tensor(&t(&[[3.0, 2.0]])).unwrap();
+        let agents = [
+            SharedQueries {
+                features: ego.as_tensor(),
+                centres: &[[0.1, 0.1]],
+                scores: &[0.9],
+                ref_yaws: None,
+            },
+            SharedQueries {
+                features: coop.as_tensor(),
+                centres: &[[0.2, 0.2]],
+                scores: &[0.8],
+                ref_yaws: None,
+            },
+        ];
+        let un = query_union(&agents, 0.8);
+        let g = maxout(&agents, &un).unwrap().sum_all().unwrap().backward().unwrap();
+        let ge: Vec<Vec<f32>> = g.get(ego.as_tensor()).unwrap().to_vec2().unwrap();
+        let gc: Vec<Vec<f32>> = g.get(coop.as_tensor()).unwrap().to_vec2().unwrap();
+        assert_eq!((ge, gc), (vec![vec![0.0, 1.0]], vec![vec![1.0, 0.0]]));
     }
 }
