@@ -13,6 +13,10 @@ use std::path::{Path, PathBuf};
 pub struct DetectorConfig {
     pub backbone: backbone::Config,
     pub head: CenterHeadConfig,
+    /// A second head on the global map P~g (stride 8), trained against the same boxes: the
+    /// paper's RoI head on P^g. It trains the `to_global` conv and gives StreamLTS a score that
+    /// trains to rank its global tokens by (none: P~g untrained, tokens ranked by feature norm).
+    pub global_head: Option<CenterHeadConfig>,
     pub loss: CenterLossConfig,
     pub train: TrainConfig,
     pub data: DataConfig,
@@ -113,6 +117,8 @@ struct Sections {
     _backbone: serde_norway::Value,
     head: CenterHeadConfig,
     #[serde(default)]
+    global_head: Option<CenterHeadConfig>,
+    #[serde(default)]
     loss: CenterLossConfig,
     train: TrainConfig,
     data: DataConfig,
@@ -134,6 +140,7 @@ impl DetectorConfig {
         let cfg = DetectorConfig {
             backbone,
             head: s.head,
+            global_head: s.global_head,
             loss: s.loss,
             train: s.train,
             data: s.data,
@@ -154,9 +161,11 @@ impl DetectorConfig {
         if lr.is_nan() || lr <= 0.0 {
             return Err("train.schedule.peak_lr must be positive".into());
         }
-        let prior = self.head.prior;
-        if self.head.hidden == 0 || prior.is_nan() || prior <= 0.0 || prior >= 1.0 {
-            return Err("head.hidden must be positive and head.prior in (0, 1)".into());
+        for (name, h) in [("head", Some(&self.head)), ("global_head", self.global_head.as_ref())] {
+            let Some(h) = h else { continue };
+            if h.hidden == 0 || h.prior.is_nan() || h.prior <= 0.0 || h.prior >= 1.0 {
+                return Err(format!("{name}.hidden must be positive and {name}.prior in (0, 1)"));
+            }
         }
         match &self.data {
             DataConfig::Synthetic { scenes, .. }

@@ -35,7 +35,12 @@ impl StageTimes {
 pub struct Detector {
     backbone: Backbone,
     head: CenterHead,
+    /// The head on P~g (`global_head:`), trained only: detection reads P^l.
+    global_head: Option<CenterHead>,
     grid: VoxelGrid,
+    /// The regression radius of the global head's targets: at least half a stride-8 cell, so
+    /// every box has a cell that regresses it.
+    global_min_radius: f64,
     device: Device,
 }
 
@@ -49,7 +54,20 @@ impl Detector {
     pub fn new(cfg: &DetectorConfig, vb: VarBuilder) -> Result<Self> {
         let backbone = Backbone::new(vb.pp("backbone"), &cfg.backbone)?;
         let head = CenterHead::new(cfg.backbone.local_channels, &cfg.head, vb.pp("head"))?;
-        Ok(Detector { backbone, head, grid: cfg.backbone.grid, device: vb.device().clone() })
+        let global_head = cfg
+            .global_head
+            .as_ref()
+            .map(|h| CenterHead::new(cfg.backbone.global_channels, h, vb.pp("global_head")))
+            .transpose()?;
+        let half_cell = 4.0 * f64::from(cfg.backbone.grid.voxel_size[0]);
+        Ok(Detector {
+            backbone,
+            head,
+            global_head,
+            grid: cfg.backbone.grid,
+            global_min_radius: cfg.loss.min_radius.max(half_cell),
+            device: vb.device().clone(),
+        })
     }
 
     /// One point cloud (`[x, y, z, intensity]`, sensor frame) through backbone and head.
@@ -64,21 +82,34 @@ impl Detector {
         voxels: &crate::sparse::voxelize::Voxelized,
         train: bool,
     ) -> Result<(candle_core::Tensor, Vec<[f64; 2]>)> {
+        Ok(self.maps(voxels, train)?.0)
+    }
+
+    /// P^l's and P~g's features, each with its cells' BEV centres.
+    #[allow(clippy::type_complexity)]
+    fn maps(
+        &self,
+        voxels: &crate::sparse::voxelize::Voxelized,
+        train: bool,
+    ) -> Result<((candle_core::Tensor, Vec<[f64; 2]>), (candle_core::Tensor, Vec<[f64; 2]>))> {
         if voxels.num_voxels() == 0 {
             candle_core::bail!(
                 "no point of the cloud lies inside the voxel grid {:?}",
                 self.grid.range
             );
         }
-        let local = self.backbone.forward(voxels, &self.device, train)?.local;
-        let stride = local.key().stride;
-        let centres = local
-            .coords()
-            .coords()
-            .iter()
-            .map(|c| self.grid.bev_centre(c[1], c[2], stride))
-            .collect();
-        Ok((local.features().clone(), centres))
+        let out = self.backbone.forward(voxels, &self.device, train)?;
+        let with_centres = |t: &crate::sparse::SparseTensor| {
+            let stride = t.key().stride;
+            let centres = t
+                .coords()
+                .coords()
+                .iter()
+                .map(|c| self.grid.bev_centre(c[1], c[2], stride))
+                .collect();
+            (t.features().clone(), centres)
+        };
+        Ok((with_centres(&out.local), with_centres(&out.global)))
     }
 
     /// Training losses of one cloud against its boxes (same frame).
@@ -88,9 +119,22 @@ impl Detector {
         boxes: &[LabeledBox],
         cfg: &CenterLossConfig,
     ) -> Result<Losses> {
-        let out = self.forward(points, true)?;
-        let targets = assign(&out.centres, boxes, cfg.min_radius, cfg.targets);
-        CenterHead::loss(&out.head, &targets, cfg)
+        let ((local, centres), (global, global_centres)) =
+            self.maps(&voxelize(&self.grid, &[points]), true)?;
+        let head = self.head.forward(&local)?;
+        let targets = assign(&centres, boxes, cfg.min_radius, cfg.targets);
+        let mut losses = CenterHead::loss(&head, &targets, cfg)?;
+        if let Some(g) = &self.global_head {
+            let gcfg = CenterLossConfig {
+                min_radius: self.global_min_radius,
+                cls_weight: cfg.cls_weight * cfg.global_weight,
+                reg_weight: cfg.reg_weight * cfg.global_weight,
+                ..cfg.clone()
+            };
+            let t = assign(&global_centres, boxes, gcfg.min_radius, gcfg.targets);
+            losses.extend_prefixed("global", CenterHead::loss(&g.forward(&global)?, &t, &gcfg)?);
+        }
+        Ok(losses)
     }
 
     /// Detections `(box, score)` of one cloud after score filter and rotated BEV NMS, by
@@ -178,31 +222,48 @@ mod tests {
         }
     }
 
+    /// With a head on P~g, `to_global` and that head train too.
+    #[test]
+    fn the_global_head_trains_the_global_map() {
+        let mut cfg = tiny_config(crate::backbone::Kind::Minkunet);
+        cfg.global_head = Some(cfg.head.clone());
+        let checked = gradients_reach(&cfg, false);
+        assert!(checked.iter().any(|n| n.contains("to_global")), "{checked:?}");
+        assert!(checked.iter().any(|n| n.starts_with("global_head.")), "{checked:?}");
+    }
+
     fn every_parameter_gets_a_gradient_with(kind: crate::backbone::Kind) {
-        let cfg = tiny_config(kind);
+        gradients_reach(&tiny_config(kind), true);
+    }
+
+    /// Asserts a non-zero gradient for every parameter (but the norms' statistics and, when
+    /// `skip_global`, P~g's conv) and returns the names checked.
+    fn gradients_reach(cfg: &DetectorConfig, skip_global: bool) -> Vec<String> {
+        let kind = cfg.backbone.kind;
         let store = ParamStore::new(0);
-        let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
+        let det = Detector::new(cfg, store.var_builder(&Device::Cpu)).unwrap();
         let super::super::config::DataConfig::Synthetic { scenes, .. } = &cfg.data else {
             panic!("synthetic config")
         };
         let s = scene(scenes, 0);
         let losses = det.loss(&s.points, &s.boxes, &cfg.loss).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();
-        let mut checked = 0;
+        let mut checked = Vec::new();
         for (name, v) in store.vars() {
             // Running statistics are not trained; P~g feeds TempFusion, which this detector lacks.
             if name.ends_with("running_mean")
                 || name.ends_with("running_var")
-                || name.contains("to_global")
+                || (skip_global && name.contains("to_global"))
             {
                 continue;
             }
             let g = grads.get(&v).unwrap_or_else(|| panic!("{kind:?}: {name} has no gradient"));
             let n = g.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
             assert!(n > 0.0, "{kind:?}: {name} has a zero gradient");
-            checked += 1;
+            checked.push(name);
         }
-        assert!(checked > 20, "{kind:?}: {checked} parameters checked");
+        assert!(checked.len() > 20, "{kind:?}: {} parameters checked", checked.len());
+        checked
     }
 
     #[test]

@@ -47,6 +47,11 @@ pub struct CenterLossConfig {
     pub beta: f64,
     /// Minimum regression radius around a GT centre, metres.
     pub min_radius: f64,
+    /// Weight of the single-frame detector's global head's losses (`global_head:`) against the
+    /// RoI head's. Adam scales each parameter's steps by its own gradient, so the global head
+    /// and `to_global` learn as fast at any weight; what the weight sets is how much the global
+    /// loss moves the backbone the two heads share.
+    pub global_weight: f64,
 }
 
 impl Default for CenterLossConfig {
@@ -59,6 +64,7 @@ impl Default for CenterLossConfig {
             reg_weight: 1.0,
             beta: 1.0,
             min_radius: 0.8,
+            global_weight: 1.0,
         }
     }
 }

@@ -176,6 +176,9 @@ fn default_cell() -> f64 {
 pub struct StreamLtsConfig {
     pub backbone: crate::backbone::Config,
     pub head: CenterHeadConfig,
+    /// The single-frame detector's head on P~g, when it has one: the global tokens are then
+    /// its top-K_g cells by score (else by feature norm).
+    pub global_head: Option<CenterHeadConfig>,
     pub streamlts: StreamSection,
     pub inference: crate::detector::config::InferenceConfig,
 }
@@ -185,6 +188,8 @@ struct Sections {
     #[serde(rename = "backbone")]
     _backbone: serde_norway::Value,
     head: CenterHeadConfig,
+    #[serde(default)]
+    global_head: Option<CenterHeadConfig>,
     streamlts: StreamSection,
     #[serde(default)]
     inference: crate::detector::config::InferenceConfig,
@@ -209,7 +214,7 @@ impl StreamLtsConfig {
             serde_norway::from_str(&text).map_err(|e| err(e.to_string()))?;
         let pick = |k: &str| doc.get(k).cloned().unwrap_or(serde_norway::Value::Null);
         let mut map = serde_norway::Mapping::new();
-        for k in ["backbone", "head", "streamlts", "inference"] {
+        for k in ["backbone", "head", "global_head", "streamlts", "inference"] {
             if doc.get(k).is_some() {
                 map.insert(k.into(), pick(k));
             }
@@ -226,6 +231,7 @@ impl StreamLtsConfig {
         Ok(StreamLtsConfig {
             backbone,
             head: s.head,
+            global_head: s.global_head,
             streamlts: s.streamlts,
             inference: s.inference,
         })

@@ -50,6 +50,8 @@ pub struct RoiOutput {
 pub struct StreamLts {
     backbone: Backbone,
     roi_head: CenterHead,
+    /// The single-frame detector's head on P~g (`global_head:`): ranks the global tokens.
+    global_head: Option<CenterHead>,
     pub fusion: StreamFusion,
     pub config: StreamLtsConfig,
     device: Device,
@@ -86,6 +88,11 @@ impl StreamLts {
         // Created in the order of the parameter names' listing: backbone, head, fusion.
         let backbone = Backbone::new(vb.pp("backbone"), b)?;
         let roi_head = CenterHead::new(b.local_channels, &config.head, vb.pp("head"))?;
+        let global_head = config
+            .global_head
+            .as_ref()
+            .map(|h| CenterHead::new(b.global_channels, h, vb.pp("global_head")))
+            .transpose()?;
         let mut fusion = StreamFusion::new(
             vb.clone(),
             &config.streamlts.temp_fusion,
@@ -101,6 +108,7 @@ impl StreamLts {
         Ok(StreamLts {
             backbone,
             roi_head,
+            global_head,
             fusion,
             config: config.clone(),
             device: vb.device().clone(),
@@ -108,7 +116,8 @@ impl StreamLts {
     }
 
     /// The model of `config` (a `streamlts_*.yaml`) in a fresh store seeded by `seed`, its
-    /// backbone and RoI head loaded from the single-frame detector's `weights` (e.g.
+    /// backbone, RoI head (and global head, when the config has one) loaded from the single-frame
+    /// detector's `weights` (e.g.
     /// `perception/weights/single_frame_cpu.safetensors`); TempFusion and SpatialFusion start
     /// from their seeded initialisation. Returns the model and its (trainable) store.
     pub fn from_single_frame(
@@ -124,7 +133,7 @@ impl StreamLts {
             .map_err(|e| bad(e.to_string()))?;
         let mut loaded = 0;
         for (name, var) in store.vars() {
-            if !(name.starts_with("backbone.") || name.starts_with("head.")) {
+            if !["backbone.", "head.", "global_head."].iter().any(|p| name.starts_with(p)) {
                 continue;
             }
             let t = tensors.get(&name).ok_or_else(|| bad(format!("lacks `{name}`")))?;
@@ -187,9 +196,13 @@ impl StreamLts {
             taus,
             yaws: pick.iter().map(|&i| dec[i].bbox.yaw).collect(),
         };
-        // Global tokens ranked by their feature norm (P~g has no head of its own to score it).
-        let norms: Vec<f32> = global.features().sqr()?.sum(1)?.to_vec1()?;
-        let g = top_k(&norms, tf.k_g);
+        // Global tokens ranked by the global head's score, or by their feature norm where the
+        // single-frame detector has no head on P~g.
+        let ranks: Vec<f32> = match &self.global_head {
+            Some(h) => h.logits(global.features())?.to_vec1()?,
+            None => global.features().sqr()?.sum(1)?.to_vec1()?,
+        };
+        let g = top_k(&ranks, tf.k_g);
         let gc = cells(&global);
         let global = GlobalTokens {
             features: rows(global.features(), &g)?,
@@ -288,6 +301,60 @@ mod tests {
 
     fn config_dir() -> std::path::PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("config")
+    }
+
+    /// With a head on P~g in the config, the global tokens are its best-scoring cells, best
+    /// first (not the largest feature norms).
+    #[test]
+    fn global_tokens_are_the_global_heads_top_cells() {
+        let text = std::fs::read_to_string(config_dir().join("streamlts_cpu.yaml")).unwrap()
+            + "global_head: { hidden: 16, layers: 1, prior: 0.01 }\n";
+        let t = tempfile::tempdir().unwrap();
+        let path = t.path().join("g.yaml");
+        std::fs::write(&path, text).unwrap();
+        let cfg = StreamLtsConfig::from_yaml_file(&path).unwrap();
+        let model = StreamLts::new(&cfg, ParamStore::new(4).var_builder(&Device::Cpu)).unwrap();
+        let sc = SyntheticConfig {
+            seed: 3,
+            train_scenes: 1,
+            val_scenes: 0,
+            area: [-30.0, -30.0, 30.0, 30.0],
+            boxes: [4, 6],
+            sensor_height: 1.8,
+            density_at_10m: 60.0,
+            ground_points: 4000,
+        };
+        let points = scene(&sc, 0).points;
+        let table = AzimuthTimeTable::from_points(
+            points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)),
+            360,
+        )
+        .unwrap();
+        let a = AgentInput {
+            agent: "ego",
+            points: &points,
+            times: &table,
+            model_to_sensor: FrameMap::IDENTITY,
+        };
+        let (_, tokens, _) = model.front_end(&a, false).unwrap();
+        let grid = &cfg.backbone.grid;
+        let out = model.backbone.forward(&voxelize(grid, &[&points]), &Device::Cpu, false).unwrap();
+        let head = model.global_head.as_ref().unwrap();
+        let scores: Vec<f32> = head.logits(out.global.features()).unwrap().to_vec1().unwrap();
+        let norms: Vec<f32> =
+            out.global.features().sqr().unwrap().sum(1).unwrap().to_vec1().unwrap();
+        let k = cfg.streamlts.temp_fusion.k_g;
+        let centre = |i: usize| {
+            let c = out.global.coords().coords()[i];
+            grid.bev_centre(c[1], c[2], out.global.key().stride)
+        };
+        let by_score: Vec<[f64; 2]> = top_k(&scores, k).into_iter().map(centre).collect();
+        let by_norm: Vec<[f64; 2]> = top_k(&norms, k).into_iter().map(centre).collect();
+        assert_ne!(
+            by_score, by_norm,
+            "the two rankings must differ for this test to mean anything"
+        );
+        assert_eq!(tokens.centres, by_score);
     }
 
     /// The shipped single-frame weights load into the CPU config's backbone and RoI head; three
