@@ -2,7 +2,8 @@
 //! engine (`sparse`, `nn`, `backbone`), the model parts (`heads`, `detector`), `train`, then
 //! `oracle`, `frame_detector` (the per-frame interface the `tacood` loop drives) and `eval`.
 
-/// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression, DilationConv.
+/// The 3-D backbone: point MLP, MinkUnet-like encoder with height compression (or a Table 1
+/// baseline's pillar / VoxelNet encoder, `backbone.kind`), DilationConv.
 pub mod backbone;
 /// Oriented-box geometry: the one rotated BEV IoU and the rotated BEV NMS.
 pub mod boxes;
