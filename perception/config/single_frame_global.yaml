@@ -1,8 +1,10 @@
 # The single-frame detector with a head on P~g (`global_head:`, the paper's RoI head on the global
 # map): the shipped weights (perception/weights/single_frame_cpu.safetensors) fine-tuned 2,000
 # steps with that head's loss added at a tenth of the RoI head's weight (cosine from 2e-4; the
-# new head starts from its seeded initialisation, `train.init_new`). It trains the `to_global` conv that no earlier run trained,
-# and gives StreamLTS a score that trains to rank its global tokens by.
+# new head starts from its seeded initialisation, `train.init_new`). It trains the `to_global`
+# conv that no earlier run trained, and gives StreamLTS a score that trains to rank its global
+# tokens by. Session 13: held-out 81.4 / 58.5 / 21.2 (AP@0.3 / 0.5 / 0.7) against the shipped
+# weights' 88.5 / 70.0 / 25.3: restarting the schedule cost recall (results/streamlts/stage4g).
 # Run by results/streamlts/global_head.sh (then streamlts_cpu_stage4g.yaml).
 backbone:
   grid:
