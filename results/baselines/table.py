@@ -107,9 +107,9 @@ def plot(points, path):
             ax.scatter([x], [ap5], marker="o", s=60, facecolors="none", edgecolors="k")
             ax.annotate(name, (x, ap7), textcoords="offset points", xytext=(6, -12))
         ax.set_xlabel(label)
-        ax.set_ylabel("held-out AP at latency 0 (square AP@0.7, circle AP@0.5)")
+        ax.set_ylabel("held-out AP at latency 0, %")
         ax.grid(alpha=0.3)
-    fig.suptitle("Training cost against TA-COOD AP (results/baselines, same TempFusion)")
+    fig.suptitle("Front-end training cost against TA-COOD AP (squares AP@0.7, circles AP@0.5; CPU sizes, one seed)")
     fig.tight_layout()
     tmp = path + ".tmp.png"
     fig.savefig(tmp, dpi=110)
