@@ -229,14 +229,25 @@ pub fn bench_voxels(cfg: &crate::backbone::Config) -> usize {
     voxelize(&cfg.grid, &refs).num_voxels()
 }
 
+/// Point clouds, `[x, y, z, intensity]` each.
+type Scans = Vec<Vec<[f32; 4]>>;
+
+/// The bench scans and a freshly initialised backbone of `cfg` (with its variables).
+fn bench_backbone(
+    cfg: &crate::backbone::Config,
+) -> Result<(Scans, VarMap, crate::backbone::Backbone)> {
+    let vm = VarMap::new();
+    let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+    let net = crate::backbone::Backbone::new(vb, cfg)?;
+    Ok((street_scans(1), vm, net))
+}
+
 /// Times the whole backbone of `cfg` (training mode) on the bench scans, forward and backward of
 /// a loss on both BEV maps.
 pub fn time_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<Timing> {
-    let scans = street_scans(1);
+    let (scans, _, net) = bench_backbone(cfg)?;
     let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
     let dev = Device::Cpu;
-    let vm = VarMap::new();
-    let net = crate::backbone::Backbone::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), cfg)?;
     time_it(reps, |backward| {
         // Voxelising and building the maps is part of every training step.
         let vox = voxelize(&cfg.grid, &refs);
@@ -266,13 +277,10 @@ pub struct BackboneProfile {
 
 /// `time_backbone` with the model's parameter count and its maps' sizes.
 pub fn profile_backbone(cfg: &crate::backbone::Config, reps: usize) -> Result<BackboneProfile> {
-    let scans = street_scans(1);
+    let (scans, vm, net) = bench_backbone(cfg)?;
     let refs: Vec<&[[f32; 4]]> = scans.iter().map(|s| s.as_slice()).collect();
-    let dev = Device::Cpu;
-    let vm = VarMap::new();
-    let net = crate::backbone::Backbone::new(VarBuilder::from_varmap(&vm, DType::F32, &dev), cfg)?;
     let vox = voxelize(&cfg.grid, &refs);
-    let out = net.forward(&vox, &dev, false)?;
+    let out = net.forward(&vox, &Device::Cpu, false)?;
     // Trainable parameters: the norms' running statistics are not.
     let parameters = vm
         .data()

@@ -303,6 +303,21 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("config")
     }
 
+    /// The points of a synthetic scene of `boxes` cars within +-`half` m.
+    fn synthetic_points(seed: u64, half: f64, boxes: [usize; 2], ground: usize) -> Vec<[f32; 4]> {
+        let sc = SyntheticConfig {
+            seed,
+            train_scenes: 1,
+            val_scenes: 0,
+            area: [-half, -half, half, half],
+            boxes,
+            sensor_height: 1.8,
+            density_at_10m: 60.0,
+            ground_points: ground,
+        };
+        scene(&sc, 0).points
+    }
+
     /// With a head on P~g in the config, the global tokens are its best-scoring cells, best
     /// first (not the largest feature norms).
     #[test]
@@ -314,17 +329,7 @@ mod tests {
         std::fs::write(&path, text).unwrap();
         let cfg = StreamLtsConfig::from_yaml_file(&path).unwrap();
         let model = StreamLts::new(&cfg, ParamStore::new(4).var_builder(&Device::Cpu)).unwrap();
-        let sc = SyntheticConfig {
-            seed: 3,
-            train_scenes: 1,
-            val_scenes: 0,
-            area: [-30.0, -30.0, 30.0, 30.0],
-            boxes: [4, 6],
-            sensor_height: 1.8,
-            density_at_10m: 60.0,
-            ground_points: 4000,
-        };
-        let points = scene(&sc, 0).points;
+        let points = synthetic_points(3, 30.0, [4, 6], 4000);
         let table = AzimuthTimeTable::from_points(
             points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)),
             360,
@@ -378,17 +383,7 @@ mod tests {
             .to_scalar()
             .unwrap();
         assert_eq!(d, 0.0, "{w} was not loaded");
-        let sc = SyntheticConfig {
-            seed: 2,
-            train_scenes: 1,
-            val_scenes: 0,
-            area: [-20.0, -20.0, 20.0, 20.0],
-            boxes: [3, 5],
-            sensor_height: 1.8,
-            density_at_10m: 60.0,
-            ground_points: 3000,
-        };
-        let points = scene(&sc, 0).points;
+        let points = synthetic_points(2, 20.0, [3, 5], 3000);
         let mut memory = model.new_memory();
         let mut sizes = Vec::new();
         for k in 0..3 {
