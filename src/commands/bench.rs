@@ -78,34 +78,9 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     match a.target {
         Target::Perception => perception(&a),
         Target::Lidar => lidar(&a),
-        Target::SingleFrame => {
-            set_threads(a.threads)?;
-            let (line, report) = single_frame(&a)?;
-            let path =
-                a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_single_frame.md"));
-            write_report(&path, &report)?;
-            println!("results: {}", path.display());
-            println!("{line}");
-            Ok(())
-        }
-        Target::Backbone => {
-            set_threads(a.threads)?;
-            let (line, report) = backbone(&a)?;
-            let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_backbone.md"));
-            write_report(&path, &report)?;
-            println!("results: {}", path.display());
-            println!("{line}");
-            Ok(())
-        }
-        Target::Streamlts => {
-            set_threads(a.threads)?;
-            let (line, report) = streamlts(&a)?;
-            let path = a.out.clone().unwrap_or_else(|| PathBuf::from("results/bench_streamlts.md"));
-            write_report(&path, &report)?;
-            println!("results: {}", path.display());
-            println!("{line}");
-            Ok(())
-        }
+        Target::SingleFrame => one_report(&a, "results/bench_single_frame.md", single_frame),
+        Target::Backbone => one_report(&a, "results/bench_backbone.md", backbone),
+        Target::Streamlts => one_report(&a, "results/bench_streamlts.md", streamlts),
     }
 }
 
@@ -194,6 +169,22 @@ fn backbone(a: &Args) -> anyhow::Result<(String, String)> {
         t.total_ms,
     );
     Ok((format!("backbone_train_step_ms={:.2}", t.total_ms), report))
+}
+
+/// A target that makes one report: run it on `--threads`, write its Markdown to `--out` (else
+/// `default`), print where, then its last line.
+fn one_report(
+    a: &Args,
+    default: &str,
+    target: fn(&Args) -> anyhow::Result<(String, String)>,
+) -> anyhow::Result<()> {
+    set_threads(a.threads)?;
+    let (line, report) = target(a)?;
+    let path = a.out.clone().unwrap_or_else(|| PathBuf::from(default));
+    write_report(&path, &report)?;
+    println!("results: {}", path.display());
+    println!("{line}");
+    Ok(())
 }
 
 fn set_threads(threads: usize) -> anyhow::Result<()> {

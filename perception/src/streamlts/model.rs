@@ -303,6 +303,17 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("config")
     }
 
+    /// An azimuth table giving every point the time 1 s.
+    fn constant_time_table(points: &[[f32; 4]]) -> AzimuthTimeTable {
+        AzimuthTimeTable::from_points(points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)), 360)
+            .unwrap()
+    }
+
+    /// The ego's input in its own sensor frame.
+    fn ego_input<'a>(points: &'a [[f32; 4]], table: &'a AzimuthTimeTable) -> AgentInput<'a> {
+        AgentInput { agent: "ego", points, times: table, model_to_sensor: FrameMap::IDENTITY }
+    }
+
     /// The points of a synthetic scene of `boxes` cars within +-`half` m.
     fn synthetic_points(seed: u64, half: f64, boxes: [usize; 2], ground: usize) -> Vec<[f32; 4]> {
         let sc = SyntheticConfig {
@@ -330,17 +341,8 @@ mod tests {
         let cfg = StreamLtsConfig::from_yaml_file(&path).unwrap();
         let model = StreamLts::new(&cfg, ParamStore::new(4).var_builder(&Device::Cpu)).unwrap();
         let points = synthetic_points(3, 30.0, [4, 6], 4000);
-        let table = AzimuthTimeTable::from_points(
-            points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)),
-            360,
-        )
-        .unwrap();
-        let a = AgentInput {
-            agent: "ego",
-            points: &points,
-            times: &table,
-            model_to_sensor: FrameMap::IDENTITY,
-        };
+        let table = constant_time_table(&points);
+        let a = ego_input(&points, &table);
         let (_, tokens, _) = model.front_end(&a, false).unwrap();
         let grid = &cfg.backbone.grid;
         let out = model.backbone.forward(&voxelize(grid, &[&points]), &Device::Cpu, false).unwrap();
@@ -411,17 +413,8 @@ mod tests {
         }
         // The RoI-regression switch: off, every query sits at its P^l cell's centre.
         let mut model = model;
-        let table = AzimuthTimeTable::from_points(
-            points.iter().map(|p| (p[0] as f64, p[1] as f64, 1.0)),
-            360,
-        )
-        .unwrap();
-        let a = AgentInput {
-            agent: "ego",
-            points: &points,
-            times: &table,
-            model_to_sensor: FrameMap::IDENTITY,
-        };
+        let table = constant_time_table(&points);
+        let a = ego_input(&points, &table);
         let on_grid = |c: &[f64; 2]| {
             let g = model.config.backbone.grid.range;
             (0..2).all(|k| {
