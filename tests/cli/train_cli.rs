@@ -59,6 +59,22 @@ fn a_misspelt_field_is_bad_input_naming_it() {
     assert_eq!(run.status.code(), Some(2));
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(err.contains("bad.yaml") && err.contains("hiden"), "{err}");
+    // A negative regression-group weight, and a trainable prefix that names no parameter.
+    let tiny_text = std::fs::read_to_string(tiny()).unwrap();
+    for (edit, want) in [
+        ("loss:\n  group_weights: { center: -2.0 }\n", "loss.group_weights.center"),
+        ("", "train.trainable: `hed.`"),
+    ] {
+        let mut text = format!("{edit}{tiny_text}");
+        if edit.is_empty() {
+            text = text.replace("  checkpoint_every: 5", "  checkpoint_every: 5\n  trainable: [hed.]");
+        }
+        std::fs::write(&cfg, text).unwrap();
+        let run = train(&cfg, &dir.path().join("run2"), &[]);
+        assert_eq!(run.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains("bad.yaml") && err.contains(want), "{err}");
+    }
 }
 
 /// Held-out detections keep the dataset's frame numbers, so `tacood eval` on the same folder

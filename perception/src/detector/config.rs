@@ -161,6 +161,7 @@ impl DetectorConfig {
         if lr.is_nan() || lr <= 0.0 {
             return Err("train.schedule.peak_lr must be positive".into());
         }
+        self.loss.group_weights.validate()?;
         for (name, h) in [("head", Some(&self.head)), ("global_head", self.global_head.as_ref())] {
             let Some(h) = h else { continue };
             if h.hidden == 0 || h.prior.is_nan() || h.prior <= 0.0 || h.prior >= 1.0 {

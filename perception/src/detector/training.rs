@@ -110,7 +110,14 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let device = Device::Cpu;
     let store = ParamStore::new(cfg.train.seed);
     let detector = Detector::new(&cfg, store.var_builder(&device))?;
-    let mut trainer = Trainer::new(cfg.train.clone(), store.clone(), &opts.out, &device)?;
+    let mut trainer = Trainer::new(cfg.train.clone(), store.clone(), &opts.out, &device).map_err(
+        |e| match e {
+            TrainError::Config(message) => {
+                DetectorError::Config(ConfigError::Section { path: opts.config.clone(), message })
+            }
+            e => e.into(),
+        },
+    )?;
     if !opts.resume && crate::train::checkpoint::latest(&trainer.checkpoint_dir())?.is_some() {
         return Err(DetectorError::OutputInUse(opts.out.clone()));
     }
@@ -267,5 +274,54 @@ mod resume_tests {
             let d = x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
             assert!(d <= 1e-6, "{name} differs by {d}");
         }
+    }
+
+    /// `train.trainable` trains the named parameters alone, with the batch norms in evaluation
+    /// mode: everything else (running statistics included) stays bit for bit, so the frozen P^l
+    /// computes what it computed before.
+    #[test]
+    fn a_trainable_subset_trains_alone_and_keeps_the_rest_bit_for_bit() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");
+        let mut cfg = DetectorConfig::from_yaml_file(&path).unwrap();
+        cfg.global_head = Some(cfg.head.clone());
+        cfg.train.steps = 4;
+        cfg.train.trainable = vec!["global_head.".into(), "backbone.minkunet.to_global.".into()];
+        let frames = Frames::open(&cfg.data).unwrap();
+        let values = |store: &ParamStore| -> Vec<(String, Vec<f32>)> {
+            store
+                .vars()
+                .into_iter()
+                .map(|(n, v)| (n, v.as_tensor().flatten_all().unwrap().to_vec1().unwrap()))
+                .collect()
+        };
+        let store = ParamStore::new(cfg.train.seed);
+        let det = Detector::new(&cfg, store.var_builder(&Device::Cpu)).unwrap();
+        let before = values(&store);
+        let s = frames.val_frame(0).unwrap();
+        let local_before = det.forward(&s.0, false).unwrap().head.cls.to_vec1::<f32>().unwrap();
+        let out = tempfile::tempdir().unwrap();
+        let mut t =
+            Trainer::new(cfg.train.clone(), store.clone(), out.path(), &Device::Cpu).unwrap();
+        let obj =
+            DetectorObjective { detector: &det, frames: &frames, loss: &cfg.loss, augment: false };
+        t.train_until(&obj, 4, false).unwrap();
+        let after = values(&store);
+        let mut moved = Vec::new();
+        for ((name, x), (_, y)) in before.iter().zip(&after) {
+            let trains = cfg.train.trainable.iter().any(|p| name.starts_with(p.as_str()));
+            if x != y {
+                assert!(trains, "{name} is frozen but changed");
+                moved.push(name.clone());
+            }
+        }
+        assert!(moved.iter().any(|n| n.starts_with("global_head.")), "{moved:?}");
+        assert!(moved.iter().any(|n| n.contains("to_global.conv")), "{moved:?}");
+        let local_after = det.forward(&s.0, false).unwrap().head.cls.to_vec1::<f32>().unwrap();
+        assert_eq!(local_before, local_after, "the frozen local head's scores moved");
+        // A prefix that names nothing is a config error that says which.
+        let mut bad = cfg.train.clone();
+        bad.trainable = vec!["global_haed.".into()];
+        let e = Trainer::new(bad, store.clone(), out.path(), &Device::Cpu).err().unwrap();
+        assert!(e.to_string().contains("global_haed."), "{e}");
     }
 }

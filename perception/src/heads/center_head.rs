@@ -52,6 +52,65 @@ pub struct CenterLossConfig {
     /// and `to_global` learn as fast at any weight; what the weight sets is how much the global
     /// loss moves the backbone the two heads share.
     pub global_weight: f64,
+    /// A weight per regression group on top of `reg_weight` (each group's smooth L1 is summed
+    /// over its values and averaged over the rows with a target).
+    pub group_weights: GroupWeights,
+}
+
+/// Weights of the regression groups of `box_coding::group`, 1 each by default.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GroupWeights {
+    pub center: f64,
+    pub z: f64,
+    pub size: f64,
+    pub dir_cos: f64,
+    pub dir_sin: f64,
+    pub dir_score: f64,
+    pub velocity: f64,
+}
+
+impl Default for GroupWeights {
+    fn default() -> Self {
+        GroupWeights {
+            center: 1.0,
+            z: 1.0,
+            size: 1.0,
+            dir_cos: 1.0,
+            dir_sin: 1.0,
+            dir_score: 1.0,
+            velocity: 1.0,
+        }
+    }
+}
+
+impl GroupWeights {
+    /// The weight of the group named as in `box_coding::group::ALL`.
+    pub fn get(&self, group: &str) -> f64 {
+        match group {
+            "center" => self.center,
+            "z" => self.z,
+            "size" => self.size,
+            "dir_cos" => self.dir_cos,
+            "dir_sin" => self.dir_sin,
+            "dir_score" => self.dir_score,
+            "velocity" => self.velocity,
+            other => panic!("no regression group {other}"),
+        }
+    }
+
+    /// An error naming the first weight that is negative or not finite.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        for (name, _) in group::ALL {
+            let w = self.get(name);
+            if !w.is_finite() || w < 0.0 {
+                return Err(format!(
+                    "loss.group_weights.{name}: expected a finite weight >= 0, got {w}"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for CenterLossConfig {
@@ -65,6 +124,7 @@ impl Default for CenterLossConfig {
             beta: 1.0,
             min_radius: 0.8,
             global_weight: 1.0,
+            group_weights: GroupWeights::default(),
         }
     }
 }
@@ -149,7 +209,7 @@ impl CenterHead {
                 &valid,
                 cfg.beta,
             )?;
-            losses.push(name, (l * cfg.reg_weight)?);
+            losses.push(name, (l * (cfg.reg_weight * cfg.group_weights.get(name)))?);
         }
         Ok(losses)
     }
@@ -245,5 +305,44 @@ mod tests {
         // Footprint targets: every covered cell is pushed to the same score.
         let (_, margin, _) = best_after_training(TargetKind::Footprint);
         assert!(margin < 0.5, "footprint targets single out a cell by {margin}");
+    }
+
+    #[test]
+    fn a_group_weight_scales_that_group_alone() {
+        let store = ParamStore::new(3);
+        let head = CenterHead::new(
+            8,
+            &CenterHeadConfig { hidden: 16, layers: 2, prior: 0.01 },
+            store.var_builder(&Device::Cpu),
+        )
+        .unwrap();
+        let queries: Vec<[f64; 2]> =
+            (0..40).map(|i| [(i % 8) as f64 * 0.8, (i / 8) as f64 * 0.8]).collect();
+        let boxes = [LabeledBox {
+            bbox: sim::geometry::Box3 { x: 2.0, y: 1.6, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.4 },
+            velocity: [2.0, 1.0],
+        }];
+        let t = assign(&queries, &boxes, 0.8, TargetKind::Gaussian);
+        let x = crate::nn::seeded::randn(5, 0.0, 1.0, (40, 8), DType::F32);
+        let out = head.forward(&x).unwrap();
+        let plain = CenterHead::loss(&out, &t, &CenterLossConfig::default()).unwrap();
+        let weights = GroupWeights { center: 3.0, velocity: 0.0, ..GroupWeights::default() };
+        let cfg = CenterLossConfig { group_weights: weights, ..CenterLossConfig::default() };
+        let weighted = CenterHead::loss(&out, &t, &cfg).unwrap();
+        let (plain, weighted) = (plain.values().unwrap(), weighted.values().unwrap());
+        assert_eq!(plain.len(), weighted.len());
+        for ((name, a), (same, b)) in plain.iter().zip(&weighted) {
+            assert_eq!(name, same);
+            let factor = match name.as_str() {
+                "center" => 3.0,
+                "velocity" => 0.0,
+                _ => 1.0,
+            };
+            assert!(*a > 0.0, "{name} has no loss to scale");
+            assert!((b - a * factor).abs() <= 1e-6 * a.abs(), "{name}: {a} -> {b}");
+        }
+        let bad = GroupWeights { size: -1.0, ..GroupWeights::default() };
+        let msg = bad.validate().unwrap_err();
+        assert!(msg.contains("loss.group_weights.size") && msg.contains("-1"), "{msg}");
     }
 }

@@ -131,6 +131,7 @@ impl SequenceConfig {
                 "train.batch_size, train.steps and train.checkpoint_every must be positive".into(),
             ));
         }
+        s.loss.group_weights.validate().map_err(err)?;
         let q = &s.sequence;
         if q.window == 0 || q.latency_frames.is_empty() || q.eval_latency_frames.is_empty() {
             return Err(err(
@@ -250,7 +251,13 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, SequenceError> {
         cfg.train.seed,
     )?;
     let trainable = store.subset(&["temp_fusion.", "spatial_fusion."]);
-    let mut trainer = Trainer::new(cfg.train.clone(), trainable.clone(), &opts.out, &device)?;
+    let mut trainer = Trainer::new(cfg.train.clone(), trainable.clone(), &opts.out, &device)
+        .map_err(|e| match e {
+            TrainError::Config(message) => {
+                SequenceError::Config { path: opts.config.clone(), message }
+            }
+            e => e.into(),
+        })?;
     if !opts.resume && crate::train::checkpoint::latest(&trainer.checkpoint_dir())?.is_some() {
         return Err(SequenceError::OutputInUse(opts.out.clone()));
     }

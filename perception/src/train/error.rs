@@ -12,6 +12,9 @@ pub enum TrainError {
     BadCheckpoint { path: PathBuf, what: String },
     #[error("plot {path}: {what}")]
     Plot { path: PathBuf, what: String },
+    /// A `train:` setting that does not fit the model (the caller names the config file).
+    #[error("{0}")]
+    Config(String),
 }
 
 impl TrainError {

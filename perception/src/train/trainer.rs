@@ -49,6 +49,12 @@ pub struct TrainConfig {
     /// name a parameter of the model; every other parameter must be in the file.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub init_new: Vec<String>,
+    /// Name prefixes of the parameters that train (empty: all of them). Every other variable
+    /// of the model, the batch norms' running statistics included, is kept exactly as it was
+    /// loaded, so the frozen layers compute at inference what they computed before (during
+    /// training their norms still normalise with batch statistics, as when they trained).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trainable: Vec<String>,
 }
 
 fn default_clip() -> f64 {
@@ -58,7 +64,11 @@ fn default_clip() -> f64 {
 pub struct Trainer {
     cfg: TrainConfig,
     store: ParamStore,
+    /// The variables the optimizer updates.
     vars: Vec<(String, Var)>,
+    /// The store's other variables when `train.trainable` names a subset: restored after each
+    /// step (the forward pass moves running statistics).
+    frozen: Vec<Var>,
     opt: AdamW,
     out: PathBuf,
     device: Device,
@@ -69,9 +79,33 @@ impl Trainer {
     /// (`checkpoints/`, `train_log.csv`).
     pub fn new(cfg: TrainConfig, store: ParamStore, out: &Path, device: &Device) -> Result<Self> {
         std::fs::create_dir_all(out).map_err(super::TrainError::io(out))?;
-        let vars = store.vars();
+        let mut vars = store.vars();
+        if !cfg.trainable.is_empty() {
+            if let Some(p) =
+                cfg.trainable.iter().find(|p| !vars.iter().any(|(n, _)| n.starts_with(p.as_str())))
+            {
+                return Err(super::TrainError::Config(format!(
+                    "train.trainable: `{p}` is the prefix of no parameter"
+                )));
+            }
+            vars.retain(|(n, _)| cfg.trainable.iter().any(|p| n.starts_with(p.as_str())));
+        }
+        let frozen = store
+            .vars()
+            .into_iter()
+            .filter(|(n, _)| !vars.iter().any(|(m, _)| m == n))
+            .map(|(_, v)| v)
+            .collect();
         let opt = AdamW::new(vars.clone(), cfg.optimizer.clone())?;
-        Ok(Trainer { cfg, store, vars, opt, out: out.to_path_buf(), device: device.clone() })
+        Ok(Trainer {
+            cfg,
+            store,
+            vars,
+            frozen,
+            opt,
+            out: out.to_path_buf(),
+            device: device.clone(),
+        })
     }
 
     /// Updates done so far.
@@ -158,6 +192,12 @@ impl Trainer {
             .expect("static template"),
         );
         bar.set_position(self.step());
+        // What the frozen variables hold now (loaded, resumed or initialised) is what they keep.
+        let frozen = self
+            .frozen
+            .iter()
+            .map(|v| Ok((v.clone(), v.as_tensor().copy()?)))
+            .collect::<candle_core::Result<Vec<_>>>()?;
         let mut rows = Vec::new();
         while self.step() < until {
             let step = self.step();
@@ -173,6 +213,9 @@ impl Trainer {
             let (grad_norm, scale) = clip_factor(&grads, &self.vars, self.cfg.grad_clip)?;
             let lr = self.cfg.schedule.lr(step, self.cfg.steps);
             self.opt.step(&grads, lr, scale)?;
+            for (v, value) in &frozen {
+                v.set(value)?;
+            }
             let row = LogRow {
                 step: step + 1,
                 total: total.to_scalar::<f32>()?,
@@ -249,6 +292,7 @@ mod tests {
             checkpoint_every: 4,
             init_from: None,
             init_new: Vec::new(),
+            trainable: Vec::new(),
         };
         (Trainer::new(cfg, store, out, &Device::Cpu).unwrap(), Regression { mlp, xs })
     }
