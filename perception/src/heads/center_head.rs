@@ -222,9 +222,10 @@ mod tests {
     use crate::train::ParamStore;
     use candle_core::{DType, Device};
 
-    #[test]
-    fn every_parameter_gets_a_gradient() {
-        let store = ParamStore::new(7);
+    /// A seeded 16-wide head on 8 channels, the heat targets of one box over a 8 x 5 grid of
+    /// 0.8 m cells, and the head's outputs on random features (seed `features`).
+    fn one_box_setup(seed: u64, features: u64) -> (ParamStore, HeadOutput, Targets) {
+        let store = ParamStore::new(seed);
         let head = CenterHead::new(
             8,
             &CenterHeadConfig { hidden: 16, layers: 2, prior: 0.01 },
@@ -238,9 +239,15 @@ mod tests {
             velocity: [2.0, 1.0],
         }];
         let t = assign(&queries, &boxes, 0.8, TargetKind::Gaussian);
-        assert!(t.num_positive() > 0 && t.reg_valid.iter().sum::<f32>() > 0.0);
-        let x = crate::nn::seeded::randn(118, 0.0, 1.0, (40, 8), candle_core::DType::F32);
+        let x = crate::nn::seeded::randn(features, 0.0, 1.0, (40, 8), DType::F32);
         let out = head.forward(&x).unwrap();
+        (store, out, t)
+    }
+
+    #[test]
+    fn every_parameter_gets_a_gradient() {
+        let (store, out, t) = one_box_setup(7, 118);
+        assert!(t.num_positive() > 0 && t.reg_valid.iter().sum::<f32>() > 0.0);
         let losses = CenterHead::loss(&out, &t, &CenterLossConfig::default()).unwrap();
         let grads = losses.total().unwrap().backward().unwrap();
         for (name, v) in store.vars() {
@@ -309,22 +316,7 @@ mod tests {
 
     #[test]
     fn a_group_weight_scales_that_group_alone() {
-        let store = ParamStore::new(3);
-        let head = CenterHead::new(
-            8,
-            &CenterHeadConfig { hidden: 16, layers: 2, prior: 0.01 },
-            store.var_builder(&Device::Cpu),
-        )
-        .unwrap();
-        let queries: Vec<[f64; 2]> =
-            (0..40).map(|i| [(i % 8) as f64 * 0.8, (i / 8) as f64 * 0.8]).collect();
-        let boxes = [LabeledBox {
-            bbox: sim::geometry::Box3 { x: 2.0, y: 1.6, z: -1.0, l: 4.0, w: 2.0, h: 1.5, yaw: 0.4 },
-            velocity: [2.0, 1.0],
-        }];
-        let t = assign(&queries, &boxes, 0.8, TargetKind::Gaussian);
-        let x = crate::nn::seeded::randn(5, 0.0, 1.0, (40, 8), DType::F32);
-        let out = head.forward(&x).unwrap();
+        let (_store, out, t) = one_box_setup(3, 5);
         let plain = CenterHead::loss(&out, &t, &CenterLossConfig::default()).unwrap();
         let weights = GroupWeights { center: 3.0, velocity: 0.0, ..GroupWeights::default() };
         let cfg = CenterLossConfig { group_weights: weights, ..CenterLossConfig::default() };

@@ -120,6 +120,15 @@ pub struct StreamSection {
     /// give the same outputs until it trains (`false`, the default).
     #[serde(default)]
     pub heading_embedding: bool,
+    /// A fused box whose own predicted speed is below this (m/s) keeps the position of the
+    /// query its location is anchored at (the ego's RoI or memory query there, else the
+    /// cooperator's) instead of GQDet's regressed centre; 0 (the default) turns it off. Ours:
+    /// on held-out frames the regressed centre of standing cars lies 0.32 to 0.37 m from the
+    /// truth where the anchoring query lies 0.20 to 0.24 m from it (results/streamlts/README.md,
+    /// session 14). Applies wherever fused detections are made (the loop, `tacood detect`,
+    /// training's held-out score); the memory is not changed.
+    #[serde(default)]
+    pub standing_speed: f64,
 }
 
 /// The heading LQDet and GQDet regress from.
@@ -225,6 +234,12 @@ impl StreamLtsConfig {
             .temp_fusion
             .validate()
             .map_err(|m| err(format!("streamlts.temp_fusion: {m}")))?;
+        let v = s.streamlts.standing_speed;
+        if !v.is_finite() || v < 0.0 {
+            return Err(err(format!(
+                "streamlts.standing_speed: expected a speed >= 0 m/s (0: off), got {v}"
+            )));
+        }
         if !s.streamlts.ablations.dilation_conv {
             backbone.dilation_convs = 0;
         }
@@ -241,6 +256,28 @@ impl StreamLtsConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_negative_standing_speed_is_refused_naming_the_field() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let text = std::fs::read_to_string(dir.join("streamlts_cpu.yaml")).unwrap();
+        assert!(text.contains("\n  union_cell: 0.8\n"));
+        let tmp = tempfile::tempdir().unwrap();
+        let bad = tmp.path().join("bad.yaml");
+        std::fs::write(
+            &bad,
+            text.replace("\n  union_cell: 0.8\n", "\n  union_cell: 0.8\n  standing_speed: -1.0\n"),
+        )
+        .unwrap();
+        let e = StreamLtsConfig::from_yaml_file(&bad).unwrap_err().to_string();
+        assert!(e.contains("bad.yaml") && e.contains("streamlts.standing_speed"), "{e}");
+        std::fs::write(
+            &bad,
+            text.replace("\n  union_cell: 0.8\n", "\n  union_cell: 0.8\n  standing_speed: 2.0\n"),
+        )
+        .unwrap();
+        assert_eq!(StreamLtsConfig::from_yaml_file(&bad).unwrap().streamlts.standing_speed, 2.0);
+    }
 
     #[test]
     fn shipped_configs_read_and_switch_dilation_off() {

@@ -9,7 +9,7 @@ use super::config::StreamLtsConfig;
 use super::frame_map::FrameMap;
 use super::frame_step::{AgentQueries, FrameOutput, StreamFusion};
 use super::memory::MemoryState;
-use super::temp_fusion::{decode_head, CurrentQueries, GlobalTokens};
+use super::temp_fusion::{decode_head, keep_standing_references, CurrentQueries, GlobalTokens};
 use super::time_table::AzimuthTimeTable;
 use crate::backbone::Backbone;
 use crate::boxes::postprocess;
@@ -277,7 +277,8 @@ impl StreamLts {
     pub fn fused_detections(&self, out: &FrameOutput) -> Result<Vec<(Box3, f64)>> {
         let nms = self.config.inference.nms();
         let u = &out.fused.union;
-        let rows = decode_head(&out.fused.head, &u.centres, u.ref_yaws.as_deref())?;
+        let mut rows = decode_head(&out.fused.head, &u.centres, u.ref_yaws.as_deref())?;
+        keep_standing_references(&mut rows, &u.centres, self.config.streamlts.standing_speed);
         let keep: Vec<usize> =
             (0..rows.len()).filter(|&i| rows[i].score > nms.score_threshold).collect();
         let boxes: Vec<Box3> = keep.iter().map(|&i| rows[i].bbox).collect();

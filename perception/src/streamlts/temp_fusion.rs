@@ -330,6 +330,20 @@ pub fn decode_head(
         .collect())
 }
 
+/// `streamlts.standing_speed`: every row whose own predicted speed is below `below` (m/s) is
+/// moved back onto its query position `centres[i]` (z, size, yaw and score kept); `below` 0
+/// changes nothing.
+pub fn keep_standing_references(rows: &mut [RowDetection], centres: &[[f64; 2]], below: f64) {
+    for (r, c) in rows.iter_mut().zip(centres) {
+        if r.velocity[0].hypot(r.velocity[1]) < below {
+            r.bbox.x = c[0];
+            r.bbox.y = c[1];
+            r.centre[0] = c[0];
+            r.centre[1] = c[1];
+        }
+    }
+}
+
 /// The top-`k_q` current-query rows by LQDet score as the memory frame to push (centres and
 /// velocities in the world via `model_to_world`); `detach` cuts the embeddings from the graph.
 pub fn memory_frame(
@@ -373,4 +387,43 @@ pub fn memory_frame(
             .collect(),
         embeddings: if detach { emb.detach() } else { emb },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim::geometry::Box3;
+
+    fn row(x: f64, y: f64, v: [f64; 2]) -> RowDetection {
+        let bbox = Box3 { x, y, z: -1.0, l: 4.5, w: 1.8, h: 1.5, yaw: 0.3 };
+        RowDetection { centre: [x, y, -1.0], velocity: v, score: 0.8, bbox }
+    }
+
+    /// Below the speed a box sits exactly on its query; at or above it, and with the switch
+    /// off, it keeps its regressed centre; nothing but x and y moves.
+    #[test]
+    fn standing_boxes_keep_their_query_position() {
+        let centres = [[10.0, 2.0], [20.0, -3.0], [30.0, 5.0]];
+        let original = vec![
+            row(10.3, 2.1, [0.5, 0.5]),
+            row(20.4, -3.2, [2.0, 0.0]),
+            row(30.2, 5.1, [0.0, 0.0]),
+        ];
+        let mut rows = original.clone();
+        keep_standing_references(&mut rows, &centres, 2.0);
+        assert_eq!((rows[0].bbox.x, rows[0].bbox.y), (10.0, 2.0));
+        assert_eq!(rows[0].centre, [10.0, 2.0, -1.0]);
+        assert_eq!(rows[1], original[1], "2 m/s is not below 2 m/s");
+        assert_eq!((rows[2].bbox.x, rows[2].bbox.y), (30.0, 5.0));
+        for (r, o) in rows.iter().zip(&original) {
+            assert_eq!(
+                (r.bbox.z, r.bbox.l, r.bbox.w, r.bbox.h, r.bbox.yaw),
+                (o.bbox.z, o.bbox.l, o.bbox.w, o.bbox.h, o.bbox.yaw)
+            );
+            assert_eq!((r.score, r.velocity), (o.score, o.velocity));
+        }
+        let mut off = original.clone();
+        keep_standing_references(&mut off, &centres, 0.0);
+        assert_eq!(off, original);
+    }
 }
