@@ -5,6 +5,8 @@
 # results/streamlts/train.sh stage4 (session 12 ran it as `stage3c`). It starts from the stage 3
 # weights kept in the repository (perception/weights/streamlts_cpu_stage3.safetensors, shipped
 # until session 12), since training on another CPU would not remake them bit for bit.
+# Session 14 added streamlts.standing_speed: 2.0 (inference only; the weights are unchanged):
+# held-out AP@0.7 59.2 -> 64.2, test-split mean 34.9 -> 38.1 (results/streamlts/README.md).
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -44,6 +46,7 @@ streamlts:
   detach_memory: true
   union_cell: 0.8
   spatial_keys: masked
+  standing_speed: 2.0          # a box predicted below 2 m/s keeps its anchoring query's position (session 14)
 inference:
   score_threshold: 0.5
   iou_threshold: 0.1
