@@ -67,7 +67,8 @@ fn a_misspelt_field_is_bad_input_naming_it() {
     ] {
         let mut text = format!("{edit}{tiny_text}");
         if edit.is_empty() {
-            text = text.replace("  checkpoint_every: 5", "  checkpoint_every: 5\n  trainable: [hed.]");
+            text =
+                text.replace("  checkpoint_every: 5", "  checkpoint_every: 5\n  trainable: [hed.]");
         }
         std::fs::write(&cfg, text).unwrap();
         let run = train(&cfg, &dir.path().join("run2"), &[]);
