@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|stage4|stage4lr|stage4c|stage5|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
+# Usage: results/streamlts/train.sh [full|stage2|stage3|stage4|stage4lr|stage4c|stage4v|stage5|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
 #   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
 #   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
@@ -41,6 +41,8 @@ for run in "${@:-full}"; do
     # with the centre's regression weighed 4 times (session 14).
     stage4lr) cp perception/config/streamlts_cpu_stage4_lowlr.yaml "$cfg" ;;
     stage4c) cp perception/config/streamlts_cpu_stage4_center.yaml "$cfg" ;;
+    # stage4v: as stage4lr with the velocity weighed 4 times, scored with standing_speed 2.
+    stage4v) cp perception/config/streamlts_cpu_stage4_velocity.yaml "$cfg" ;;
     # stage5: the shipped stage 4 trained 2000 more steps the same way (is it still undertrained?).
     stage5)
       sed 's|^  init_from: perception/weights/streamlts_cpu_stage3.safetensors$|  init_from: perception/weights/streamlts_cpu.safetensors|' \
