@@ -276,9 +276,8 @@ mod resume_tests {
         }
     }
 
-    /// `train.trainable` trains the named parameters alone, with the batch norms in evaluation
-    /// mode: everything else (running statistics included) stays bit for bit, so the frozen P^l
-    /// computes what it computed before.
+    /// `train.trainable` trains the named parameters alone: everything else (running statistics
+    /// included) stays bit for bit, so the frozen P^l computes what it computed before.
     #[test]
     fn a_trainable_subset_trains_alone_and_keeps_the_rest_bit_for_bit() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/first_detector_tiny.yaml");

@@ -79,23 +79,19 @@ impl Trainer {
     /// (`checkpoints/`, `train_log.csv`).
     pub fn new(cfg: TrainConfig, store: ParamStore, out: &Path, device: &Device) -> Result<Self> {
         std::fs::create_dir_all(out).map_err(super::TrainError::io(out))?;
-        let mut vars = store.vars();
-        if !cfg.trainable.is_empty() {
-            if let Some(p) =
-                cfg.trainable.iter().find(|p| !vars.iter().any(|(n, _)| n.starts_with(p.as_str())))
-            {
-                return Err(super::TrainError::Config(format!(
-                    "train.trainable: `{p}` is the prefix of no parameter"
-                )));
-            }
-            vars.retain(|(n, _)| cfg.trainable.iter().any(|p| n.starts_with(p.as_str())));
+        let all = store.vars();
+        if let Some(p) =
+            cfg.trainable.iter().find(|p| !all.iter().any(|(n, _)| n.starts_with(p.as_str())))
+        {
+            return Err(super::TrainError::Config(format!(
+                "train.trainable: `{p}` is the prefix of no parameter"
+            )));
         }
-        let frozen = store
-            .vars()
-            .into_iter()
-            .filter(|(n, _)| !vars.iter().any(|(m, _)| m == n))
-            .map(|(_, v)| v)
-            .collect();
+        let trains = |n: &str| {
+            cfg.trainable.is_empty() || cfg.trainable.iter().any(|p| n.starts_with(p.as_str()))
+        };
+        let (vars, frozen): (Vec<_>, Vec<_>) = all.into_iter().partition(|(n, _)| trains(n));
+        let frozen = frozen.into_iter().map(|(_, v)| v).collect();
         let opt = AdamW::new(vars.clone(), cfg.optimizer.clone())?;
         Ok(Trainer {
             cfg,
