@@ -99,10 +99,8 @@ impl FrameDetector for TrainedDetector {
     type State = ();
     fn detect(&self, frame: &LoopFrame<'_>, _: &mut ()) -> Result<FrameDetections, DetectError> {
         let points = ego_points(frame)?;
-        let found = self
-            .detector
-            .detect(&points, &self.config.inference.nms())
-            .map_err(DetectorError::from)?;
+        let found =
+            self.detector.detect(&points, &self.config.inference).map_err(DetectorError::from)?;
         let id = frame.record.frame;
         Ok(FrameDetections::new(
             id,

@@ -6,4 +6,4 @@ pub mod nms;
 pub mod polygon;
 
 pub use iou::{bev_intersection_area, iou_3d, rotated_bev_iou};
-pub use nms::{nms, postprocess, NmsConfig};
+pub use nms::{merge_kept, nms, postprocess, NmsConfig};

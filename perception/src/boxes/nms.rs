@@ -46,6 +46,44 @@ pub fn postprocess<S: Copy + Into<f64>>(
     suppress(boxes, order, cfg.iou_threshold, cfg.max_boxes)
 }
 
+/// Weighted box merging after NMS: each kept box (`kept`, in descending score as [`postprocess`]
+/// returns them) becomes the score-weighted mean of the confident boxes (score `>
+/// score_threshold`) that overlap it with rotated BEV IoU `>= merge_iou`, each box joining the
+/// best-scoring kept box it overlaps (a kept box always joins itself). Centre and size are
+/// averaged; the yaw stays the kept box's (angles near a flip do not average).
+pub fn merge_kept<S: Copy + Into<f64>>(
+    boxes: &[Box3],
+    scores: &[S],
+    kept: &[usize],
+    score_threshold: f64,
+    merge_iou: f64,
+) -> Vec<Box3> {
+    // Sums of w * [x, y, z, l, w, h] and of w per kept box.
+    let mut sums = vec![([0.0f64; 6], 0.0f64); kept.len()];
+    for (j, b) in boxes.iter().enumerate() {
+        let s = scores[j].into();
+        if s <= score_threshold {
+            continue;
+        }
+        let home = match kept.iter().position(|&k| k == j) {
+            Some(i) => Some(i),
+            None => kept.iter().position(|&k| rotated_bev_iou(&boxes[k], b) >= merge_iou),
+        };
+        if let Some(i) = home {
+            let v = [b.x, b.y, b.z, b.l, b.w, b.h];
+            sums[i].0.iter_mut().zip(v).for_each(|(a, v)| *a += s * v);
+            sums[i].1 += s;
+        }
+    }
+    kept.iter()
+        .zip(&sums)
+        .map(|(&k, (sv, w))| {
+            let m = sv.map(|a| a / w);
+            Box3 { x: m[0], y: m[1], z: m[2], l: m[3], w: m[4], h: m[5], yaw: boxes[k].yaw }
+        })
+        .collect()
+}
+
 fn by_descending_score<S: Copy + Into<f64>>(scores: &[S], mut idx: Vec<usize>) -> Vec<usize> {
     // Stable sort: equal scores keep index order, so the result is deterministic.
     idx.sort_by(|&i, &j| scores[j].into().total_cmp(&scores[i].into()));
@@ -105,5 +143,28 @@ mod tests {
         assert_eq!(kept, vec![1]);
         let kept = postprocess(&boxes, &[0.95f64, 0.55, 0.51], &NmsConfig::default());
         assert_eq!(kept, vec![0, 2]);
+    }
+
+    #[test]
+    fn merging_averages_a_kept_box_with_its_duplicates_by_score() {
+        // Box 1 wins; box 0 overlaps it by an IoU in (0.5, 0.9) and joins it, box 3 (score at
+        // the threshold) does not count, box 2 is a detection of its own.
+        let mut b0 = car(0.5, 0.0, 0.3);
+        b0.l = 5.0;
+        let boxes = [b0, car(0.0, 0.0, 0.0), car(20.0, 0.0, 0.0), car(0.25, 0.0, 0.0)];
+        let scores = [0.6f32, 0.9, 0.7, 0.5];
+        let iou = rotated_bev_iou(&boxes[0], &boxes[1]);
+        assert!(iou > 0.5 && iou < 0.9, "{iou}");
+        let cfg = NmsConfig::default();
+        let kept = postprocess(&boxes, &scores, &cfg);
+        assert_eq!(kept, vec![1, 2]);
+        let merged = merge_kept(&boxes, &scores, &kept, cfg.score_threshold, 0.5);
+        assert!((merged[0].x - 0.6 * 0.5 / 1.5).abs() < 1e-6, "{:?}", merged[0]);
+        assert!((merged[0].l - (0.9 * 4.0 + 0.6 * 5.0) / 1.5).abs() < 1e-6);
+        assert_eq!(merged[0].yaw, 0.0, "the yaw is the kept box's");
+        assert_eq!(merged[1], boxes[2]);
+        // Above box 0's IoU it stays out of the merge: the kept box is unchanged.
+        let strict = merge_kept(&boxes, &scores, &kept, cfg.score_threshold, 0.9);
+        assert_eq!(strict[0], boxes[1]);
     }
 }

@@ -2,11 +2,12 @@
 //! `data` and `inference` (see `perception/config/first_detector.yaml`).
 
 use crate::backbone;
-use crate::boxes::NmsConfig;
+use crate::boxes::{postprocess, NmsConfig};
 use crate::heads::center_head::{CenterHeadConfig, CenterLossConfig};
 use crate::train::synthetic::SyntheticConfig;
 use crate::train::TrainConfig;
 use serde::{Deserialize, Serialize};
+use sim::geometry::Box3;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +80,11 @@ pub struct InferenceConfig {
     pub score_threshold: f64,
     pub iou_threshold: f64,
     pub max_boxes: usize,
+    /// Weighted box merging (ours; absent: plain NMS): each kept box becomes the score-weighted
+    /// mean centre and size of the confident boxes overlapping it with BEV IoU >= this
+    /// ([`crate::boxes::merge_kept`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub merge_iou: Option<f64>,
 }
 
 impl Default for InferenceConfig {
@@ -88,11 +94,36 @@ impl Default for InferenceConfig {
             score_threshold: n.score_threshold,
             iou_threshold: n.iou_threshold,
             max_boxes: n.max_boxes,
+            merge_iou: None,
         }
     }
 }
 
 impl InferenceConfig {
+    /// `inference.merge_iou` must lie in [iou_threshold, 1] (a box overlapping a kept one by
+    /// less than the NMS threshold is a detection of its own).
+    pub fn validate(&self) -> Result<(), String> {
+        match self.merge_iou {
+            Some(m) if !(m >= self.iou_threshold && m <= 1.0) => Err(format!(
+                "inference.merge_iou: expected an IoU in [inference.iou_threshold = {}, 1], got {m}",
+                self.iou_threshold
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Post-processing of decoded boxes: [`postprocess`] (score filter, NMS, cap), then
+    /// [`crate::boxes::merge_kept`] where `merge_iou` is set. Kept boxes in descending score.
+    pub fn apply(&self, boxes: &[Box3], scores: &[f32]) -> Vec<(Box3, f64)> {
+        let nms = self.nms();
+        let kept = postprocess(boxes, scores, &nms);
+        let merged = match self.merge_iou {
+            Some(m) => crate::boxes::merge_kept(boxes, scores, &kept, nms.score_threshold, m),
+            None => kept.iter().map(|&k| boxes[k]).collect(),
+        };
+        merged.into_iter().zip(&kept).map(|(b, &k)| (b, scores[k] as f64)).collect()
+    }
+
     pub fn nms(&self) -> NmsConfig {
         NmsConfig {
             score_threshold: self.score_threshold,
@@ -162,6 +193,7 @@ impl DetectorConfig {
             return Err("train.schedule.peak_lr must be positive".into());
         }
         self.loss.group_weights.validate()?;
+        self.inference.validate()?;
         for (name, h) in [("head", Some(&self.head)), ("global_head", self.global_head.as_ref())] {
             let Some(h) = h else { continue };
             if h.hidden == 0 || h.prior.is_nan() || h.prior <= 0.0 || h.prior >= 1.0 {

@@ -53,10 +53,10 @@ impl TrainedDetector {
         points: &[[f32; 4]],
         reps: usize,
     ) -> Result<super::model::StageTimes, DetectorError> {
-        let nms = self.config.inference.nms();
-        self.detector.detect_timed(points, &nms)?;
+        let inference = &self.config.inference;
+        self.detector.detect_timed(points, inference)?;
         let mut runs = (0..reps.max(1))
-            .map(|_| Ok(self.detector.detect_timed(points, &nms)?.1))
+            .map(|_| Ok(self.detector.detect_timed(points, inference)?.1))
             .collect::<Result<Vec<_>, DetectorError>>()?;
         runs.sort_by(|a, b| a.total_ms().total_cmp(&b.total_ms()));
         Ok(runs[runs.len() / 2])
@@ -66,11 +66,10 @@ impl TrainedDetector {
     /// compensated into its sensor frame at `t_aligned`), numbered as the dataset numbers them.
     pub fn detect_dataset(&self, dir: &Path) -> Result<Vec<FrameDetections>, DetectorError> {
         let ds = FrameDataset::open(&[dir.to_path_buf()], EgoMotion::Compensate, Agents::Ego)?;
-        let nms = self.config.inference.nms();
         (0..ds.len())
             .map(|i| {
                 let sample = ds.load(i)?;
-                let found = self.detector.detect(&sample.points, &nms)?;
+                let found = self.detector.detect(&sample.points, &self.config.inference)?;
                 let frame = ds.origin(i).1;
                 Ok(FrameDetections::new(
                     frame,

@@ -3,8 +3,8 @@
 //! center head -> decode -> rotated BEV NMS.
 
 use super::config::DetectorConfig;
+use super::config::InferenceConfig;
 use crate::backbone::Backbone;
-use crate::boxes::{postprocess, NmsConfig};
 use crate::heads::box_coding::{decode, CODE_LEN};
 use crate::heads::center_head::{CenterHead, CenterLossConfig, HeadOutput};
 use crate::heads::targets::{assign, LabeledBox};
@@ -137,17 +137,21 @@ impl Detector {
         Ok(losses)
     }
 
-    /// Detections `(box, score)` of one cloud after score filter and rotated BEV NMS, by
-    /// descending score.
-    pub fn detect(&self, points: &[[f32; 4]], nms: &NmsConfig) -> Result<Vec<(Box3, f64)>> {
-        Ok(self.detect_timed(points, nms)?.0)
+    /// Detections `(box, score)` of one cloud after the config's post-processing (score filter,
+    /// rotated BEV NMS, box merging where set), by descending score.
+    pub fn detect(
+        &self,
+        points: &[[f32; 4]],
+        inference: &InferenceConfig,
+    ) -> Result<Vec<(Box3, f64)>> {
+        Ok(self.detect_timed(points, inference)?.0)
     }
 
     /// `detect`, with the time each stage took.
     pub fn detect_timed(
         &self,
         points: &[[f32; 4]],
-        nms: &NmsConfig,
+        inference: &InferenceConfig,
     ) -> Result<(Vec<(Box3, f64)>, StageTimes)> {
         let t0 = std::time::Instant::now();
         let voxels = voxelize(&self.grid, &[points]);
@@ -157,7 +161,7 @@ impl Detector {
         // and its rows are independent, so the kept rows equal the full forward's.
         let scores: Vec<f32> = candle_nn::ops::sigmoid(&self.head.logits(&features)?)?.to_vec1()?;
         let keep: Vec<usize> =
-            (0..scores.len()).filter(|&i| scores[i] as f64 > nms.score_threshold).collect();
+            (0..scores.len()).filter(|&i| scores[i] as f64 > inference.score_threshold).collect();
         let codes: Vec<f32> = if keep.is_empty() {
             Vec::new()
         } else {
@@ -173,10 +177,7 @@ impl Detector {
             .collect();
         let kept_scores: Vec<f32> = keep.iter().map(|&i| scores[i]).collect();
         let t3 = std::time::Instant::now();
-        let found = postprocess(&boxes, &kept_scores, nms)
-            .into_iter()
-            .map(|k| (boxes[k], kept_scores[k] as f64))
-            .collect();
+        let found = inference.apply(&boxes, &kept_scores);
         let t4 = std::time::Instant::now();
         let ms = |a: std::time::Instant, b: std::time::Instant| (b - a).as_secs_f64() * 1e3;
         let times = StageTimes {
@@ -276,7 +277,12 @@ mod tests {
         };
         // An untrained head scores everything near the prior (0.01); with no threshold all cells
         // come through NMS, by descending score, each within a few metres of the grid.
-        let nms = NmsConfig { score_threshold: 0.0, iou_threshold: 0.1, max_boxes: 50 };
+        let nms = InferenceConfig {
+            score_threshold: 0.0,
+            iou_threshold: 0.1,
+            max_boxes: 50,
+            merge_iou: None,
+        };
         let d = det.detect(&scene(scenes, 1).points, &nms).unwrap();
         assert!(!d.is_empty() && d.len() <= 50);
         assert!(d.windows(2).all(|w| w[0].1 >= w[1].1));
@@ -308,7 +314,12 @@ mod tests {
         let mut sorted = scores.clone();
         sorted.sort_by(f32::total_cmp);
         let threshold = sorted[sorted.len() / 2] as f64;
-        let nms = NmsConfig { score_threshold: threshold, iou_threshold: 1.0, max_boxes: 100_000 };
+        let nms = InferenceConfig {
+            score_threshold: threshold,
+            iou_threshold: 1.0,
+            max_boxes: 100_000,
+            merge_iou: None,
+        };
         let found = det.detect(&points, &nms).unwrap();
         let mut expected: Vec<(Box3, f64)> = (0..scores.len())
             .filter(|&i| scores[i] as f64 > threshold)

@@ -2,6 +2,7 @@
 //! training objective over them, and its held-out detections and scoring.
 
 use super::config::DataConfig;
+use super::config::InferenceConfig;
 use super::model::Detector;
 use crate::boxes::NmsConfig;
 use crate::eval::{
@@ -140,13 +141,13 @@ impl Objective for DetectorObjective<'_> {
 pub fn detect_held_out(
     detector: &Detector,
     frames: &Frames,
-    nms: &NmsConfig,
+    inference: &InferenceConfig,
 ) -> candle_core::Result<(Vec<GtFrame>, Vec<FrameDetections>)> {
     let mut gts = Vec::new();
     let mut dets = Vec::new();
     for i in 0..frames.num_val() {
         let (points, objects) = frames.val_frame(i).map_err(candle_core::Error::wrap)?;
-        let found = detector.detect(&points, nms)?;
+        let found = detector.detect(&points, inference)?;
         let (_, frame) = frames.val_origin(i);
         gts.push(GtFrame { frame, objects });
         dets.push(FrameDetections::new(

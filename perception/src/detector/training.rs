@@ -137,7 +137,7 @@ pub fn train(opts: &TrainOptions) -> Result<TrainReport, DetectorError> {
     let plot = opts.out.join("loss.png");
     plot_losses(&trainer.log_path(), &plot)?;
     let nms = cfg.inference.nms();
-    let (gts, dets) = detect_held_out(&detector, &frames, &nms)?;
+    let (gts, dets) = detect_held_out(&detector, &frames, &cfg.inference)?;
     // One detections file per held-out folder, in its own frame numbers: `detections.jsonl`
     // for one folder (or synthetic scenes), `detections/<k>_<scenario>.jsonl` for several.
     let folders = frames.val_folders();

@@ -240,6 +240,7 @@ impl StreamLtsConfig {
                 "streamlts.standing_speed: expected a speed >= 0 m/s (0: off), got {v}"
             )));
         }
+        s.inference.validate().map_err(err)?;
         if !s.streamlts.ablations.dilation_conv {
             backbone.dilation_convs = 0;
         }
@@ -277,6 +278,31 @@ mod tests {
         )
         .unwrap();
         assert_eq!(StreamLtsConfig::from_yaml_file(&bad).unwrap().streamlts.standing_speed, 2.0);
+    }
+
+    #[test]
+    fn a_merge_iou_below_the_nms_threshold_is_refused_naming_the_field() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let text = std::fs::read_to_string(dir.join("streamlts_cpu.yaml")).unwrap();
+        let at = "\n  max_boxes: 500\n";
+        assert!(text.contains(at));
+        let tmp = tempfile::tempdir().unwrap();
+        let bad = tmp.path().join("bad.yaml");
+        for (merge, ok) in [("0.05", false), ("1.5", false), ("0.1", true), ("0.5", true)] {
+            let with = format!("{at}  merge_iou: {merge}\n");
+            std::fs::write(&bad, text.replace(at, &with)).unwrap();
+            match StreamLtsConfig::from_yaml_file(&bad) {
+                Ok(c) => {
+                    assert!(ok, "merge_iou {merge} accepted");
+                    assert_eq!(c.inference.merge_iou, Some(merge.parse().unwrap()));
+                }
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(!ok, "merge_iou {merge} refused: {e}");
+                    assert!(e.contains("bad.yaml") && e.contains("inference.merge_iou"), "{e}");
+                }
+            }
+        }
     }
 
     #[test]

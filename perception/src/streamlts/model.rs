@@ -12,7 +12,6 @@ use super::memory::MemoryState;
 use super::temp_fusion::{decode_head, keep_standing_references, CurrentQueries, GlobalTokens};
 use super::time_table::AzimuthTimeTable;
 use crate::backbone::Backbone;
-use crate::boxes::postprocess;
 use crate::heads::center_head::{CenterHead, HeadOutput};
 use crate::sparse::voxelize::voxelize;
 use crate::train::ParamStore;
@@ -275,18 +274,15 @@ impl StreamLts {
     /// A frame output's fused detections `(box, score)` after the score filter and rotated BEV
     /// NMS, by descending score.
     pub fn fused_detections(&self, out: &FrameOutput) -> Result<Vec<(Box3, f64)>> {
-        let nms = self.config.inference.nms();
+        let inference = &self.config.inference;
         let u = &out.fused.union;
         let mut rows = decode_head(&out.fused.head, &u.centres, u.ref_yaws.as_deref())?;
         keep_standing_references(&mut rows, &u.centres, self.config.streamlts.standing_speed);
         let keep: Vec<usize> =
-            (0..rows.len()).filter(|&i| rows[i].score > nms.score_threshold).collect();
+            (0..rows.len()).filter(|&i| rows[i].score > inference.score_threshold).collect();
         let boxes: Vec<Box3> = keep.iter().map(|&i| rows[i].bbox).collect();
         let scores: Vec<f32> = keep.iter().map(|&i| rows[i].score as f32).collect();
-        Ok(postprocess(&boxes, &scores, &nms)
-            .into_iter()
-            .map(|k| (boxes[k], scores[k] as f64))
-            .collect())
+        Ok(inference.apply(&boxes, &scores))
     }
 
     /// A fresh memory of the config's T frames per agent.
