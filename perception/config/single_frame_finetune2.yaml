@@ -1,6 +1,8 @@
 # Fine-tuning stage 2 of the single-frame detector: stage 1's weights (single_frame_finetune1.yaml,
 # run into out/sf_ft1), the same loss, 10,000 more steps of cosine from 5e-4.
 # Run by results/single_frame/finetune.sh.
+# Session 15 added inference.merge_iou: 0.5 (weighted box merging; inference only): held-out
+# AP@0.5 / AP@0.7 70.0 / 25.3 -> 71.9 / 27.3, test-split mean 56.0 / 13.6 -> 58.2 / 14.8.
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -53,3 +55,4 @@ inference:
   score_threshold: 0.5
   iou_threshold: 0.1
   max_boxes: 500
+  merge_iou: 0.5               # weighted box merging after NMS (session 15; results/streamlts/README.md)

@@ -7,6 +7,8 @@
 # until session 12), since training on another CPU would not remake them bit for bit.
 # Session 14 added streamlts.standing_speed: 2.0 (inference only; the weights are unchanged):
 # held-out AP@0.7 59.2 -> 64.2, test-split mean 34.9 -> 38.1 (results/streamlts/README.md).
+# Session 15 added inference.merge_iou: 0.5 (weighted box merging; inference only): held-out
+# AP@0.7 64.2 -> 72.1, test-split mean 38.1 -> 41.7.
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -51,6 +53,7 @@ inference:
   score_threshold: 0.5
   iou_threshold: 0.1
   max_boxes: 500
+  merge_iou: 0.5               # weighted box merging after NMS (session 15; results/streamlts/README.md)
 # Sequence training (`tacood train --config perception/config/streamlts_cpu.yaml`): the
 # single-frame detector's backbone and RoI head frozen, TempFusion and SpatialFusion trained
 # on 4-frame windows of the generated scenarios (results/streamlts/README.md).
