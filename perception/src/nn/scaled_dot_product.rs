@@ -1,19 +1,26 @@
 //! Scaled dot-product attention `softmax(q k^T / sqrt(d) + bias) v` as one op: query blocks of
-//! 64 rows keep their score block in cache, and the backward recomputes the scores block by block
-//! instead of storing the `[Lq, Lk]` probabilities (candle-nn's `sdpa` has no backward).
+//! 64 rows keep their score block in cache. When the inputs track gradients, the forward keeps
+//! the `[B, H, Lq, Lk]` probabilities for the backward (up to [`SAVE_BUDGET`] values; above it
+//! the backward recomputes them block by block, the same bits). candle-nn's `sdpa` has no
+//! backward.
 
 use super::fast_exp::FastExp;
 use super::matmul::{gemm, transpose};
 use crate::nn::cpu::{slice, with_slices};
 use candle_core::{CpuStorage, CustomOp3, Layout, Result, Shape, Tensor, WithDType};
 use rayon::prelude::*;
-use std::sync::Arc;
+use std::any::Any;
+use std::sync::{Arc, Mutex};
 
 /// The op's name in errors.
 const OP: &str = "attention";
 
 /// Query rows per block.
 const BLOCK: usize = 64;
+
+/// At most this many probabilities (`B * H * Lq * Lk`) are kept from the forward for the
+/// backward (256 MB in f32); a larger attention recomputes them in the backward.
+pub const SAVE_BUDGET: usize = 1 << 26;
 
 /// `q [B, H, Lq, D]`, `k`/`v [B, H, Lk, D]` -> `[B, H, Lq, D]`. `key_bias` (`[B, Lk]`, e.g. 0 or
 /// -inf for padded keys) is added to every score of its batch entry; it gets no gradient.
@@ -23,8 +30,22 @@ pub fn scaled_dot_product_attention(
     v: &Tensor,
     key_bias: Option<&Tensor>,
 ) -> Result<Tensor> {
-    let (b, _, _, _) = q.dims4()?;
+    attention_with_budget(q, k, v, key_bias, SAVE_BUDGET)
+}
+
+/// `scaled_dot_product_attention` keeping the probabilities for the backward only up to
+/// `budget` values.
+fn attention_with_budget(
+    q: &Tensor,
+    k: &Tensor,
+    v: &Tensor,
+    key_bias: Option<&Tensor>,
+    budget: usize,
+) -> Result<Tensor> {
+    let (b, h, lq, _) = q.dims4()?;
     let lk = k.dim(2)?;
+    let tracked = q.track_op() || k.track_op() || v.track_op();
+    let save = tracked && b * h * lq * lk <= budget;
     let bias = match key_bias {
         Some(t) => {
             if t.dims() != [b, lk] {
@@ -34,11 +55,16 @@ pub fn scaled_dot_product_attention(
         }
         None => None,
     };
-    q.contiguous()?.apply_op3(&k.contiguous()?, &v.contiguous()?, Sdpa { bias })
+    let op = Sdpa { bias, save, saved: Mutex::new(None) };
+    q.contiguous()?.apply_op3(&k.contiguous()?, &v.contiguous()?, op)
 }
 
 struct Sdpa {
     bias: Option<Arc<Vec<f64>>>,
+    /// Whether the forward keeps its probabilities for the backward.
+    save: bool,
+    /// The forward's probabilities, `Vec<T>` of `[B, H, Lq, Lk]`, when `save`.
+    saved: Mutex<Option<Box<dyn Any + Send + Sync>>>,
 }
 
 #[derive(Clone, Copy)]
@@ -93,25 +119,41 @@ impl Sdpa {
         v: &[T],
     ) -> Vec<T> {
         let Dims { lq, lk, d, .. } = dm;
-        let mut out = vec![T::zero(); dm.b * dm.h * lq * d];
-        // Each head's query rows are split into blocks; every block writes its own output rows.
-        let heads: Vec<(usize, &mut [T])> = out.chunks_mut(lq * d).enumerate().collect();
-        heads.into_par_iter().for_each(|(bh, o_head)| {
+        let nh = dm.b * dm.h;
+        let mut out = vec![T::zero(); nh * lq * d];
+        let mut saved = vec![T::zero(); if self.save { nh * lq * lk } else { 0 }];
+        let p_heads: Vec<Option<&mut [T]>> = if self.save {
+            saved.chunks_mut(lq * lk).map(Some).collect()
+        } else {
+            (0..nh).map(|_| None).collect()
+        };
+        // Each head's query rows are split into blocks; every block writes its own output rows
+        // (and its own rows of the kept probabilities).
+        let heads: Vec<_> = out.chunks_mut(lq * d).zip(p_heads).enumerate().collect();
+        heads.into_par_iter().for_each(|(bh, (o_head, p_head))| {
             let (qh, kh, vh) = (
                 &q[bh * lq * d..(bh + 1) * lq * d],
                 &k[bh * lk * d..(bh + 1) * lk * d],
                 &v[bh * lk * d..(bh + 1) * lk * d],
             );
             let kt = transpose(kh, lk, d);
-            o_head.par_chunks_mut(BLOCK * d).zip(qh.par_chunks(BLOCK * d)).for_each_init(
-                || vec![T::zero(); BLOCK * lk],
-                |p, (o, qb)| {
-                    let rows = qb.len() / d;
-                    self.probabilities(dm, bh, qb, &kt, p);
-                    gemm(rows, d, lk, o, p, (lk as isize, 1), vh, (d as isize, 1), false, T::one());
-                },
-            );
+            let block = |p: &mut [T], o: &mut [T], qb: &[T]| {
+                let rows = qb.len() / d;
+                self.probabilities(dm, bh, qb, &kt, p);
+                gemm(rows, d, lk, o, p, (lk as isize, 1), vh, (d as isize, 1), false, T::one());
+            };
+            let blocks = o_head.par_chunks_mut(BLOCK * d).zip(qh.par_chunks(BLOCK * d));
+            match p_head {
+                Some(ph) => blocks
+                    .zip(ph.par_chunks_mut(BLOCK * lk))
+                    .for_each(|((o, qb), p)| block(p, o, qb)),
+                None => blocks
+                    .for_each_init(|| vec![T::zero(); BLOCK * lk], |p, (o, qb)| block(p, o, qb)),
+            }
         });
+        if self.save {
+            *self.saved.lock().expect("attention's saved probabilities") = Some(Box::new(saved));
+        }
         out
     }
 
@@ -130,6 +172,9 @@ impl Sdpa {
         let mut dq = vec![T::zero(); nh * lq * d];
         let mut dk = vec![T::zero(); nh * lk * d];
         let mut dv = vec![T::zero(); nh * lk * d];
+        let guard = self.saved.lock().expect("attention's saved probabilities");
+        let saved: Option<&[T]> =
+            guard.as_ref().and_then(|s| s.downcast_ref::<Vec<T>>()).map(|v| v.as_slice());
         dq.par_chunks_mut(lq * d)
             .zip(dk.par_chunks_mut(lk * d).zip(dv.par_chunks_mut(lk * d)))
             .enumerate()
@@ -140,8 +185,9 @@ impl Sdpa {
                     &v[bh * lk * d..(bh + 1) * lk * d],
                     &go[bh * lq * d..(bh + 1) * lq * d],
                 );
-                let (kt, vt) = (transpose(kh, lk, d), transpose(vh, lk, d));
-                let mut p = vec![T::zero(); BLOCK * lk];
+                let kt = if saved.is_some() { Vec::new() } else { transpose(kh, lk, d) };
+                let vt = transpose(vh, lk, d);
+                let mut scratch = vec![T::zero(); if saved.is_some() { 0 } else { BLOCK * lk }];
                 let mut dp = vec![T::zero(); BLOCK * lk];
                 for (blk, ((qb, gb), dqb)) in qh
                     .chunks(BLOCK * d)
@@ -150,7 +196,16 @@ impl Sdpa {
                     .enumerate()
                 {
                     let rows = qb.len() / d;
-                    self.probabilities(dm, bh, qb, &kt, &mut p);
+                    let p: &[T] = match saved {
+                        Some(s) => {
+                            let at = bh * lq * lk + blk * BLOCK * lk;
+                            &s[at..at + rows * lk]
+                        }
+                        None => {
+                            self.probabilities(dm, bh, qb, &kt, &mut scratch);
+                            &scratch[..rows * lk]
+                        }
+                    };
                     // dP = dO V^T; dS = P * (dP - rowsum(P * dP)).
                     gemm(
                         rows,
@@ -165,7 +220,7 @@ impl Sdpa {
                         T::one(),
                     );
                     for (pr, dr) in
-                        p[..rows * lk].chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk))
+                        p.chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk))
                     {
                         let dot = pr.iter().zip(dr.iter()).fold(T::zero(), |a, (&p, &g)| a + p * g);
                         dr.iter_mut().zip(pr).for_each(|(g, &p)| *g = p * (*g - dot));
@@ -177,7 +232,7 @@ impl Sdpa {
                         d,
                         rows,
                         dvh,
-                        &p,
+                        p,
                         (1, lk as isize),
                         gb,
                         (d as isize, 1),
@@ -340,5 +395,42 @@ mod tests {
             let e = x.iter().zip(y).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
             assert!(e < 1e-10, "gradient difference {e}");
         }
+    }
+
+    /// The backward on the forward's kept probabilities gives the bits of the backward that
+    /// recomputes them (a budget of 0 keeps none), with a key bias and a partial block.
+    #[test]
+    fn kept_and_recomputed_probabilities_give_the_same_gradients() {
+        let dev = Device::Cpu;
+        let var = |seed, shape: (usize, usize, usize, usize)| {
+            let t = crate::nn::seeded::randn(seed, 0.0, 1.0, shape, candle_core::DType::F32);
+            candle_core::Var::from_tensor(&t).unwrap()
+        };
+        let (q, k, v) = (var(112, (1, 2, 100, 8)), var(113, (1, 2, 30, 8)), var(114, (1, 2, 30, 8)));
+        let mut b = vec![0f32; 30];
+        b[25..].iter_mut().for_each(|x| *x = f32::NEG_INFINITY);
+        let bias = Tensor::from_vec(b, (1, 30), &dev).unwrap();
+        let r = crate::nn::seeded::randn(115, 0.0, 1.0, (1, 2, 100, 8), candle_core::DType::F32);
+        let bits = |budget| {
+            let y = attention_with_budget(
+                q.as_tensor(),
+                k.as_tensor(),
+                v.as_tensor(),
+                Some(&bias),
+                budget,
+            )
+            .unwrap();
+            let g = (y * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            [&q, &k, &v]
+                .iter()
+                .flat_map(|x| {
+                    let t = g.get(x.as_tensor()).unwrap().flatten_all().unwrap();
+                    t.to_vec1::<f32>().unwrap().into_iter().map(f32::to_bits)
+                })
+                .collect::<Vec<u32>>()
+        };
+        let (kept, recomputed) = (bits(SAVE_BUDGET), bits(0));
+        assert!(kept.iter().any(|&b| b != 0));
+        assert_eq!(kept, recomputed);
     }
 }
