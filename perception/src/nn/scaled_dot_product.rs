@@ -219,9 +219,7 @@ impl Sdpa {
                         false,
                         T::one(),
                     );
-                    for (pr, dr) in
-                        p.chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk))
-                    {
+                    for (pr, dr) in p.chunks_exact(lk).zip(dp[..rows * lk].chunks_exact_mut(lk)) {
                         let dot = pr.iter().zip(dr.iter()).fold(T::zero(), |a, (&p, &g)| a + p * g);
                         dr.iter_mut().zip(pr).for_each(|(g, &p)| *g = p * (*g - dot));
                     }
@@ -406,7 +404,8 @@ mod tests {
             let t = crate::nn::seeded::randn(seed, 0.0, 1.0, shape, candle_core::DType::F32);
             candle_core::Var::from_tensor(&t).unwrap()
         };
-        let (q, k, v) = (var(112, (1, 2, 100, 8)), var(113, (1, 2, 30, 8)), var(114, (1, 2, 30, 8)));
+        let (q, k, v) =
+            (var(112, (1, 2, 100, 8)), var(113, (1, 2, 30, 8)), var(114, (1, 2, 30, 8)));
         let mut b = vec![0f32; 30];
         b[25..].iter_mut().for_each(|x| *x = f32::NEG_INFINITY);
         let bias = Tensor::from_vec(b, (1, 30), &dev).unwrap();
