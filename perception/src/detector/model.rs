@@ -2,8 +2,7 @@
 //! Points -> voxels -> backbone (point MLP, MinkUnet, DilationConv) -> stride-2 BEV P^l ->
 //! center head -> decode -> rotated BEV NMS.
 
-use super::config::DetectorConfig;
-use super::config::InferenceConfig;
+use super::config::{DetectorConfig, InferenceConfig};
 use crate::backbone::Backbone;
 use crate::heads::box_coding::{decode, CODE_LEN};
 use crate::heads::center_head::{CenterHead, CenterLossConfig, HeadOutput};

@@ -1,8 +1,7 @@
 //! Where the detector's frames come from (synthetic scenes or generated datasets), its
 //! training objective over them, and its held-out detections and scoring.
 
-use super::config::DataConfig;
-use super::config::InferenceConfig;
+use super::config::{DataConfig, InferenceConfig};
 use super::model::Detector;
 use crate::boxes::NmsConfig;
 use crate::eval::{

@@ -431,5 +431,25 @@ mod tests {
         let (kept, recomputed) = (bits(SAVE_BUDGET), bits(0));
         assert!(kept.iter().any(|&b| b != 0));
         assert_eq!(kept, recomputed);
+        // What the forward keeps are the probabilities: each row sums to 1 over the keys the
+        // bias leaves (none without `save`).
+        let dm = Dims { b: 1, h: 2, lq: 100, lk: 30, d: 8 };
+        let raw = |x: &candle_core::Var| x.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let (qs, ks, vs) = (raw(&q), raw(&k), raw(&v));
+        for save in [true, false] {
+            let bias = Some(Arc::new([vec![0.0; 25], vec![f64::NEG_INFINITY; 5]].concat()));
+            let op = Sdpa { bias, save, saved: Mutex::new(None) };
+            op.forward::<f32>(dm, &qs, &ks, &vs);
+            let saved = op.saved.lock().unwrap();
+            let Some(p) = saved.as_ref().and_then(|s| s.downcast_ref::<Vec<f32>>()) else {
+                assert!(!save, "nothing kept");
+                continue;
+            };
+            assert!(save && p.len() == 2 * 100 * 30);
+            for row in p.chunks_exact(30) {
+                assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+                assert!(row[25..].iter().all(|&x| x < 1e-6), "{:?}", &row[25..]);
+            }
+        }
     }
 }
