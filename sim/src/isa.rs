@@ -8,9 +8,10 @@ use std::io::Write;
 use std::sync::OnceLock;
 
 /// A build of the kernels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 pub enum Isa {
     /// x86-64 baseline (SSE2), or any other architecture.
+    #[default]
     Base,
     /// x86-64-v3: AVX2, FMA, BMI1/2, LZCNT, POPCNT.
     V3,

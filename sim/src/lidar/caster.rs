@@ -82,7 +82,7 @@ pub fn cast_with(
                 let mut scratch = Scratch {
                     best: Best::new(n),
                     stage: vec![MaybeUninit::uninit(); n],
-                    mesh: MeshScratch::new(isa == Isa::V4),
+                    mesh: MeshScratch::new(isa),
                     finish: Finish::new(n),
                 };
                 let mut own = vec![MaybeUninit::<Point>::uninit(); COLUMNS_PER_TASK as usize * n];

@@ -5,6 +5,7 @@
 //! the plane in closed form.
 
 use crate::geometry::Box3;
+use crate::isa::Isa;
 use crate::world::mesh_index::{Listing, MeshIndex, Trace};
 use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
@@ -27,15 +28,16 @@ pub const NO_TRIANGLE: u32 = u32::MAX;
 #[derive(Default)]
 pub struct Scratch {
     play: Vec<u32>,
-    /// Test the listings and their cuts eight at a time (AVX-512).
-    wide: bool,
+    /// How the listings and their cuts are tested: one, four (AVX2) or eight (AVX-512) at a
+    /// time.
+    isa: Isa,
 }
 
 impl Scratch {
-    /// Eight at a time where `wide` and this process may use AVX-512 (`Isa::V4`).
-    pub fn new(wide: bool) -> Scratch {
-        let wide = wide && crate::isa::Isa::V4.is_available();
-        Scratch { play: Vec::new(), wide }
+    /// The kernels of `isa` where this process may use them, else the widest it may.
+    pub fn new(isa: Isa) -> Scratch {
+        let isa = if isa.is_available() { isa } else { Isa::best().min(isa) };
+        Scratch { play: Vec::new(), isa }
     }
 }
 
@@ -116,17 +118,25 @@ pub fn column_mesh(
             tan_lo,
             tan_hi,
         };
-        #[cfg(target_arch = "x86_64")]
-        if scratch.wide {
-            // SAFETY: `wide` is only set where the CPU has AVX-512 F, DQ and VL (`Scratch::new`).
-            unsafe {
+        match scratch.isa {
+            // SAFETY: `Scratch::new` keeps an instruction set only where this process may use
+            // it (the CPU has its features).
+            #[cfg(target_arch = "x86_64")]
+            Isa::V4 => unsafe {
                 test.pass_avx512(chunk, tris, &mut segments);
                 segments.cut_avx512(&scratch.play, beams);
+            },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Isa::V3 => unsafe {
+                test.pass_avx2(chunk, tris, &mut segments);
+                segments.cut_avx2(&scratch.play, beams);
+            },
+            _ => {
+                test.pass(chunk, tris, &mut segments);
+                segments.cut(&scratch.play, beams);
             }
-            continue;
         }
-        test.pass(chunk, tris, &mut segments);
-        segments.cut(&scratch.play, beams);
     }
 }
 
@@ -321,6 +331,125 @@ impl PlaneTest {
             out.n = n + keep.count_ones() as usize;
         }
     }
+
+    /// `pass`, four listings at a time with AVX2 (the same operations in the same order: the
+    /// same segments, bit for bit, tested). Where AVX-512 compresses the kept lanes into `out`,
+    /// this copies them lane by lane.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (`Isa::V3.cpu_has()`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn pass_avx2(&self, chunk: &[Listing], tris: &[[[f64; 3]; 3]], out: &mut Segments) {
+        use std::arch::x86_64::*;
+        let set = _mm256_set1_pd;
+        let (add, sub, mul) =
+            (|a, b| _mm256_add_pd(a, b), |a, b| _mm256_sub_pd(a, b), |a, b| _mm256_mul_pd(a, b));
+        let (n0, n1, off) = (set(self.normal[0]), set(self.normal[1]), set(self.offset));
+        let (d0, d1, qa, inv) =
+            (set(self.dir[0]), set(self.dir[1]), set(self.q_along), set(self.inv_len));
+        let (hz, cz) = (set(self.height), set(self.centre_z));
+        let (start, reach, tlo, thi) =
+            (set(self.start), set(self.reach), set(self.tan_lo), set(self.tan_hi));
+        let (eps, one, zero) = (set(1e-9), set(1.0), _mm256_setzero_pd());
+        let (ge, le) =
+            (|a, b| _mm256_cmp_pd::<_CMP_GE_OQ>(a, b), |a, b| _mm256_cmp_pd::<_CMP_LE_OQ>(a, b));
+        let (and, or, not) = (
+            |a, b| _mm256_and_pd(a, b),
+            |a, b| _mm256_or_pd(a, b),
+            |a| _mm256_xor_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))),
+        );
+        let base = tris.as_ptr() as *const f64;
+        assert!(!tris.is_empty(), "a listing indexes a triangle");
+        out.n = 0;
+        for group in chunk.chunks(4) {
+            // The listings' triangles, times 9 doubles; lanes past the group read triangle 0
+            // and are dropped by `lanes`.
+            let mut tri = [0u32; 4];
+            for (t, l) in tri.iter_mut().zip(group) {
+                *t = l.tri;
+            }
+            let lanes = (1u32 << group.len()) - 1;
+            // SAFETY: `tri` holds four u32.
+            let idx = unsafe { _mm_loadu_si128(tri.as_ptr() as *const __m128i) };
+            let idx = _mm_mullo_epi32(idx, _mm_set1_epi32(9));
+            // SAFETY: every index is a triangle of `tris` (listings index the mesh; padding 0).
+            let at = |c: i32| unsafe {
+                _mm256_i32gather_pd::<8>(base, _mm_add_epi32(idx, _mm_set1_epi32(c)))
+            };
+            let (x, y, zv) = ([at(0), at(3), at(6)], [at(1), at(4), at(7)], [at(2), at(5), at(8)]);
+            let d: [__m256d; 3] =
+                std::array::from_fn(|i| sub(add(mul(n0, x[i]), mul(n1, y[i])), off));
+            let t: [__m256d; 3] =
+                std::array::from_fn(|i| mul(sub(add(mul(d0, x[i]), mul(d1, y[i])), qa), inv));
+            let z: [__m256d; 3] = std::array::from_fn(|i| sub(mul(zv[i], hz), cz));
+            let (mn, mx) = (
+                |a: &[__m256d; 3]| _mm256_min_pd(_mm256_min_pd(a[0], a[1]), a[2]),
+                |a: &[__m256d; 3]| _mm256_max_pd(_mm256_max_pd(a[0], a[1]), a[2]),
+            );
+            let straddles = and(le(mn(&d), zero), ge(mx(&d), zero));
+            let t0 = sub(_mm256_max_pd(mn(&t), start), eps);
+            let t1 = add(_mm256_min_pd(mx(&t), reach), eps);
+            let (z0, z1) = (mn(&z), mx(&z));
+            let fan_lo = _mm256_min_pd(mul(t0, tlo), mul(t1, tlo));
+            let fan_hi = _mm256_max_pd(mul(t0, thi), mul(t1, thi));
+            let abs = |v| _mm256_andnot_pd(set(-0.0), v);
+            let slack = mul(eps, add(one, _mm256_max_pd(abs(z0), abs(z1))));
+            // Which side of the plane each vertex lies on (d >= 0), and the vertex alone on
+            // its side (`Segments::push`'s choice, by masks).
+            let side = d.map(|v| ge(v, zero));
+            let (x01, x02) = (_mm256_xor_pd(side[0], side[1]), _mm256_xor_pd(side[0], side[2]));
+            let lone2 = not(x01);
+            let lone1 = _mm256_andnot_pd(x02, x01);
+            let lone0 = and(x01, x02);
+            let cond = and(
+                and(and(straddles, or(x01, x02)), le(t0, t1)),
+                and(ge(z1, sub(fan_lo, slack)), le(z0, add(fan_hi, slack))),
+            );
+            let keep = lanes & _mm256_movemask_pd(cond) as u32;
+            if keep == 0 {
+                continue;
+            }
+            // lone, and the other two (p, q) = (1, 2), (0, 2) or (0, 1).
+            let blend = |a, b, m| _mm256_blendv_pd(a, b, m);
+            let pick_l = |v: &[__m256d; 3]| blend(blend(v[2], v[1], lone1), v[0], lone0);
+            let pick_p = |v: &[__m256d; 3]| blend(v[0], v[1], lone0);
+            let pick_q = |v: &[__m256d; 3]| blend(v[2], v[1], lone2);
+            let side_l = or(or(and(lone0, side[0]), and(lone1, side[1])), and(lone2, side[2]));
+            let sign = blend(set(-1.0), one, side_l);
+            let (dl, tl, zl) = (mul(pick_l(&d), sign), pick_l(&t), pick_l(&z));
+            let end = |dk: __m256d, tk: __m256d, zk: __m256d| {
+                let dk = mul(dk, sign);
+                [sub(mul(dl, tk), mul(dk, tl)), sub(mul(dl, zk), mul(dk, zl)), sub(dl, dk)]
+            };
+            let ea = end(pick_p(&d), pick_p(&t), pick_p(&z));
+            let ec = end(pick_q(&d), pick_q(&t), pick_q(&z));
+            let a = [mul(ea[0], ec[2]), mul(ea[1], ec[2])];
+            let c = [mul(ec[0], ea[2]), mul(ec[1], ea[2])];
+            let scale = mul(ea[2], ec[2]);
+            let dv = [sub(c[0], a[0]), sub(c[1], a[1])];
+            let cross = sub(mul(a[0], dv[1]), mul(a[1], dv[0]));
+            let mut v = [[0.0f64; 4]; 6];
+            for (dst, src) in v.iter_mut().zip([a[0], a[1], dv[0], dv[1], scale, cross]) {
+                // SAFETY: each row holds four doubles.
+                unsafe { _mm256_storeu_pd(dst.as_mut_ptr(), src) };
+            }
+            let mut bits = keep;
+            while bits != 0 {
+                let l = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let n = out.n;
+                out.a0[n] = v[0][l];
+                out.a1[n] = v[1][l];
+                out.d0[n] = v[2][l];
+                out.d1[n] = v[3][l];
+                out.scale[n] = v[4][l];
+                out.cross[n] = v[5][l];
+                out.tri[n] = tri[l];
+                out.n = n + 1;
+            }
+        }
+    }
 }
 
 impl Segments {
@@ -453,6 +582,81 @@ impl Segments {
             g += 8;
         }
     }
+
+    /// `cut`, four segments at a time with AVX2 (the same operations: the same bits, tested).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (`Isa::V3.cpu_has()`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cut_avx2(&self, play: &[u32], beams: &mut [Beam]) {
+        use std::arch::x86_64::*;
+        let set = _mm256_set1_pd;
+        let (sub, mul) = (|a, b| _mm256_sub_pd(a, b), |a, b| _mm256_mul_pd(a, b));
+        let (zero, lo_slack, hi_slack, tie, neg) = (
+            _mm256_setzero_pd(),
+            set(-SEGMENT_SLACK),
+            set(1.0 + SEGMENT_SLACK),
+            set(1.0 + 1e-12),
+            set(-0.0),
+        );
+        let mut g = 0;
+        while g < self.n {
+            let lanes = (1u32 << (self.n - g).min(4)) - 1;
+            // SAFETY: g + 4 <= CHUNK (n <= CHUNK, a multiple of 4, and g a multiple of 4 below
+            // n); lanes past n are dropped by `lanes`.
+            let load = |a: &[f64; CHUNK]| unsafe { _mm256_loadu_pd(a.as_ptr().add(g)) };
+            let (a0, a1, d0, d1, scale, cross) = (
+                load(&self.a0),
+                load(&self.a1),
+                load(&self.d0),
+                load(&self.d1),
+                load(&self.scale),
+                load(&self.cross),
+            );
+            for &i in play {
+                let beam = &mut beams[i as usize];
+                let (c, s) = (set(beam.cos), set(beam.sin));
+                let den = sub(mul(c, d1), mul(s, d0));
+                let num = sub(mul(a0, s), mul(a1, c));
+                // -x as 0 - x would turn -0 into +0: negate by the sign bit, as scalar `-` does.
+                let flip = _mm256_and_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(den, zero), neg);
+                let (den, num, cr) = (
+                    _mm256_xor_pd(den, flip),
+                    _mm256_xor_pd(num, flip),
+                    _mm256_xor_pd(cross, flip),
+                );
+                let scaled = mul(scale, den);
+                let ok = _mm256_and_pd(
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_GE_OQ>(num, mul(lo_slack, den)),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(num, mul(hi_slack, den)),
+                    ),
+                    _mm256_and_pd(
+                        _mm256_and_pd(
+                            _mm256_cmp_pd::<_CMP_GT_OQ>(cr, zero),
+                            _mm256_cmp_pd::<_CMP_GT_OQ>(den, zero),
+                        ),
+                        _mm256_cmp_pd::<_CMP_LE_OQ>(cr, mul(mul(set(beam.best), scaled), tie)),
+                    ),
+                );
+                let pass = lanes & _mm256_movemask_pd(ok) as u32;
+                if pass == 0 {
+                    continue;
+                }
+                let mut range = [0.0f64; 4];
+                // SAFETY: range holds 4 doubles.
+                unsafe { _mm256_storeu_pd(range.as_mut_ptr(), _mm256_div_pd(cr, scaled)) };
+                let mut bits = pass;
+                while bits != 0 {
+                    let k = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    beam.take(range[k], self.tri[g + k]);
+                }
+            }
+            g += 4;
+        }
+    }
 }
 
 impl Beam {
@@ -564,8 +768,8 @@ mod tests {
     /// misses, ranges within float rounding of the f32 search, same incidence.
     #[test]
     fn column_cut_matches_per_beam_search() {
-        // The eight-wide half compares a path only where this process may use it.
-        crate::isa::variants_for_test("mesh_cast::column_cut_matches_per_beam_search");
+        // The wider kernels are compared only where this process may use them.
+        let isas = crate::isa::variants_for_test("mesh_cast::column_cut_matches_per_beam_search");
         let model = crate::world::mesh::parse_obj(&sphere_obj(16, 24), "sphere.obj").unwrap();
         let b = Box3 { x: 6.0, y: 1.0, z: 0.75, l: 4.5, w: 1.8, h: 1.5, yaw: 0.3 };
         let (mut hits, mut beams_n, mut differ) = (0, 0, 0);
@@ -587,8 +791,6 @@ mod tests {
                         }
                     })
                     .collect();
-                // The eight-wide plane test (where this process has V4) finds the same, bit for bit.
-                let mut wide = beams.clone();
                 column_mesh(
                     &model.index,
                     &b,
@@ -597,26 +799,31 @@ mod tests {
                     f64::NEG_INFINITY,
                     100.0,
                     &mut beams,
-                    &mut Scratch::new(false),
+                    &mut Scratch::new(Isa::Base),
                 );
-                column_mesh(
-                    &model.index,
-                    &b,
-                    ol,
-                    hl,
-                    f64::NEG_INFINITY,
-                    100.0,
-                    &mut wide,
-                    &mut Scratch::new(true),
-                );
-                assert!(
-                    beams
+                // The four- and eight-wide tests (where this process has V3, V4) find the
+                // same, bit for bit.
+                for &isa in &isas[1..] {
+                    let mut wide: Vec<Beam> = beams
                         .iter()
-                        .zip(&wide)
-                        .all(|(a, w)| a.best.to_bits() == w.best.to_bits()
+                        .map(|e| Beam { best: 100.0, triangle: NO_TRIANGLE, ..*e })
+                        .collect();
+                    column_mesh(
+                        &model.index,
+                        &b,
+                        ol,
+                        hl,
+                        f64::NEG_INFINITY,
+                        100.0,
+                        &mut wide,
+                        &mut Scratch::new(isa),
+                    );
+                    assert!(
+                        beams.iter().zip(&wide).all(|(a, w)| a.best.to_bits() == w.best.to_bits()
                             && a.triangle == w.triangle),
-                    "azimuth {az}"
-                );
+                        "{isa:?}, azimuth {az}"
+                    );
+                }
                 for e in &beams {
                     let d = [e.cos * hl[0], e.cos * hl[1], e.sin];
                     let want = mesh_hit(&model.mesh, &b, ol, d, 100.0);

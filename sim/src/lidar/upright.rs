@@ -19,9 +19,10 @@ pub struct MeshScratch {
 }
 
 impl MeshScratch {
-    /// `wide`: test mesh listings eight at a time where the CPU can (AVX-512).
-    pub fn new(wide: bool) -> MeshScratch {
-        MeshScratch { beams: Vec::new(), mesh: Scratch::new(wide) }
+    /// The mesh tests of `isa` (one, four or eight listings at a time) where this process may
+    /// use them.
+    pub fn new(isa: crate::isa::Isa) -> MeshScratch {
+        MeshScratch { beams: Vec::new(), mesh: Scratch::new(isa) }
     }
 }
 
