@@ -106,7 +106,6 @@ impl<'s> Pipeline<'s> {
     /// removed with the pipeline) and build the world.
     pub fn start(sc: &'s Scenario, work_dir: Option<&Path>) -> Result<Pipeline<'s>, LoopError> {
         let env = sim::python_env::PythonEnv::ensure().map_err(sim::traffic::TrafficError::from)?;
-        let world = sim::world::World::build(sc, Some(&env.mesh_dir()))?;
         let (dir, tmp) = sim::traffic::work_folder(sc, work_dir)?;
         // Every agent's sensor specification is checked before the traffic runs.
         for a in &sc.agents {
@@ -114,7 +113,17 @@ impl<'s> Pipeline<'s> {
                 sim::lidar::rig::RigError::Spec { agent: a.id.clone(), source }
             })?;
         }
-        let source = sim::traffic::start(sc, &dir)?;
+        // The world (meshes, buildings) is built while the traffic starts (random demand,
+        // SUMO loading the network): neither needs the other. A broken world is reported
+        // before a traffic error, as when they ran one after the other.
+        let mesh_dir = env.mesh_dir();
+        let (world, source) = std::thread::scope(|s| {
+            let world = s.spawn(|| sim::world::World::build(sc, Some(&mesh_dir)));
+            let source = sim::traffic::start(sc, &dir);
+            (world.join(), source)
+        });
+        let world = world.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
+        let source = source?;
         Ok(Pipeline {
             sc,
             recorder: Recorder::new(source.step_length()),

@@ -227,7 +227,7 @@ type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), Ca
 fn column_fn(isa: Isa) -> ColumnFn {
     assert!(isa.is_available(), "{isa:?} is not available in this process: {:?}", Isa::available());
     match isa {
-        Isa::Base => cast_column::<false>,
+        Isa::Base => cast_column::<1>,
         #[cfg(target_arch = "x86_64")]
         Isa::V3 => |r, j, s, w| {
             // SAFETY: `column_fn` asserts V3 is available: the CPU has its features.
@@ -239,7 +239,7 @@ fn column_fn(isa: Isa) -> ColumnFn {
             unsafe { cast_column_v4(r, j, s, w) }
         },
         #[cfg(not(target_arch = "x86_64"))]
-        Isa::V3 | Isa::V4 => cast_column::<false>,
+        Isa::V3 | Isa::V4 => cast_column::<1>,
     }
 }
 
@@ -255,7 +255,7 @@ unsafe fn cast_column_v3(
     scratch: &mut Scratch,
     w: &mut Writer,
 ) -> Result<(), CastError> {
-    cast_column::<false>(rev, j, scratch, w)
+    cast_column::<4>(rev, j, scratch, w)
 }
 
 /// V3, and the measurement pass eight beams at a time with AVX-512 (`finish_avx512`).
@@ -270,11 +270,11 @@ unsafe fn cast_column_v4(
     scratch: &mut Scratch,
     w: &mut Writer,
 ) -> Result<(), CastError> {
-    cast_column::<true>(rev, j, scratch, w)
+    cast_column::<8>(rev, j, scratch, w)
 }
 
 #[inline(always)]
-fn cast_column<const WIDE: bool>(
+fn cast_column<const LANES: usize>(
     rev: &Revolution,
     j: u32,
     scratch: &mut Scratch,
@@ -338,14 +338,23 @@ fn cast_column<const WIDE: bool>(
     if w.stream {
         let stage = &mut scratch.stage[..n];
         let mut k = 0;
-        finish::<WIDE>(rev, j, t_fire, [ca, sa], &scratch.best, &mut scratch.finish, stage, &mut k);
+        finish::<LANES>(
+            rev,
+            j,
+            t_fire,
+            [ca, sa],
+            &scratch.best,
+            &mut scratch.finish,
+            stage,
+            &mut k,
+        );
         // SAFETY: `finish` initialised the first k staged slots.
         super::output::stream(&mut w.points[w.len..w.len + k], unsafe {
             std::slice::from_raw_parts(stage.as_ptr() as *const Point, k)
         });
         w.len += k;
     } else {
-        finish::<WIDE>(
+        finish::<LANES>(
             rev,
             j,
             t_fire,
@@ -366,7 +375,7 @@ fn cast_column<const WIDE: bool>(
 // The column's state, passed apart so each borrow stays its own (a struct would tie them).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn finish<const WIDE: bool>(
+fn finish<const LANES: usize>(
     rev: &Revolution,
     j: u32,
     t: f64,
@@ -377,10 +386,12 @@ fn finish<const WIDE: bool>(
     len: &mut usize,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if WIDE {
-        // SAFETY: WIDE is only set by `cast_column_v4`, which runs where the CPU has AVX-512.
-        unsafe { finish_avx512(rev, j, t, [ca, sa], best, f, dst, len) };
-        return;
+    match LANES {
+        // SAFETY: eight lanes only in `cast_column_v4`, which runs where the CPU has AVX-512.
+        8 => return unsafe { finish_avx512(rev, j, t, [ca, sa], best, f, dst, len) },
+        // SAFETY: four lanes only in `cast_column_v3`, which runs where the CPU has AVX2.
+        4 => return unsafe { finish_avx2(rev, j, t, [ca, sa], best, f, dst, len) },
+        _ => {}
     }
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
@@ -442,6 +453,140 @@ fn finish<const WIDE: bool>(
             object: object[i],
         });
         k += keep[i] as usize;
+    }
+    *len += k;
+}
+
+/// `finish`, four beams at a time with AVX2 after the scalar pass of draws (AVX2 has no 64-bit
+/// multiply for the hash): the same operations on the same values, so the same points bit for
+/// bit (tested: `every_instruction_set_variant_casts_the_same_bits`). Each group's points are
+/// assembled in registers and written one after the other (a lost beam's slot is overwritten).
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[inline]
+#[target_feature(enable = "avx2")]
+fn finish_avx2(
+    rev: &Revolution,
+    j: u32,
+    t: f64,
+    [ca, sa]: [f64; 2],
+    best: &Best,
+    f: &mut Finish,
+    dst: &mut [MaybeUninit<Point>],
+    len: &mut usize,
+) {
+    use std::arch::x86_64::*;
+    const _: () = assert!(
+        std::mem::size_of::<Point>() == 32
+            && std::mem::offset_of!(Point, t) == 16
+            && std::mem::offset_of!(Point, ring) == 24
+            && std::mem::offset_of!(Point, object) == 28
+            && std::mem::size_of::<ObjectId>() == 4
+    );
+    let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
+    let n = rings.len();
+    let dst = &mut dst[..n];
+    let (min_range, max_range, sigma, drop_below) = m.limits();
+    // The rays' draws, as `finish` makes them.
+    let (bits, z) = (&mut f.bits[..n], &mut f.z[..n]);
+    if m.draws() {
+        rev.draws.fill(j, bits);
+    } else {
+        bits.fill(u64::MAX);
+    }
+    if m.has_noise() {
+        m.normal().draw_high(bits, z);
+    } else {
+        z.fill(0.0);
+    }
+    let last = (looks.reflectivity.len().min(looks.object.len()) - 1) as i32;
+    let pd = _mm256_set1_pd;
+    let (zero, one) = (_mm256_setzero_pd(), pd(1.0));
+    let (ca4, sa4, t_bits) = (pd(ca), pd(sa), _mm256_set1_epi64x(t.to_bits() as i64));
+    let (drop4, low32) = (_mm256_set1_epi64x(drop_below as i64), _mm256_set1_epi64x(0xFFFF_FFFF));
+    let mut k = 0usize;
+    let mut i0 = 0;
+    while i0 < n {
+        let count = (n - i0).min(4);
+        let lanes = (1u32 << count) - 1;
+        let c = count as i32;
+        let m64 = _mm256_cmpgt_epi64(_mm256_set1_epi64x(c as i64), _mm256_setr_epi64x(0, 1, 2, 3));
+        let m32 = _mm_cmpgt_epi32(_mm_set1_epi32(c), _mm_setr_epi32(0, 1, 2, 3));
+        // SAFETY: the masks keep every read inside the beams' slices, which hold n.
+        let ld = |v: &[f64]| unsafe { _mm256_maskload_pd(v.as_ptr().add(i0), m64) };
+        let (range, cos, rcos, rsin, z) =
+            (ld(&best.range), ld(&best.cos), ld(&rings.cos), ld(&rings.sin), ld(&f.z));
+        // SAFETY: as above.
+        let (target, bits) = unsafe {
+            (
+                _mm_maskload_epi32(best.target.as_ptr().add(i0) as *const i32, m32),
+                _mm256_maskload_epi64(f.bits.as_ptr().add(i0) as *const i64, m64),
+            )
+        };
+        // What was hit, as `finish` clamps it into the tables.
+        let hit = _mm_min_epu32(_mm_add_epi32(target, _mm_set1_epi32(2)), _mm_set1_epi32(last));
+        let missed = _mm_cmpeq_epi32(target, _mm_set1_epi32(super::column::NO_HIT as i32));
+        // The low 32 bits of a draw against the threshold (both below 2^32 + 1: signed is exact).
+        let dropped = _mm256_cmpgt_epi64(drop4, _mm256_and_si256(bits, low32));
+        let keep = lanes
+            & !(_mm_movemask_ps(_mm_castsi128_ps(missed)) as u32)
+            & _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(range, pd(min_range))) as u32
+            & _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(range, pd(max_range))) as u32
+            & !(_mm256_movemask_pd(_mm256_castsi256_pd(dropped)) as u32);
+        let noise_m = if sigma > 0.0 { _mm256_mul_pd(pd(sigma), z) } else { zero };
+        let noisy = _mm256_max_pd(_mm256_add_pd(range, noise_m), zero);
+        // SAFETY: every hit index is at most `last`, inside both tables.
+        let (refl, object) = unsafe {
+            (
+                _mm256_i32gather_pd::<8>(looks.reflectivity.as_ptr(), hit),
+                _mm_i32gather_epi32::<4>(looks.object.as_ptr() as *const i32, hit),
+            )
+        };
+        // cos.clamp(0, 1): below 0 -> 0, then above 1 -> 1 (keeps -0 as clamp does).
+        let cl = _mm256_blendv_pd(cos, zero, _mm256_cmp_pd::<_CMP_LT_OQ>(cos, zero));
+        let cl = _mm256_blendv_pd(cl, one, _mm256_cmp_pd::<_CMP_GT_OQ>(cl, one));
+        let dif = _mm256_cvtpd_ps(_mm256_mul_pd(refl, cl));
+        let r32 = _mm256_zextps128_ps256(_mm256_cvtpd_ps(range));
+        let inten = _mm_mul_ps(
+            dif,
+            _mm256_castps256_ps128(super::measure::exp_neg_avx2(_mm256_mul_ps(
+                _mm256_xor_ps(r32, _mm256_set1_ps(-0.0)),
+                _mm256_set1_ps(super::measure::INTENSITY_FALLOFF),
+            ))),
+        );
+        let x = _mm256_cvtpd_ps(_mm256_mul_pd(noisy, _mm256_mul_pd(rcos, ca4)));
+        let y = _mm256_cvtpd_ps(_mm256_mul_pd(noisy, _mm256_mul_pd(rcos, sa4)));
+        let zc = _mm256_cvtpd_ps(_mm256_mul_pd(noisy, rsin));
+        // First halves (x, y, z, intensity) of points 0..4, a 4 x 4 transpose.
+        let (xy_lo, xy_hi) = (_mm_unpacklo_ps(x, y), _mm_unpackhi_ps(x, y));
+        let (zi_lo, zi_hi) = (_mm_unpacklo_ps(zc, inten), _mm_unpackhi_ps(zc, inten));
+        let heads: [__m128; 4] = [
+            _mm_movelh_ps(xy_lo, zi_lo),
+            _mm_movehl_ps(zi_lo, xy_lo),
+            _mm_movelh_ps(xy_hi, zi_hi),
+            _mm_movehl_ps(zi_hi, xy_hi),
+        ];
+        // Second halves: t, then ring (u16, the padding zero) and object.
+        let ring = _mm256_add_epi64(_mm256_set1_epi64x(i0 as i64), _mm256_setr_epi64x(0, 1, 2, 3));
+        let tail = _mm256_or_si256(ring, _mm256_slli_epi64::<32>(_mm256_cvtepu32_epi64(object)));
+        let (even, odd) =
+            (_mm256_unpacklo_epi64(t_bits, tail), _mm256_unpackhi_epi64(t_bits, tail));
+        let tails: [__m128i; 4] = [
+            _mm256_castsi256_si128(even),
+            _mm256_castsi256_si128(odd),
+            _mm256_extracti128_si256::<1>(even),
+            _mm256_extracti128_si256::<1>(odd),
+        ];
+        for l in 0..count {
+            // SAFETY: k <= i0 + l < n = dst.len(): the slot is in the slice.
+            unsafe {
+                let at = dst.as_mut_ptr().add(k) as *mut u8;
+                _mm_storeu_ps(at as *mut f32, heads[l]);
+                _mm_storeu_si128(at.add(16) as *mut __m128i, tails[l]);
+            }
+            k += ((keep >> l) & 1) as usize;
+        }
+        i0 += 4;
     }
     *len += k;
 }

@@ -4,7 +4,7 @@ use super::TrafficError;
 use crate::python_env::PythonEnv;
 use crate::scenario::{Demand, Scenario};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 /// Write `<dir>/demand.rou.xml` (and `<dir>/demand.persons.xml` when pedestrians are asked for)
 /// for the scenario's seed; return the files to load.
@@ -40,16 +40,21 @@ pub fn generate(
     if let Some(vtype) = &d.vtype {
         args.push(format!("--trip-attributes=type=\"{vtype}\""));
     }
-    run(env, &args, dir, "vehicles")?;
+    // The two runs are independent (each its own seeded output and side files): side by side.
+    let mut runs = vec![(spawn(env, &args, dir), "vehicles")];
     files.push(vehicles);
     if let Some(p) = d.pedestrian_period {
         let persons = dir.join("demand.persons.xml");
         let mut args = common_args(sc, &net, &persons, &format!("{}ped", d.prefix), p);
         args.push("--pedestrians".into());
         args.push("--max-distance=150".into());
-        run(env, &args, dir, "pedestrians")?;
+        runs.push((spawn(env, &args, dir), "pedestrians"));
         files.push(persons);
     }
+    // Every run is waited for (none is left running), then the first failure is reported.
+    let done: Vec<Result<(), TrafficError>> =
+        runs.into_iter().map(|(child, what)| child.and_then(|c| finish(c, what))).collect();
+    done.into_iter().collect::<Result<Vec<()>, _>>()?;
     Ok(files)
 }
 
@@ -65,15 +70,29 @@ fn common_args(sc: &Scenario, net: &Path, out: &Path, prefix: &str, period: f64)
     ]
 }
 
-fn run(env: &PythonEnv, args: &[String], dir: &Path, what: &str) -> Result<(), TrafficError> {
+fn spawn(
+    env: &PythonEnv,
+    args: &[String],
+    dir: &Path,
+) -> Result<(std::process::Child, PathBuf), TrafficError> {
     let script = env.sumo_tool("randomTrips.py");
     // randomTrips and duarouter leave side files in their working folder: keep them in `dir`.
-    let out = crate::process::die_with_parent(&mut Command::new(&env.python))
+    let child = crate::process::die_with_parent(&mut Command::new(&env.python))
         .arg(&script)
         .args(args)
         .current_dir(dir)
         .env("SUMO_HOME", env.sumo_home())
-        .output()
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| TrafficError::Demand(format!("cannot run {}: {e}", script.display())))?;
+    Ok((child, script))
+}
+
+fn finish((child, script): (std::process::Child, PathBuf), what: &str) -> Result<(), TrafficError> {
+    let out = child
+        .wait_with_output()
         .map_err(|e| TrafficError::Demand(format!("cannot run {}: {e}", script.display())))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);

@@ -80,12 +80,18 @@ fn every_instruction_set_variant_casts_the_same_bits() {
         range_noise: Some(0.02),
         ..Default::default()
     };
+    // Seven beams: the four- and eight-wide passes end on a part group.
+    let seven = SensorOverrides {
+        elevations_deg: Some(vec![-15.0, -11.0, -7.0, -3.0, 1.0, 5.0, 9.0]),
+        ..o.clone()
+    };
     let rigs = [
         cav(&store, "ego", 0, spec(SensorPreset::Hdl64e, o.clone()), 0.02),
         rsu(1, spec(SensorPreset::Os128, o), [-9.0, 9.0, 0.0], 0.03),
+        cav(&store, "follower", 2, spec(SensorPreset::Vlp16, seven), 0.05),
     ];
     let isas = sim::isa::variants_for_test("every_instruction_set_variant_casts_the_same_bits");
-    // Base and V3 are the same source compiled twice; only V4 adds kernels of its own.
+    // V3 and V4 add kernels of their own (mesh tests, measurement pass), four and eight wide.
     for rig in &rigs {
         let scene = sim::lidar::scene::RevolutionScene::new(&world, &store, rig, 4);
         let scans: Vec<_> = isas
