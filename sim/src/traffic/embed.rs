@@ -52,6 +52,12 @@ pub fn load_bridge<'py>(
     if !path.contains(&sp).map_err(err)? {
         path.call_method1("insert", (0, sp)).map_err(err)?;
     }
+    // numpy (libsumo and highway-env import it) starts an OpenBLAS thread per core, which
+    // spins for a while after its start: on a small machine it takes a core from the world's
+    // build and the caster. The bridges do no linear algebra large enough for a thread; a
+    // user's own setting stands.
+    let environ = py.import("os").and_then(|os| os.getattr("environ")).map_err(err)?;
+    environ.call_method1("setdefault", ("OPENBLAS_NUM_THREADS", "1")).map_err(err)?;
     let code = CString::new(code).expect("bridge has no NUL");
     PyModule::from_code(py, &code, file, name).map_err(err)
 }
