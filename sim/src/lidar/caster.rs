@@ -535,13 +535,24 @@ fn finish_avx2(
             & !(_mm256_movemask_pd(_mm256_castsi256_pd(dropped)) as u32);
         let noise_m = if sigma > 0.0 { _mm256_mul_pd(pd(sigma), z) } else { zero };
         let noisy = _mm256_max_pd(_mm256_add_pd(range, noise_m), zero);
-        // SAFETY: every hit index is at most `last`, inside both tables.
-        let (refl, object) = unsafe {
-            (
-                _mm256_i32gather_pd::<8>(looks.reflectivity.as_ptr(), hit),
-                _mm_i32gather_epi32::<4>(looks.object.as_ptr() as *const i32, hit),
-            )
-        };
+        // Table lookups one by one (gathers are slower on some AVX2 CPUs).
+        let mut h = [0u32; 4];
+        // SAFETY: h holds four u32.
+        unsafe { _mm_storeu_si128(h.as_mut_ptr() as *mut __m128i, hit) };
+        // Every hit index is at most `last`, inside both tables.
+        let (rf, ob) = (&looks.reflectivity, &looks.object);
+        let refl = _mm256_setr_pd(
+            rf[h[0] as usize],
+            rf[h[1] as usize],
+            rf[h[2] as usize],
+            rf[h[3] as usize],
+        );
+        let object = _mm_setr_epi32(
+            ob[h[0] as usize] as i32,
+            ob[h[1] as usize] as i32,
+            ob[h[2] as usize] as i32,
+            ob[h[3] as usize] as i32,
+        );
         // cos.clamp(0, 1): below 0 -> 0, then above 1 -> 1 (keeps -0 as clamp does).
         let cl = _mm256_blendv_pd(cos, zero, _mm256_cmp_pd::<_CMP_LT_OQ>(cos, zero));
         let cl = _mm256_blendv_pd(cl, one, _mm256_cmp_pd::<_CMP_GT_OQ>(cl, one));

@@ -370,14 +370,33 @@ impl PlaneTest {
                 *t = l.tri;
             }
             let lanes = (1u32 << group.len()) - 1;
-            // SAFETY: `tri` holds four u32.
-            let idx = unsafe { _mm_loadu_si128(tri.as_ptr() as *const __m128i) };
-            let idx = _mm_mullo_epi32(idx, _mm_set1_epi32(9));
-            // SAFETY: every index is a triangle of `tris` (listings index the mesh; padding 0).
-            let at = |c: i32| unsafe {
-                _mm256_i32gather_pd::<8>(base, _mm_add_epi32(idx, _mm_set1_epi32(c)))
+            // The four triangles' nine coordinates, lane by triangle: two rows of four loaded
+            // from each and transposed (gathers are slower on some AVX2 CPUs), the last alone.
+            // SAFETY: every index is a triangle of `tris` (listings index the mesh; padding 0),
+            // and each holds nine doubles.
+            let at = |i: usize| unsafe { base.add(tri[i] as usize * 9) };
+            let row = |o: usize| -> [__m256d; 4] {
+                // SAFETY: as above (o + 4 <= 9).
+                std::array::from_fn(|i| unsafe { _mm256_loadu_pd(at(i).add(o)) })
             };
-            let (x, y, zv) = ([at(0), at(3), at(6)], [at(1), at(4), at(7)], [at(2), at(5), at(8)]);
+            let transpose = |r: [__m256d; 4]| -> [__m256d; 4] {
+                let (t0, t1) = (_mm256_unpacklo_pd(r[0], r[1]), _mm256_unpackhi_pd(r[0], r[1]));
+                let (t2, t3) = (_mm256_unpacklo_pd(r[2], r[3]), _mm256_unpackhi_pd(r[2], r[3]));
+                [
+                    _mm256_permute2f128_pd::<0x20>(t0, t2),
+                    _mm256_permute2f128_pd::<0x20>(t1, t3),
+                    _mm256_permute2f128_pd::<0x31>(t0, t2),
+                    _mm256_permute2f128_pd::<0x31>(t1, t3),
+                ]
+            };
+            // [x0 y0 z0 x1] and [y1 z1 x2 y2] of each triangle, then z2.
+            let [x0, y0, z0, x1] = transpose(row(0));
+            let [y1, z1, x2, y2] = transpose(row(4));
+            // SAFETY: as above.
+            let z2 = unsafe {
+                _mm256_setr_pd(*at(0).add(8), *at(1).add(8), *at(2).add(8), *at(3).add(8))
+            };
+            let (x, y, zv) = ([x0, x1, x2], [y0, y1, y2], [z0, z1, z2]);
             let d: [__m256d; 3] =
                 std::array::from_fn(|i| sub(add(mul(n0, x[i]), mul(n1, y[i])), off));
             let t: [__m256d; 3] =
