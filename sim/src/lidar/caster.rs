@@ -395,19 +395,8 @@ fn finish<const LANES: usize>(
     }
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
-    // The rays' draws (dropout in the low half, noise in the high), each pass one loop over
-    // the beams; no draw where the model takes none (all 1s: never dropped, no noise).
-    let (bits, z) = (&mut f.bits[..n], &mut f.z[..n]);
-    if m.draws() {
-        rev.draws.fill(j, bits);
-    } else {
-        bits.fill(u64::MAX);
-    }
-    if m.has_noise() {
-        m.normal().draw_high(bits, z);
-    } else {
-        z.fill(0.0);
-    }
+    ray_draws(rev, j, f, n);
+    let (bits, z) = (&f.bits[..n], &f.z[..n]);
     // What was hit (index clamped into the tables: no bounds check, so the loop vectorises;
     // every index is in range already).
     let (refl, obj) = (&looks.reflectivity[..], &looks.object[..]);
@@ -457,6 +446,36 @@ fn finish<const LANES: usize>(
     *len += k;
 }
 
+/// The rays' draws of column `j` into `f.bits` and `f.z` (dropout in the low half, noise in the
+/// high), each pass one loop over the `n` beams; all 1s and no noise where the model takes no
+/// draw (never dropped, no noise). Inlined, so each build vectorises it for its own CPU.
+#[inline(always)]
+fn ray_draws(rev: &Revolution, j: u32, f: &mut Finish, n: usize) {
+    let m = &rev.measurement;
+    let (bits, z) = (&mut f.bits[..n], &mut f.z[..n]);
+    if m.draws() {
+        rev.draws.fill(j, bits);
+    } else {
+        bits.fill(u64::MAX);
+    }
+    if m.has_noise() {
+        m.normal().draw_high(bits, z);
+    } else {
+        z.fill(0.0);
+    }
+}
+
+/// The point layout the vector passes write whole (`finish_avx2`, `finish_avx512`): x, y, z and
+/// intensity in the first 16 bytes, then t, then ring (u16, a padding u16) and a 32-bit object.
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(
+    std::mem::size_of::<Point>() == 32
+        && std::mem::offset_of!(Point, t) == 16
+        && std::mem::offset_of!(Point, ring) == 24
+        && std::mem::offset_of!(Point, object) == 28
+        && std::mem::size_of::<ObjectId>() == 4
+);
+
 /// `finish`, four beams at a time with AVX2 after the scalar pass of draws (AVX2 has no 64-bit
 /// multiply for the hash): the same operations on the same values, so the same points bit for
 /// bit (tested: `every_instruction_set_variant_casts_the_same_bits`). Each group's points are
@@ -476,29 +495,11 @@ fn finish_avx2(
     len: &mut usize,
 ) {
     use std::arch::x86_64::*;
-    const _: () = assert!(
-        std::mem::size_of::<Point>() == 32
-            && std::mem::offset_of!(Point, t) == 16
-            && std::mem::offset_of!(Point, ring) == 24
-            && std::mem::offset_of!(Point, object) == 28
-            && std::mem::size_of::<ObjectId>() == 4
-    );
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let dst = &mut dst[..n];
     let (min_range, max_range, sigma, drop_below) = m.limits();
-    // The rays' draws, as `finish` makes them.
-    let (bits, z) = (&mut f.bits[..n], &mut f.z[..n]);
-    if m.draws() {
-        rev.draws.fill(j, bits);
-    } else {
-        bits.fill(u64::MAX);
-    }
-    if m.has_noise() {
-        m.normal().draw_high(bits, z);
-    } else {
-        z.fill(0.0);
-    }
+    ray_draws(rev, j, f, n);
     let last = (looks.reflectivity.len().min(looks.object.len()) - 1) as i32;
     let pd = _mm256_set1_pd;
     let (zero, one) = (_mm256_setzero_pd(), pd(1.0));
@@ -621,12 +622,6 @@ fn finish_avx512(
     len: &mut usize,
 ) {
     use std::arch::x86_64::*;
-    const _: () = assert!(
-        std::mem::size_of::<Point>() == 32
-            && std::mem::offset_of!(Point, t) == 16
-            && std::mem::offset_of!(Point, ring) == 24
-            && std::mem::offset_of!(Point, object) == 28
-    );
     let (rings, m, looks) = (rev.rings, &rev.measurement, &rev.looks);
     let n = rings.len();
     let (min_range, max_range, sigma, drop_below) = m.limits();
