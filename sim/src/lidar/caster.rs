@@ -222,8 +222,8 @@ type ColumnFn = fn(&Revolution, u32, &mut Scratch, &mut Writer) -> Result<(), Ca
 /// The builds of `cast_column` (chosen at run time, see `crate::isa`). The hot path is inlined
 /// into each, so its loops can use the wider vectors; Rust never fuses a multiply and an add on
 /// its own, so every variant computes the same bits (tested). (Compiling the column path for
-/// AVX-512 alone measured no faster than AVX2; V4 adds hand-written AVX-512 kernels: mesh
-/// listings and their cuts eight at a time, the measurement pass eight beams at a time.)
+/// AVX-512 alone measured no faster than AVX2.) V3 and V4 add hand-written kernels: mesh
+/// listings and their cuts, and the measurement pass, four (AVX2) or eight (AVX-512) at a time.
 fn column_fn(isa: Isa) -> ColumnFn {
     assert!(isa.is_available(), "{isa:?} is not available in this process: {:?}", Isa::available());
     match isa {
@@ -243,7 +243,7 @@ fn column_fn(isa: Isa) -> ColumnFn {
     }
 }
 
-/// The column path compiled for x86-64-v3.
+/// The column path compiled for x86-64-v3, with the AVX2 measurement pass (`finish_avx2`).
 ///
 /// # Safety
 /// The CPU must have AVX2, FMA, BMI1, BMI2, LZCNT and POPCNT (`Isa::V3.cpu_has()`).
@@ -476,9 +476,10 @@ const _: () = assert!(
         && std::mem::size_of::<ObjectId>() == 4
 );
 
-/// `finish`, four beams at a time with AVX2 after the scalar pass of draws (AVX2 has no 64-bit
-/// multiply for the hash): the same operations on the same values, so the same points bit for
-/// bit (tested: `every_instruction_set_variant_casts_the_same_bits`). Each group's points are
+/// `finish`, four beams at a time with AVX2, after `ray_draws` (the compiler's vectorised loop:
+/// a hand-written AVX2 hash and table look-up measured slower on Zen 3): the same operations on
+/// the same values, so the same points bit for bit (tested:
+/// `every_instruction_set_variant_casts_the_same_bits`). Each group's points are
 /// assembled in registers and written one after the other (a lost beam's slot is overwritten).
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::too_many_arguments)]
