@@ -75,8 +75,13 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         render: a.render,
         points: true,
     };
-    let (s, buildings) =
-        if a.batch { batch(&a, &sc, &out, &opts)? } else { online(&a, &sc, &out, &opts)? };
+    let (s, buildings, spent) = if a.batch {
+        let (s, b) = batch(&a, &sc, &out, &opts)?;
+        (s, b, None)
+    } else {
+        let (s, b, spent) = online(&a, &sc, &out, &opts)?;
+        (s, b, Some(spent))
+    };
     for f in &a.formats {
         let written = match f {
             Format::Opv2v => sim::export::opv2v::export(&s.dir, &out.join("opv2v").join(&a.split)),
@@ -103,7 +108,25 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         peak_memory().unwrap_or_else(|| "unknown".into()),
         s.dir.display()
     );
+    if let Some(t) = spent {
+        let other = wall - t.start_up - t.traffic - t.cast - t.write - t.drain;
+        println!(
+            "wall time: start-up {:.2} s (world, demand, SUMO's load), traffic {:.2} s, casting {:.2} s, encoding and queueing the point clouds {:.2} s (waits for the disk included), last writes and sync {:.2} s, the rest {:.2} s",
+            t.start_up, t.traffic, t.cast, t.write, t.drain, other
+        );
+    }
     Ok(())
+}
+
+/// Where the online path's wall time went (seconds).
+struct Spent {
+    start_up: f64,
+    traffic: f64,
+    cast: f64,
+    /// The disk sink's frame calls: encoding, and waiting while the writers' queue is full.
+    write: f64,
+    /// trajectories.csv, the last PCDs, the sync and frames.jsonl.
+    drain: f64,
 }
 
 /// The online pipeline with the disk sink: each frame is cast and written once its
@@ -113,7 +136,8 @@ fn online(
     sc: &sim::scenario::Scenario,
     out: &std::path::Path,
     opts: &dataset::Options,
-) -> anyhow::Result<(dataset::Summary, usize)> {
+) -> anyhow::Result<(dataset::Summary, usize, Spent)> {
+    let started = std::time::Instant::now();
     let mut disk = Disk::open(sc, out, opts).map_err(loop_error)?;
     let mut pipe = Pipeline::start(sc, None)
         .map_err(loop_error)
@@ -122,20 +146,36 @@ fn online(
     let resume = |rigs: &[sim::lidar::rig::SensorRig], plan: &sim::frames::FramePlan| {
         recorded.reusable(rigs, plan)
     };
+    let start_up = started.elapsed().as_secs_f64();
     let bar = sim::traffic::step_bar(pipe.total_steps(), !a.quiet, "steps");
     bar.set_message("generate");
+    let mut write = 0.0;
+    let mut frame = |f: tacood::pipeline::Frame<'_>| {
+        let t = std::time::Instant::now();
+        let r = disk.frame(&f);
+        write += t.elapsed().as_secs_f64();
+        r
+    };
     while !pipe.done() {
-        pipe.step(Some(&resume), &mut |f| disk.frame(&f))
+        pipe.step(Some(&resume), &mut frame)
             .map_err(loop_error)
             .with_context(|| format!("simulating {}", a.scenario.scenario.display()))?;
         bar.inc(1);
     }
-    pipe.finish(Some(&resume), &mut |f| disk.frame(&f)).map_err(loop_error)?;
+    pipe.finish(Some(&resume), &mut frame).map_err(loop_error)?;
     bar.finish_and_clear();
+    let t = std::time::Instant::now();
     let s = disk.finish(pipe.store()).map_err(loop_error)?;
+    let spent = Spent {
+        start_up,
+        traffic: pipe.traffic_seconds,
+        cast: pipe.cast_seconds,
+        write,
+        drain: t.elapsed().as_secs_f64(),
+    };
     let buildings = pipe.world().statics.len();
     drop(pipe);
-    Ok((s, buildings))
+    Ok((s, buildings, spent))
 }
 
 /// The batch path: `sim::traffic::simulate`, then `sim::dataset::write`.

@@ -97,6 +97,8 @@ pub struct Pipeline<'s> {
     _work: Option<tempfile::TempDir>,
     /// Wall seconds spent casting.
     pub cast_seconds: f64,
+    /// Wall seconds spent stepping the traffic and recording it (the sensors placed).
+    pub traffic_seconds: f64,
     pub rays: u64,
     pub frames: usize,
 }
@@ -138,6 +140,7 @@ impl<'s> Pipeline<'s> {
             spare: Vec::new(),
             _work: tmp,
             cast_seconds: 0.0,
+            traffic_seconds: 0.0,
             rays: 0,
             frames: 0,
         })
@@ -175,10 +178,12 @@ impl<'s> Pipeline<'s> {
         on_disk: Option<OnDisk<'_>>,
         handle: &mut dyn FnMut(Frame<'_>) -> Result<(), LoopError>,
     ) -> Result<(), LoopError> {
+        let started = std::time::Instant::now();
         let r = self.source.step()?;
         self.recorder.record(r);
         self.served.extend(&self.recorder.store);
         self.place_rigs()?;
+        self.traffic_seconds += started.elapsed().as_secs_f64();
         let t_now = self.recorder.store.t_end;
         let step = self.recorder.store.step_length;
         // A frame is complete one step after its revolution's end.
