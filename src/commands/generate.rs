@@ -109,20 +109,19 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         s.dir.display()
     );
     if let Some(t) = spent {
-        let other = wall - t.start_up - t.traffic - t.cast - t.write - t.drain;
+        let other = wall - t.start_up - t.traffic - s.cast_seconds - t.write - t.drain;
         println!(
             "wall time: start-up {:.2} s (world, demand, SUMO's load), traffic {:.2} s, casting {:.2} s, encoding and queueing the point clouds {:.2} s (waits for the disk included), last writes and sync {:.2} s, the rest {:.2} s",
-            t.start_up, t.traffic, t.cast, t.write, t.drain, other
+            t.start_up, t.traffic, s.cast_seconds, t.write, t.drain, other
         );
     }
     Ok(())
 }
 
-/// Where the online path's wall time went (seconds).
+/// Where the online path's wall time went (seconds), besides casting (the summary's).
 struct Spent {
     start_up: f64,
     traffic: f64,
-    cast: f64,
     /// The disk sink's frame calls: encoding, and waiting while the writers' queue is full.
     write: f64,
     /// trajectories.csv, the last PCDs, the sync and frames.jsonl.
@@ -166,13 +165,8 @@ fn online(
     bar.finish_and_clear();
     let t = std::time::Instant::now();
     let s = disk.finish(pipe.store()).map_err(loop_error)?;
-    let spent = Spent {
-        start_up,
-        traffic: pipe.traffic_seconds,
-        cast: pipe.cast_seconds,
-        write,
-        drain: t.elapsed().as_secs_f64(),
-    };
+    let spent =
+        Spent { start_up, traffic: pipe.traffic_seconds, write, drain: t.elapsed().as_secs_f64() };
     let buildings = pipe.world().statics.len();
     drop(pipe);
     Ok((s, buildings, spent))

@@ -271,8 +271,8 @@ impl StreamLts {
         self.fused_detections(&out)
     }
 
-    /// A frame output's fused detections `(box, score)` after the score filter and rotated BEV
-    /// NMS, by descending score.
+    /// A frame output's fused detections `(box, score)` after the config's post-processing
+    /// (score filter, rotated BEV NMS, box merging where set), by descending score.
     pub fn fused_detections(&self, out: &FrameOutput) -> Result<Vec<(Box3, f64)>> {
         let inference = &self.config.inference;
         let u = &out.fused.union;

@@ -34,10 +34,10 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// The kernels of `isa` where this process may use them, else the widest it may.
+    /// The kernels of `isa` where this process may use them, else the widest it may (every
+    /// build up to `Isa::best` is available).
     pub fn new(isa: Isa) -> Scratch {
-        let isa = if isa.is_available() { isa } else { Isa::best().min(isa) };
-        Scratch { play: Vec::new(), isa }
+        Scratch { play: Vec::new(), isa: Isa::best().min(isa) }
     }
 }
 
