@@ -22,10 +22,85 @@ pub(crate) trait Elem: WithDType + Send + Sync {
     fn gather(src: &[Self], width: usize, rows: &[u32], dst: &mut [Self]) {
         gather_generic(src, width, rows, dst)
     }
+
+    /// Whether `row_gemm` runs for output rows of `cout` values (a fused kernel for this type,
+    /// width and CPU).
+    fn row_gemm_ok(_cout: usize) -> bool {
+        false
+    }
+
+    /// Whether `outer_sum` runs for `[cin, cout]` weights.
+    fn outer_ok(_cin: usize, _cout: usize) -> bool {
+        false
+    }
+
+    /// `y[outs[i] - base] += x[ins[i]] w` (`w` = `[cin, cout]`) in one pass over the indexed
+    /// rows (`sparse::row_gemm`); only called where `row_gemm_ok(cout)`.
+    #[allow(clippy::too_many_arguments)]
+    fn row_gemm(
+        _x: &[Self],
+        _cin: usize,
+        _w: &[Self],
+        _cout: usize,
+        _ins: &[u32],
+        _outs: &[u32],
+        _base: usize,
+        _y: &mut [Self],
+    ) {
+        unreachable!("row_gemm without a fused kernel")
+    }
+
+    /// `dw += x[ins]^T dy[outs]` over the indexed rows (`sparse::row_gemm::outer_sum`); only
+    /// called where `outer_ok(cin, cout)`.
+    #[allow(clippy::too_many_arguments)]
+    fn outer_sum(
+        _x: &[Self],
+        _cin: usize,
+        _dy: &[Self],
+        _cout: usize,
+        _ins: &[u32],
+        _outs: &[u32],
+        _dw: &mut [Self],
+    ) {
+        unreachable!("outer_sum without a fused kernel")
+    }
 }
 impl Elem for f32 {
     fn gather(src: &[f32], width: usize, rows: &[u32], dst: &mut [f32]) {
         gather_f32(Isa::best(), src, width, rows, dst)
+    }
+
+    fn row_gemm_ok(cout: usize) -> bool {
+        super::row_gemm::available(Isa::best(), cout)
+    }
+
+    fn outer_ok(cin: usize, cout: usize) -> bool {
+        super::row_gemm::outer_available(Isa::best(), cin, cout)
+    }
+
+    fn row_gemm(
+        x: &[f32],
+        cin: usize,
+        w: &[f32],
+        cout: usize,
+        ins: &[u32],
+        outs: &[u32],
+        base: usize,
+        y: &mut [f32],
+    ) {
+        super::row_gemm::row_gemm(Isa::best(), x, cin, w, cout, ins, outs, base, y)
+    }
+
+    fn outer_sum(
+        x: &[f32],
+        cin: usize,
+        dy: &[f32],
+        cout: usize,
+        ins: &[u32],
+        outs: &[u32],
+        dw: &mut [f32],
+    ) {
+        super::row_gemm::outer_sum(Isa::best(), x, cin, dy, cout, ins, outs, dw)
     }
 }
 
@@ -322,6 +397,7 @@ fn forward_with<T: Elem>(
     let mut y = vec![T::zero(); map.n_out * cout];
     let row = (cin as isize, 1);
     let wrow = (cout as isize, 1);
+    let fused = T::row_gemm_ok(cout);
     y.par_chunks_mut(bk.block * cout).enumerate().for_each_init(
         || (vec![T::zero(); bk.block * cin], vec![T::zero(); bk.block * cout]),
         |(g, o), (b, yb)| {
@@ -336,8 +412,13 @@ fn forward_with<T: Elem>(
                 if m == 0 {
                     continue;
                 }
+                let wk = &w[k * cin * cout..(k + 1) * cin * cout];
+                if fused {
+                    T::row_gemm(x, cin, wk, cout, ins, outs, r0, yb);
+                    continue;
+                }
                 gather(x, cin, ins, &mut g[..m * cin]);
-                gemm(m, cout, cin, o, g, row, &w[k * cin * cout..], wrow, false);
+                gemm(m, cout, cin, o, g, row, wk, wrow, false);
                 scatter_add(yb, cout, outs, r0, &o[..m * cout]);
             }
             finish(yb);
@@ -365,6 +446,7 @@ pub(crate) fn backward<T: Elem>(
     let volume = map.volume();
     let ksize = cin * cout;
     let identity = (0..volume).find(|&k| map.is_identity(k));
+    let fused = T::outer_ok(cin, cout) && T::row_gemm_ok(cin);
     // W_k^T row-major, `[K, cout, cin]`.
     let wt: Vec<T> = w.chunks_exact(ksize.max(1)).flat_map(|wk| transpose(wk, cin, cout)).collect();
     let n_blocks = bk.n_blocks();
@@ -419,6 +501,12 @@ pub(crate) fn backward<T: Elem>(
                     if m == 0 {
                         continue;
                     }
+                    let wtk = &wt[k * ksize..(k + 1) * ksize];
+                    if fused {
+                        T::outer_sum(x, cin, dy, cout, ins, outs, &mut dw[k * ksize..][..ksize]);
+                        T::row_gemm(dy, cout, wtk, cin, outs, ins, r0, dxb);
+                        continue;
+                    }
                     gather(x, cin, ins, &mut gx[..m * cin]);
                     gather(dy, cout, outs, &mut gy[..m * cout]);
                     gemm(
@@ -439,7 +527,7 @@ pub(crate) fn backward<T: Elem>(
                         &mut gdx,
                         &gy,
                         (cout as isize, 1),
-                        &wt[k * ksize..],
+                        wtk,
                         (cin as isize, 1),
                         false,
                     );

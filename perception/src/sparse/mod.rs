@@ -4,7 +4,8 @@
 //! - `maps/`: kernel maps, one file per conv kind, and their pairs bucketed by row block
 //!   (`maps/buckets`); `cache`: maps built once per frame and shared.
 //! - `tensor`: `SparseTensor` = features + cached coordinate set.
-//! - `conv_op`: the fused gather-GEMM-scatter op with its backward; `conv`: the `SparseConv` layer.
+//! - `conv_op`: the fused gather-GEMM-scatter op with its backward; `conv`: the `SparseConv` layer;
+//!   `row_gemm`: its per-offset step straight on the indexed rows (AVX2).
 //! - `voxelize`: points -> voxels and the point-MLP input features; `scatter_mean`: per-voxel mean.
 //! - `bench`: fixed maps of a ray-cast street scene and timings for `tacood bench perception`.
 
@@ -14,6 +15,7 @@ pub mod conv;
 pub mod conv_op;
 pub mod coords;
 pub mod maps;
+mod row_gemm;
 pub mod scatter_mean;
 pub mod tensor;
 pub mod voxelize;

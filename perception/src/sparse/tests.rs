@@ -227,12 +227,13 @@ fn large_set_spans_several_gemm_chunks() {
 
 #[test]
 fn f32_matches_f64() {
-    // Widths 5/6 take the generic row copies; 16/32 the 512-bit gathers where this process has
-    // V4 (every variant against the generic kernels: `conv_op::tests`).
+    // Widths 5/6 take the generic row copies; 16/32, 64/64 and 32/16 the 512-bit gathers where
+    // this process has V4 (every variant against the generic kernels: `conv_op::tests`) and the
+    // fused row kernels where it has V3 (`row_gemm::tests`).
     let cells = cells3(21, 300);
     let cache = MapCache::new(CoordKey::voxel(1), CoordSet::from_coords(cells));
     let map = cache.resolve(CoordKey::voxel(1), MapKind::Submanifold { kernel: 3 }).unwrap().map;
-    for (cin, cout) in [(5, 6), (16, 32)] {
+    for (cin, cout) in [(5, 6), (16, 32), (64, 64), (32, 16)] {
         let x = crate::nn::seeded::randn(112, 0.0, 1.0, (300, cin), candle_core::DType::F64);
         let w = crate::nn::seeded::randn(113, 0.0, 1.0, (27, cin, cout), candle_core::DType::F64);
         let r = crate::nn::seeded::randn(114, 0.0, 1.0, (300, cout), candle_core::DType::F64);
