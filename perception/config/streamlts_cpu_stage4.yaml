@@ -1,4 +1,5 @@
-# StreamLTS stage 4 (the shipped perception/weights/streamlts_cpu.safetensors since session 12):
+# StreamLTS stage 4 (shipped from session 12 to 16, kept as
+# perception/weights/streamlts_cpu_stage4.safetensors):
 # stage 3's weights (streamlts_cpu_stage3.yaml, into out/streamlts/stage3) trained 2000 more
 # steps with the same config (the cosine schedule run again from its warm-up). Stage 3 was still
 # undertrained: held-out AP@0.7 51.5 -> 59.2, static vehicles 61.1 -> 77.8. Run by

@@ -1,4 +1,4 @@
-# StreamLTS stage 4g: the shipped stage 4 (perception/weights/streamlts_cpu.safetensors) trained
+# StreamLTS stage 4g: stage 4 (perception/weights/streamlts_cpu_stage4.safetensors) trained
 # 2,000 more steps on the front end of single_frame_global.yaml, whose head on P~g ranks the
 # global tokens and whose to_global conv is trained. The comparison at the same schedule is
 # stage 5 (stage 4 + 2,000 steps with the untrained P~g; results/streamlts/stage5).
@@ -71,7 +71,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: perception/weights/streamlts_cpu.safetensors
+  init_from: perception/weights/streamlts_cpu_stage4.safetensors
 sequence:
   single_frame_weights: out/sf_global/checkpoints/step-002000/params.safetensors
   window: 4

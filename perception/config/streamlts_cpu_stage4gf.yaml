@@ -72,7 +72,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: perception/weights/streamlts_cpu.safetensors
+  init_from: perception/weights/streamlts_cpu_stage4.safetensors
 sequence:
   single_frame_weights: out/sf_global_frozen/checkpoints/step-002000/params.safetensors
   window: 4

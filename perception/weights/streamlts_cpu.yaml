@@ -1,14 +1,13 @@
-# StreamLTS stage 4 (the shipped perception/weights/streamlts_cpu.safetensors since session 12):
-# stage 3's weights (streamlts_cpu_stage3.yaml, into out/streamlts/stage3) trained 2000 more
-# steps with the same config (the cosine schedule run again from its warm-up). Stage 3 was still
-# undertrained: held-out AP@0.7 51.5 -> 59.2, static vehicles 61.1 -> 77.8. Run by
-# results/streamlts/train.sh stage4 (session 12 ran it as `stage3c`). It starts from the stage 3
-# weights kept in the repository (perception/weights/streamlts_cpu_stage3.safetensors, shipped
-# until session 12), since training on another CPU would not remake them bit for bit.
-# Session 14 added streamlts.standing_speed: 2.0 (inference only; the weights are unchanged):
-# held-out AP@0.7 59.2 -> 64.2, test-split mean 34.9 -> 38.1 (results/streamlts/README.md).
-# Session 15 added inference.merge_iou: 0.5 (weighted box merging; inference only): held-out
-# AP@0.7 64.2 -> 72.1, test-split mean 38.1 -> 41.7.
+# StreamLTS stage 7 (session 17), the shipped perception/weights/streamlts_cpu.safetensors:
+# stage 6's weights (streamlts_cpu_stage6.yaml, kept as
+# perception/weights/streamlts_cpu_stage6.safetensors since training on another CPU would not
+# remake them bit for bit) trained 4000 more steps on nine seeds of the three shipped scenarios:
+# 1 to 6 and 11 to 13. The test split's seeds (intersection 7, 9, 10; t-junction and roundabout
+# 8) and the validation seed 8 of the intersection stay out. Everything else is stage 6's
+# config, itself stage 4's with more data: the same frozen front end, schedule shape and
+# inference settings (standing_speed 2, merge_iou 0.5). Held out (intersection seed 8) AP@0.5 /
+# AP@0.7 87.8 / 72.1 (stage 4) -> 89.3 / 74.3; test-split mean 68.5 / 41.7 -> 74.3 / 46.5. Run
+# by results/streamlts/train.sh stage7 (results/streamlts/README.md, session 17).
 backbone:
   grid:
     range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
@@ -66,7 +65,7 @@ loss:
   min_radius: 0.8
 train:
   seed: 1
-  steps: 2000
+  steps: 4000
   batch_size: 1
   schedule:
     peak_lr: 0.0005
@@ -75,7 +74,7 @@ train:
   optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
   grad_clip: 35.0
   checkpoint_every: 250
-  init_from: perception/weights/streamlts_cpu_stage3.safetensors
+  init_from: perception/weights/streamlts_cpu_stage6.safetensors
 sequence:
   single_frame_weights: perception/weights/single_frame_cpu.safetensors
   window: 4
@@ -88,4 +87,25 @@ sequence:
     - out/single_frame/s2/train/intersection
     - out/single_frame/s2/train/t-junction
     - out/single_frame/s2/train/roundabout
+    - out/single_frame/s3/train/intersection
+    - out/single_frame/s3/train/t-junction
+    - out/single_frame/s3/train/roundabout
+    - out/single_frame/s4/train/intersection
+    - out/single_frame/s4/train/t-junction
+    - out/single_frame/s4/train/roundabout
+    - out/single_frame/s5/train/intersection
+    - out/single_frame/s5/train/t-junction
+    - out/single_frame/s5/train/roundabout
+    - out/single_frame/s6/train/intersection
+    - out/single_frame/s6/train/t-junction
+    - out/single_frame/s6/train/roundabout
+    - out/single_frame/s11/train/intersection
+    - out/single_frame/s11/train/t-junction
+    - out/single_frame/s11/train/roundabout
+    - out/single_frame/s12/train/intersection
+    - out/single_frame/s12/train/t-junction
+    - out/single_frame/s12/train/roundabout
+    - out/single_frame/s13/train/intersection
+    - out/single_frame/s13/train/t-junction
+    - out/single_frame/s13/train/roundabout
   val: [out/single_frame/s8/val/intersection]

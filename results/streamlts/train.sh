@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # StreamLTS sequence training on the generated scenarios, and the paper's Table 2 ablations
 # that change the fusion (each trained the same way, from the same frozen front end).
-# Usage: results/streamlts/train.sh [full|stage2|stage3|stage4|stage4lr|stage4c|stage4v|stage5|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
+# Usage: results/streamlts/train.sh [full|stage2|stage3|stage4|stage6|stage6c|stage7|stage4lr|stage4c|stage4v|stage5|stage3q|stage3c|stage3ng|stage3h|no_tempfusion|frame_wise|no_global_attention|
 #   no_training_latency|yaw_query ...]  (yaw_query: not an ablation, the QDet heads' yaw relative
 #   to each query's RoI heading, `streamlts.yaw_reference: query`)
 # `full` (stage 1, perception/config/streamlts_cpu.yaml), `stage2`
@@ -10,7 +10,9 @@
 # (perception/config/streamlts_cpu_stage4.yaml, from stage 3's weights kept in the repository)
 # made the shipped model.
 # Each run resumes from its latest checkpoint when its folder under out/streamlts/ has one.
-# The datasets: results/single_frame/README.md (out/single_frame/s{1,2}/train, s8/val).
+# The datasets: results/single_frame/README.md (out/single_frame/s{1,2}/train, s8/val); any the
+# config names that are missing are generated first (stage 6: seeds 1 to 6, stage 7: also 11 to
+# 13).
 # STEPS=N trains every named run (full included) for N steps from scratch instead of the config's
 # 5,000, with the shipped model's SpatialFusion (`spatial_keys: masked`), into
 # out/streamlts/steps<N>/<run>: the schedule the Table 2 ablations were compared on.
@@ -37,6 +39,12 @@ for run in "${@:-full}"; do
     stage3) cp perception/config/streamlts_cpu_stage3.yaml "$cfg" ;;
     stage3q) cp perception/config/streamlts_cpu_stage3q.yaml "$cfg" ;;
     stage4) cp perception/config/streamlts_cpu_stage4.yaml "$cfg" ;;
+    # stage6: stage 4 trained 4000 more steps on seeds 1 to 6 of the three scenarios (session 17).
+    stage6) cp perception/config/streamlts_cpu_stage6.yaml "$cfg" ;;
+    # stage6c: its control, the same steps on seeds 1 and 2 only.
+    stage6c) cp perception/config/streamlts_cpu_stage6_control.yaml "$cfg" ;;
+    # stage7: stage 6 trained 4000 more steps on seeds 1 to 6 and 11 to 13 (session 17).
+    stage7) cp perception/config/streamlts_cpu_stage7.yaml "$cfg" ;;
     # stage4lr / stage4c: the shipped stage 4 fine-tuned 2000 steps at peak 2e-4, the second
     # with the centre's regression weighed 4 times (session 14).
     stage4lr) cp perception/config/streamlts_cpu_stage4_lowlr.yaml "$cfg" ;;
@@ -45,9 +53,9 @@ for run in "${@:-full}"; do
     stage4v) cp perception/config/streamlts_cpu_stage4_velocity.yaml "$cfg" ;;
     # stage5: the shipped stage 4 trained 2000 more steps the same way (is it still undertrained?).
     stage5)
-      sed 's|^  init_from: perception/weights/streamlts_cpu_stage3.safetensors$|  init_from: perception/weights/streamlts_cpu.safetensors|' \
+      sed 's|^  init_from: perception/weights/streamlts_cpu_stage3.safetensors$|  init_from: perception/weights/streamlts_cpu_stage4.safetensors|' \
         perception/config/streamlts_cpu_stage4.yaml > "$cfg"
-      grep -q "^  init_from: perception/weights/streamlts_cpu.safetensors$" "$cfg" || { echo "$run: init_from not set" >&2; exit 2; } ;;
+      grep -q "^  init_from: perception/weights/streamlts_cpu_stage4.safetensors$" "$cfg" || { echo "$run: init_from not set" >&2; exit 2; } ;;
     # Stage 3 (perception/weights/streamlts_cpu_stage3.safetensors) trained 2000 more steps as
     # it was trained (stage3c: what became stage 4) and without global attention (stage3ng):
     # what removing the untrained global tokens does.
@@ -84,6 +92,16 @@ for run in "${@:-full}"; do
       grep -q "^  seed: $SEED$" "$cfg" || { echo "$run: could not set seed: $SEED in $cfg" >&2; exit 2; }
     fi
   fi
+  # Generate the datasets the config names (out/single_frame/s<seed>/<split>/<scenario>) that
+  # are not there yet, with that seed: the same bytes on any machine (about 7 GB a seed).
+  grep -oE "out/single_frame/s[0-9]+/(train|val)/[a-z-]+" "$cfg" | sort -u | while read -r d; do
+    [ -f "$d/frames.jsonl" ] && continue
+    seed=${d#out/single_frame/s}; seed=${seed%%/*}
+    split=${d%/*}; split=${split##*/}
+    echo "$run: generating $d"
+    "$bin" generate "scenarios/${d##*/}.yaml" --out "out/single_frame/s$seed" --split "$split" \
+      --set "seed=$seed" --quiet
+  done
   out=$root/$run
   resume=()
   [ -d "$out/checkpoints" ] && resume=(--resume)

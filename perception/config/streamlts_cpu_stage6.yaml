@@ -1,0 +1,99 @@
+# StreamLTS stage 6 (session 17): stage 4's weights (shipped from session 12 to 16, kept as
+# perception/weights/streamlts_cpu_stage4.safetensors) trained 4000 more steps on three times
+# the data: the three shipped scenarios with seeds 1 to 6 (stage 4 saw seeds 1 and 2 only).
+# Everything else is stage 4's config: the same frozen front end, schedule shape and inference
+# settings (standing_speed 2, merge_iou 0.5). The test split's seeds (intersection 7, 9, 10;
+# t-junction and roundabout 8) and the validation seed 8 of the intersection stay out of
+# training. Run by results/streamlts/train.sh stage6 (results/streamlts/README.md, session 17).
+backbone:
+  grid:
+    range: [-51.2, -51.2, -3.0, 51.2, 51.2, 1.0]   # x/y/z min, x/y/z max (m), sensor frame
+    voxel_size: [0.4, 0.4, 0.4]
+  point_channels: 16
+  enc_channels: 16
+  blocks_per_stage: 1
+  down_kernel: 2
+  local_channels: 64
+  global_channels: 16          # P~g: the global tokens (its to_global conv is untrained in the single-frame weights)
+  dilation_convs: 3
+  leaky_slope: 0.1
+head:
+  hidden: 64
+  layers: 2
+  prior: 0.01
+streamlts:
+  temp_fusion:
+    d_model: 64
+    heads: 4
+    ffn: 128
+    k_roi: 256        # current queries per agent and frame
+    k_g: 128          # global tokens (top cells of P~g by feature norm)
+    k_q: 64           # queries pushed into the memory per frame
+    frames: 3         # memory frames T
+    motion_freqs: 4   # NeRF frequencies of [vx, vy, age, E(3x4)]
+    position_period: 4.0   # shortest period of the sine position embedding, m
+    qdet: { hidden: 64, layers: 2, prior: 0.01 }   # LQDet and GQDet
+  ablations:
+    time: point_wise           # frame_wise: the "no point time" ablation
+    current_query_time: true   # current queries get their own tau (the reference code: frame time)
+    temp_fusion: true          # false: LQDet on the RoI features, no memory
+    global_attention: true     # false: no cross-attention to the global tokens
+    roi_regression: true       # false: queries at their cell centres
+    dilation_conv: true        # false: the backbone without DilationConv
+    relative_motion: true      # false: TempFusion without its relative-motion attention (ours)
+  detach_memory: true
+  union_cell: 0.8
+  spatial_keys: masked
+  standing_speed: 2.0          # a box predicted below 2 m/s keeps its anchoring query's position (session 14)
+inference:
+  score_threshold: 0.5
+  iou_threshold: 0.1
+  max_boxes: 500
+  merge_iou: 0.5               # weighted box merging after NMS (session 15; results/streamlts/README.md)
+# Sequence training (`tacood train --config perception/config/streamlts_cpu.yaml`): the
+# single-frame detector's backbone and RoI head frozen, TempFusion and SpatialFusion trained
+# on 4-frame windows of the generated scenarios (results/streamlts/README.md).
+loss:
+  targets: gaussian
+  heat: { alpha: 2.0, beta: 4.0 }
+  cls_weight: 1.0
+  reg_weight: 1.0
+  beta: 0.111
+  min_radius: 0.8
+train:
+  seed: 1
+  steps: 4000
+  batch_size: 1
+  schedule:
+    peak_lr: 0.0005
+    warmup_steps: 100
+    decay: { kind: cosine, min_ratio: 0.05 }
+  optimizer: { beta1: 0.9, beta2: 0.98, eps: 1.0e-8, weight_decay: 0.01 }
+  grad_clip: 35.0
+  checkpoint_every: 250
+  init_from: perception/weights/streamlts_cpu_stage4.safetensors
+sequence:
+  single_frame_weights: perception/weights/single_frame_cpu.safetensors
+  window: 4
+  latency_frames: [0, 1, 2]        # cooperators from t, t-1 or t-2 (0 / 100 / 200 ms)
+  eval_latency_frames: [0, 1, 2]
+  train:
+    - out/single_frame/s1/train/intersection
+    - out/single_frame/s1/train/t-junction
+    - out/single_frame/s1/train/roundabout
+    - out/single_frame/s2/train/intersection
+    - out/single_frame/s2/train/t-junction
+    - out/single_frame/s2/train/roundabout
+    - out/single_frame/s3/train/intersection
+    - out/single_frame/s3/train/t-junction
+    - out/single_frame/s3/train/roundabout
+    - out/single_frame/s4/train/intersection
+    - out/single_frame/s4/train/t-junction
+    - out/single_frame/s4/train/roundabout
+    - out/single_frame/s5/train/intersection
+    - out/single_frame/s5/train/t-junction
+    - out/single_frame/s5/train/roundabout
+    - out/single_frame/s6/train/intersection
+    - out/single_frame/s6/train/t-junction
+    - out/single_frame/s6/train/roundabout
+  val: [out/single_frame/s8/val/intersection]
