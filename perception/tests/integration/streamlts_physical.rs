@@ -188,12 +188,13 @@ fn describe(scene: &Scene, dets: &[Vec<(Box3, f64)>], what: &str) {
 /// the memory (recall with those points removed > 0). A control without the wall checks that
 /// the ego alone finds this car when it sees it (so its zero behind the wall is the wall's).
 #[test]
-#[ignore = "a model target the shipped weights miss: the fused box is found (stage 4: score \
-            0.63-0.72, 0.1-0.3 m off) but TempFusion's LQDet turns its yaw 78-82 degrees off \
-            (IoU 0.26), recall 0; ego-only 0 and points removed 0 hold, the no-wall control \
-            (1.0 with stage 3) gets 0 (IoU 0.40-0.47, 0.6-0.9 m off laterally); relative yaw \
-            codes (stage 3q, not shipped: AP@0.7 halves) pass it, a heading embedding does not \
-            (results/streamlts/README.md, 'Physical tests', 'Relative yaw codes', 'Session 12')"]
+#[ignore = "a model target the shipped weights miss: the fused box is found (stages 4 and 7: \
+            score 0.59-0.75, 0.0-0.3 m off) but TempFusion's LQDet turns its yaw 77-89 degrees \
+            off (IoU 0.25-0.27), recall 0; ego-only 0 and points removed 0 hold, the no-wall \
+            control (1.0 with stage 3) gets 0 (IoU 0.40-0.51, 0.5-0.9 m off laterally); \
+            relative yaw codes (stage 3q, not shipped: AP@0.7 halves) pass it, a heading \
+            embedding does not (results/streamlts/README.md, 'Physical tests', 'Relative yaw \
+            codes', 'Session 12', 'Session 17')"]
 fn a_car_hidden_by_a_wall_is_found_through_the_cooperator_only() {
     let started = std::time::Instant::now();
     let parked = || -> Motion { Box::new(|_| (22.0, 0.0, FRAC_PI_2)) };
@@ -241,7 +242,7 @@ fn a_car_hidden_by_a_wall_is_found_through_the_cooperator_only() {
 /// test would prove nothing).
 #[test]
 #[ignore = "a model target the shipped weights miss: no fused box above 0.5 for this \
-            cooperator-only car at 15 m/s, 150 ms late (stages 3 and 4 alike; with the \
+            cooperator-only car at 15 m/s, 150 ms late (stages 3, 4 and 7 alike; with the \
             zero-padded SpatialFusion the best row scored 0.25-0.40, 1.5-2.5 m behind the aligned \
             centre, the observed one 3.0 m; results/streamlts/README.md, 'Physical tests')"]
 fn a_late_misaligned_cooperator_gives_the_box_at_the_aligned_time() {
