@@ -398,8 +398,10 @@ fn forward_with<T: Elem>(
     let row = (cin as isize, 1);
     let wrow = (cout as isize, 1);
     let fused = T::row_gemm_ok(cout);
+    // The gather and product buffers of the GEMM path (none where the fused kernel runs).
+    let buf = if fused { 0 } else { bk.block };
     y.par_chunks_mut(bk.block * cout).enumerate().for_each_init(
-        || (vec![T::zero(); bk.block * cin], vec![T::zero(); bk.block * cout]),
+        || (vec![T::zero(); buf * cin], vec![T::zero(); buf * cout]),
         |(g, o), (b, yb)| {
             let r0 = b * bk.block;
             let rows = yb.len() / cout;
@@ -447,6 +449,8 @@ pub(crate) fn backward<T: Elem>(
     let ksize = cin * cout;
     let identity = (0..volume).find(|&k| map.is_identity(k));
     let fused = T::outer_ok(cin, cout) && T::row_gemm_ok(cin);
+    // The gather buffers of the GEMM path (none where the fused kernels run).
+    let buf = if fused { 0 } else { bk.block };
     // W_k^T row-major, `[K, cout, cin]`.
     let wt: Vec<T> = w.chunks_exact(ksize.max(1)).flat_map(|wk| transpose(wk, cin, cout)).collect();
     let n_blocks = bk.n_blocks();
@@ -459,9 +463,9 @@ pub(crate) fn backward<T: Elem>(
         .map(|(t, dxt)| {
             let mut dw = vec![T::zero(); volume * ksize];
             let (mut gx, mut gy, mut gdx) = (
-                vec![T::zero(); bk.block * cin],
-                vec![T::zero(); bk.block * cout],
-                vec![T::zero(); bk.block * cin],
+                vec![T::zero(); buf * cin],
+                vec![T::zero(); buf * cout],
+                vec![T::zero(); buf * cin],
             );
             let t0 = t * per_task * bk.block;
             for (bl, dxb) in dxt.chunks_mut(bk.block * cin).enumerate() {

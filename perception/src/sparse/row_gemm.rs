@@ -262,8 +262,9 @@ mod tests {
     /// the model (16, 32, 64 in and out) and pair counts with every remainder of four.
     #[test]
     fn row_gemm_equals_gather_gemm_scatter_bit_for_bit() {
-        if !available(Isa::V3, 16) {
-            eprintln!("skipped: this CPU has no AVX2/FMA");
+        if !sim::isa::variants_for_test("row_gemm::row_gemm_equals_gather_gemm_scatter")
+            .contains(&Isa::V3)
+        {
             return;
         }
         for (cin, cout) in [(16usize, 16usize), (32, 32), (64, 64), (16, 32), (64, 16)] {
@@ -316,8 +317,8 @@ mod tests {
     /// each an FMA chain from zero, added in order.
     #[test]
     fn outer_sum_is_the_chunked_sum_of_outer_products() {
-        if !outer_available(Isa::V3, 16, 16) {
-            eprintln!("skipped: this CPU has no AVX2/FMA");
+        if !sim::isa::variants_for_test("row_gemm::outer_sum_is_the_chunked_sum").contains(&Isa::V3)
+        {
             return;
         }
         for (cin, cout) in [(16usize, 16usize), (32, 32), (64, 64), (16, 64), (64, 16)] {
