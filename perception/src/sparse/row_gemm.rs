@@ -26,8 +26,9 @@ pub(crate) fn available(isa: Isa, cout: usize) -> bool {
 }
 
 /// `y[(outs[i] - base) * cout ..][..cout] += x[ins[i] * cin ..][..cin] · w` for every pair `i`,
-/// `w` = `[cin, cout]` row-major. Panics unless `available(isa, cout)`, every index is in range
-/// and no output row repeats within a group of four pairs (a conv map's offset never repeats one).
+/// `w` = `[cin, cout]` row-major. Panics unless `available(isa, cout)` and every index is in
+/// range. A repeated output row gets each of its products added in pair order (the four rows of a
+/// group are added to memory one after the other), as the scatter-add does.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn row_gemm(
     isa: Isa,
@@ -259,7 +260,8 @@ mod tests {
     }
 
     /// The fused kernel against the gather-GEMM-scatter it replaces, bit for bit, on widths of
-    /// the model (16, 32, 64 in and out) and pair counts with every remainder of four.
+    /// the model (16, 32, 64 in and out), pair counts with every remainder of four, and output
+    /// rows distinct (as an offset's are) or each repeated by adjacent pairs (so within a group).
     #[test]
     fn row_gemm_equals_gather_gemm_scatter_bit_for_bit() {
         if !sim::isa::variants_for_test("row_gemm::row_gemm_equals_gather_gemm_scatter")
@@ -268,14 +270,16 @@ mod tests {
             return;
         }
         for (cin, cout) in [(16usize, 16usize), (32, 32), (64, 64), (16, 32), (64, 16)] {
-            for m in [1usize, 3, 4, 7, 64, 130] {
+            for (m, repeat) in [1usize, 3, 4, 7, 64, 130].into_iter().flat_map(|m| [(m, 1), (m, 2)])
+            {
                 let n_in = 150;
                 let x = values(n_in * cin, 3);
                 let w = values(cin * cout, 5);
                 let ins: Vec<u32> = (0..m).map(|i| ((i * 37 + 11) % n_in) as u32).collect();
-                // Distinct output rows (as an offset's are), not in order, above `base`.
+                // Output rows not in order, above `base`; `repeat` 2: each twice in a row.
                 let base = 7usize;
-                let outs: Vec<u32> = (0..m).map(|i| (base + (i * 53) % 149) as u32).collect();
+                let outs: Vec<u32> =
+                    (0..m).map(|i| (base + (i / repeat * 53) % 149) as u32).collect();
                 let y0 = values(149 * cout, 9);
                 let mut want = y0.clone();
                 let mut g = vec![0f32; m * cin];
@@ -305,7 +309,7 @@ mod tests {
                 if !same {
                     let worst =
                         got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
-                    panic!("cin {cin} cout {cout} m {m}: differs, worst {worst}");
+                    panic!("cin {cin} cout {cout} m {m} repeat {repeat}: differs, worst {worst}");
                 }
                 assert!(got.iter().zip(&y0).any(|(a, b)| a != b), "nothing was added");
             }
